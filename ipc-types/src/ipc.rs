@@ -1,0 +1,758 @@
+//! A small typed layer over iceoryx2: what every process of the set needs, and nothing else.
+//!
+//! - [`Bus::open`] creates the process's iceoryx2 node, removes what dead processes left in
+//!   shared memory, and installs the SIGINT/SIGTERM handling.
+//! - [`Bus::publisher`] / [`Bus::subscriber`] open a topic by its sample type ([`Topic`]):
+//!   no process spells a service name, and both sides always open a service with the same
+//!   settings.
+//! - [`Publisher::publish`] writes the sample into shared memory, stamps its
+//!   [`Header`](crate::Header)
+//!   (sequence number, `stamp_ns`), sends it and notifies the topic's event, in one call.
+//! - [`Subscriber::try_recv`] hands out the loaned sample itself ([`Received`]): no copy.
+//!   It counts samples lost to queue overflow from the gaps in their sequence numbers
+//!   ([`Subscriber::lost`]): a slow reader is told, never silently behind.
+//! - A *domain* ([`DOMAIN_ENV`]) separates process sets on one machine (tests, a second
+//!   simulated vehicle): processes see each other only within the same domain.
+//! - [`Selector`] waits on several topics in one iceoryx2 WaitSet, each with an optional
+//!   deadline that doubles as its watchdog, and returns [`WaitOutcome::Shutdown`] when the
+//!   process is asked to stop.
+//!
+//! Nothing here allocates or locks on the publish / receive path; errors carry a
+//! description only when they happen.
+
+use core::fmt;
+use core::ops::Deref;
+use core::time::Duration;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::identifiers::UniquePublisherId;
+use iceoryx2::port::publisher::Publisher as RawPublisher;
+use iceoryx2::port::subscriber::Subscriber as RawSubscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::sample::Sample;
+use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use iceoryx2::waitset::WaitSetRunResult;
+use iceoryx2_bb_posix::signal::SignalHandler;
+
+use crate::clock::monotonic_ns;
+pub use crate::service::Topic;
+
+/// Publishers one topic accepts (a goal may come from an operator and from `agv demo`).
+const MAX_PUBLISHERS: usize = 4;
+/// Subscribers one topic accepts (the process set, a recorder, `agv status`, viewers).
+const MAX_SUBSCRIBERS: usize = 16;
+/// Nodes that may hold one topic open at once.
+const MAX_NODES: usize = 32;
+
+/// Environment variable naming the process set's domain: 1 to 32 characters of
+/// `[A-Za-z0-9_-]`. Processes with different domains share nothing; unset is the default
+/// domain, whose files carry iceoryx2's default prefix (so `iox2` tools see them).
+pub const DOMAIN_ENV: &str = "AGV_IPC_DOMAIN";
+
+/// The iceoryx2 file prefix of a domain: `iox2_` for the default, `iox2_<domain>_` else.
+pub fn domain_prefix(domain: Option<&str>) -> String {
+    match domain {
+        None => "iox2_".to_string(),
+        Some(d) => format!("iox2_{d}_"),
+    }
+}
+
+fn check_domain(domain: &str) -> Result<(), IpcError> {
+    let ok = !domain.is_empty()
+        && domain.len() <= 32
+        && domain
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-');
+    if ok {
+        Ok(())
+    } else {
+        Err(IpcError {
+            kind: IpcErrorKind::Node,
+            topic: "",
+            detail: format!(
+                "invalid domain {domain:?} (from {DOMAIN_ENV}): use 1 to 32 characters of A-Z a-z 0-9 _ -"
+            ),
+        })
+    }
+}
+
+/// Set once SIGINT or SIGTERM was seen; iceoryx2 reports a signal only once, we latch it.
+static SHUTDOWN: AtomicBool = AtomicBool::new(false);
+
+/// True once the process received SIGINT or SIGTERM (or [`request_shutdown`] was called).
+pub fn shutdown_requested() -> bool {
+    if SHUTDOWN.load(Ordering::Relaxed) {
+        return true;
+    }
+    if SignalHandler::termination_requested() {
+        SHUTDOWN.store(true, Ordering::Relaxed);
+        return true;
+    }
+    false
+}
+
+/// Asks every loop of this process to stop, as SIGTERM would.
+pub fn request_shutdown() {
+    SHUTDOWN.store(true, Ordering::Relaxed);
+}
+
+/// What went wrong, for [`IpcError`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum IpcErrorKind {
+    /// The iceoryx2 node of the process could not be created.
+    Node,
+    /// The service name is not a valid iceoryx2 service name.
+    ServiceName,
+    /// The publish-subscribe service could not be opened or created (for example a peer
+    /// built with another definition of the sample type: `IncompatibleTypes`).
+    OpenService,
+    /// The topic's event service could not be opened or created.
+    OpenEvent,
+    /// A publisher, subscriber, notifier or listener could not be created.
+    CreatePort,
+    /// No sample could be loaned from shared memory.
+    Loan,
+    /// The sample could not be delivered.
+    Send,
+    /// The topic's event could not be notified.
+    Notify,
+    /// A sample could not be received.
+    Receive,
+    /// The WaitSet could not be created, attached to, or waited on.
+    WaitSet,
+}
+
+/// An error of the IPC layer: what failed, on which topic, and iceoryx2's reason.
+#[derive(Debug, Clone)]
+pub struct IpcError {
+    kind: IpcErrorKind,
+    topic: &'static str,
+    detail: String,
+}
+
+impl IpcError {
+    fn new(kind: IpcErrorKind, topic: &'static str, detail: impl fmt::Debug) -> Self {
+        Self {
+            kind,
+            topic,
+            detail: format!("{detail:?}"),
+        }
+    }
+
+    /// What failed.
+    pub fn kind(&self) -> IpcErrorKind {
+        self.kind
+    }
+
+    /// The service name concerned (empty for node-level errors).
+    pub fn topic(&self) -> &'static str {
+        self.topic
+    }
+}
+
+impl fmt::Display for IpcError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let what = match self.kind {
+            IpcErrorKind::Node => "cannot create the iceoryx2 node",
+            IpcErrorKind::ServiceName => "invalid service name",
+            IpcErrorKind::OpenService => "cannot open the publish-subscribe service",
+            IpcErrorKind::OpenEvent => "cannot open the event service",
+            IpcErrorKind::CreatePort => "cannot create the port",
+            IpcErrorKind::Loan => "cannot loan a sample from shared memory",
+            IpcErrorKind::Send => "cannot send the sample",
+            IpcErrorKind::Notify => "cannot notify the topic's event",
+            IpcErrorKind::Receive => "cannot receive a sample",
+            IpcErrorKind::WaitSet => "WaitSet failure",
+        };
+        if self.topic.is_empty() {
+            write!(f, "{what}: {}", self.detail)
+        } else {
+            write!(f, "{}: {what}: {}", self.topic, self.detail)
+        }
+    }
+}
+
+impl std::error::Error for IpcError {}
+
+/// What [`Bus::open`] found and removed of processes that died without cleaning up.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct CleanupReport {
+    /// Dead nodes whose resources were removed.
+    pub removed: u64,
+    /// Dead nodes whose resources could not be removed (permissions, or another process
+    /// is removing them).
+    pub failed: u64,
+}
+
+/// One process's connection to the shared-memory bus.
+pub struct Bus {
+    node: Node<ipc::Service>,
+    cleanup: CleanupReport,
+    domain: Option<String>,
+}
+
+impl fmt::Debug for Bus {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Bus")
+            .field("node", self.node.name())
+            .field("cleanup", &self.cleanup)
+            .finish()
+    }
+}
+
+impl Bus {
+    /// Creates the process's node named `process` (shown by `iox2 node list` and
+    /// `agv status`), removes the resources of dead nodes, and installs SIGINT/SIGTERM
+    /// handling so that [`shutdown_requested`] and [`Selector::wait`] see a stop request.
+    ///
+    /// The domain comes from [`DOMAIN_ENV`] (unset: the default domain).
+    pub fn open(process: &str) -> Result<Self, IpcError> {
+        let domain = std::env::var(DOMAIN_ENV).ok().filter(|d| !d.is_empty());
+        Self::open_in(process, domain.as_deref())
+    }
+
+    /// As [`Bus::open`], in the given domain (`None`: the default domain).
+    pub fn open_in(process: &str, domain: Option<&str>) -> Result<Self, IpcError> {
+        let mut config = Config::default();
+        // Dead nodes are removed below, explicitly, so that what was removed is reported.
+        config.global.node.cleanup_dead_nodes_on_creation = false;
+        if let Some(d) = domain {
+            check_domain(d)?;
+            config.global.prefix = FileName::new(domain_prefix(Some(d)).as_bytes())
+                .map_err(|e| IpcError::new(IpcErrorKind::Node, "", e))?;
+        }
+        // iceoryx2 warns at info level about a missing config file; the process's own
+        // tracing subscriber decides what reaches the log.
+        set_log_level(LogLevel::Warn);
+        let name = NodeName::new(process).map_err(|e| IpcError::new(IpcErrorKind::Node, "", e))?;
+        let node = NodeBuilder::new()
+            .name(&name)
+            .config(&config)
+            .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
+            .create::<ipc::Service>()
+            .map_err(|e| IpcError::new(IpcErrorKind::Node, "", e))?;
+        let state = node.try_cleanup_dead_nodes();
+        let cleanup = CleanupReport {
+            removed: state.cleanups,
+            failed: state.failed_cleanups,
+        };
+        if cleanup.removed > 0 || cleanup.failed > 0 {
+            tracing::warn!(
+                removed = cleanup.removed,
+                failed = cleanup.failed,
+                "removed shared-memory resources of dead processes"
+            );
+        }
+        // Installs iceoryx2's signal handler now rather than at the first wait.
+        let _ = shutdown_requested();
+        Ok(Self {
+            node,
+            cleanup,
+            domain: domain.map(str::to_string),
+        })
+    }
+
+    /// The domain this bus lives in (`None`: the default domain).
+    pub fn domain(&self) -> Option<&str> {
+        self.domain.as_deref()
+    }
+
+    /// What start-up cleaned up.
+    pub fn cleanup_report(&self) -> CleanupReport {
+        self.cleanup
+    }
+
+    /// The node's name.
+    pub fn name(&self) -> &str {
+        self.node.name().as_str()
+    }
+
+    fn service_name<T: Topic>() -> Result<ServiceName, IpcError> {
+        ServiceName::new(T::SERVICE)
+            .map_err(|e| IpcError::new(IpcErrorKind::ServiceName, T::SERVICE, e))
+    }
+
+    fn pubsub<T: Topic>(
+        &self,
+    ) -> Result<PubSubFactory<ipc::Service, T, ()>, IpcError> {
+        self.node
+            .service_builder(&Self::service_name::<T>()?)
+            .publish_subscribe::<T>()
+            .history_size(T::HISTORY)
+            .subscriber_max_buffer_size(T::BUFFER.max(T::HISTORY).max(1))
+            .enable_safe_overflow(true)
+            .max_publishers(MAX_PUBLISHERS)
+            .max_subscribers(MAX_SUBSCRIBERS)
+            .max_nodes(MAX_NODES)
+            .open_or_create()
+            .map_err(|e| IpcError::new(IpcErrorKind::OpenService, T::SERVICE, e))
+    }
+
+    fn event<T: Topic>(
+        &self,
+    ) -> Result<EventFactory<ipc::Service>, IpcError> {
+        self.node
+            .service_builder(&Self::service_name::<T>()?)
+            .event()
+            .max_notifiers(MAX_PUBLISHERS)
+            .max_listeners(MAX_SUBSCRIBERS)
+            .max_nodes(MAX_NODES)
+            .open_or_create()
+            .map_err(|e| IpcError::new(IpcErrorKind::OpenEvent, T::SERVICE, e))
+    }
+
+    /// Opens `T`'s topic for publishing.
+    pub fn publisher<T: Topic>(&self) -> Result<Publisher<T>, IpcError> {
+        let publisher = self
+            .pubsub::<T>()?
+            .publisher_builder()
+            .create()
+            .map_err(|e| IpcError::new(IpcErrorKind::CreatePort, T::SERVICE, e))?;
+        let notifier = self
+            .event::<T>()?
+            .notifier_builder()
+            .create()
+            .map_err(|e| IpcError::new(IpcErrorKind::CreatePort, T::SERVICE, e))?;
+        Ok(Publisher {
+            publisher,
+            notifier,
+            seq: core::cell::Cell::new(0),
+        })
+    }
+
+    /// Opens `T`'s topic for receiving.
+    pub fn subscriber<T: Topic>(&self) -> Result<Subscriber<T>, IpcError> {
+        let subscriber = self
+            .pubsub::<T>()?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| IpcError::new(IpcErrorKind::CreatePort, T::SERVICE, e))?;
+        let listener = self
+            .event::<T>()?
+            .listener_builder()
+            .create()
+            .map_err(|e| IpcError::new(IpcErrorKind::CreatePort, T::SERVICE, e))?;
+        Ok(Subscriber {
+            subscriber,
+            listener,
+            last: core::cell::Cell::new(None),
+            lost: core::cell::Cell::new(0),
+        })
+    }
+}
+
+/// Publishes `T` and notifies its event.
+pub struct Publisher<T: Topic> {
+    publisher: RawPublisher<ipc::Service, T, ()>,
+    notifier: Notifier<ipc::Service>,
+    seq: core::cell::Cell<u64>,
+}
+
+impl<T: Topic> fmt::Debug for Publisher<T> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Publisher")
+            .field("topic", &T::SERVICE)
+            .field("seq", &self.seq.get())
+            .finish()
+    }
+}
+
+impl<T: Topic> Publisher<T> {
+    /// Copies `sample` into shared memory, stamps its header, sends it and notifies the
+    /// topic's event. Returns the number of subscribers it reached (0 is not an error: with
+    /// no subscriber connected, or history 0, the sample is simply not seen by anyone).
+    ///
+    /// The header's `seq` is this publisher's count and `stamp_ns` the time of the call;
+    /// `origin_ns` is kept as the caller set it, or set to `stamp_ns` if it is 0.
+    pub fn publish(&self, sample: &T) -> Result<usize, IpcError> {
+        self.publish_with(|slot| *slot = *sample)
+    }
+
+    /// Loans a default sample in shared memory, lets `fill` write it in place, then stamps,
+    /// sends and notifies as [`Publisher::publish`] does. For large samples (scans, paths,
+    /// maps) this avoids building the sample on the stack first.
+    pub fn publish_with(&self, fill: impl FnOnce(&mut T)) -> Result<usize, IpcError> {
+        let mut sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| IpcError::new(IpcErrorKind::Loan, T::SERVICE, e))?;
+        let slot = sample.payload_mut().write(T::default());
+        fill(slot);
+        let seq = self.seq.get();
+        let now = monotonic_ns();
+        let header = slot.header_mut();
+        header.seq = seq;
+        header.stamp_ns = now;
+        if header.origin_ns == 0 {
+            header.origin_ns = now;
+        }
+        // SAFETY: the payload was initialised by `write` above; `fill` only had `&mut T`.
+        let sample = unsafe { sample.assume_init() };
+        let reached = sample
+            .send()
+            .map_err(|e| IpcError::new(IpcErrorKind::Send, T::SERVICE, e))?;
+        self.seq.set(seq.wrapping_add(1));
+        self.notifier
+            .notify()
+            .map_err(|e| IpcError::new(IpcErrorKind::Notify, T::SERVICE, e))?;
+        Ok(reached)
+    }
+
+    /// Sequence number the next sample will carry.
+    pub fn next_seq(&self) -> u64 {
+        self.seq.get()
+    }
+}
+
+/// A received sample, still in shared memory (zero-copy); dereferences to `T`.
+pub struct Received<T: Topic> {
+    sample: Sample<ipc::Service, T, ()>,
+}
+
+impl<T: Topic> Deref for Received<T> {
+    type Target = T;
+    fn deref(&self) -> &T {
+        self.sample.payload()
+    }
+}
+
+impl<T: Topic> fmt::Debug for Received<T> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_tuple("Received").field(self.sample.payload()).finish()
+    }
+}
+
+impl<T: Topic> Received<T> {
+    /// Address of the payload: inside the shared-memory segment, not a copy.
+    pub fn payload_address(&self) -> usize {
+        core::ptr::from_ref(self.sample.payload()) as usize
+    }
+}
+
+/// Receives `T` and listens to its event.
+pub struct Subscriber<T: Topic> {
+    subscriber: RawSubscriber<ipc::Service, T, ()>,
+    listener: Listener<ipc::Service>,
+    /// Publisher and sequence number of the last sample received.
+    last: core::cell::Cell<Option<(UniquePublisherId, u64)>>,
+    lost: core::cell::Cell<u64>,
+}
+
+impl<T: Topic> fmt::Debug for Subscriber<T> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Subscriber")
+            .field("topic", &T::SERVICE)
+            .finish()
+    }
+}
+
+impl<T: Topic> Subscriber<T> {
+    /// The next sample, if one is queued.
+    pub fn try_recv(&self) -> Result<Option<Received<T>>, IpcError> {
+        let sample = self
+            .subscriber
+            .receive()
+            .map_err(|e| IpcError::new(IpcErrorKind::Receive, T::SERVICE, e))?;
+        let Some(sample) = sample else {
+            return Ok(None);
+        };
+        let publisher = sample.header().publisher_id();
+        let seq = sample.payload().header().seq;
+        if let Some((last_pub, last_seq)) = self.last.get() {
+            // Gaps from the same publisher are samples the queue overwrote. A new
+            // publisher (a restarted process) starts its own count.
+            if last_pub == publisher && seq > last_seq.wrapping_add(1) {
+                self.lost.set(self.lost.get() + (seq - last_seq - 1));
+            }
+        }
+        self.last.set(Some((publisher, seq)));
+        Ok(Some(Received { sample }))
+    }
+
+    /// Samples lost so far: overwritten in the queue before this subscriber received them
+    /// (its reader was too slow for the topic's [`Topic::BUFFER`]).
+    pub fn lost(&self) -> u64 {
+        self.lost.get()
+    }
+
+    /// Receives every queued sample and returns the newest (older ones are dropped).
+    pub fn latest(&self) -> Result<Option<Received<T>>, IpcError> {
+        let mut last = None;
+        while let Some(s) = self.try_recv()? {
+            last = Some(s);
+        }
+        Ok(last)
+    }
+
+    /// Waits up to `timeout` for the topic's event, then returns the next sample if any.
+    /// For processes and tests that wait on a single topic; several topics go through a
+    /// [`Selector`].
+    pub fn recv_timeout(&self, timeout: Duration) -> Result<Option<Received<T>>, IpcError> {
+        if let Some(s) = self.try_recv()? {
+            return Ok(Some(s));
+        }
+        self.listener
+            .timed_wait(|_| {}, timeout)
+            .map_err(|e| IpcError::new(IpcErrorKind::Receive, T::SERVICE, e))?;
+        self.drain_events();
+        self.try_recv()
+    }
+
+    /// True if a sample is queued.
+    pub fn has_samples(&self) -> bool {
+        self.subscriber.has_samples().unwrap_or(false)
+    }
+
+    /// Consumes the topic's pending event notifications.
+    pub fn drain_events(&self) {
+        let _ = self.listener.try_wait(|_| {});
+    }
+}
+
+/// Anything a [`Selector`] can wait on: a subscriber of any topic.
+pub trait Waitable {
+    /// The event listener the WaitSet attaches to.
+    fn listener(&self) -> &Listener<ipc::Service>;
+    /// True if data is queued (used by the spinning strategy).
+    fn has_samples(&self) -> bool;
+    /// The service name, for logs.
+    fn topic(&self) -> &'static str;
+}
+
+impl<T: Topic> Waitable for Subscriber<T> {
+    fn listener(&self) -> &Listener<ipc::Service> {
+        &self.listener
+    }
+    fn has_samples(&self) -> bool {
+        Subscriber::has_samples(self)
+    }
+    fn topic(&self) -> &'static str {
+        T::SERVICE
+    }
+}
+
+/// How a [`Selector`] waits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum WaitStrategy {
+    /// Sleep in the WaitSet until an event or a deadline (cheap on CPU; a sleeping receiver
+    /// pays the CPU's wake-up time, about 50 us on a virtual machine).
+    #[default]
+    Block,
+    /// Busy-poll the attached subscribers for up to the given time, then sleep as `Block`
+    /// does. For the latency-critical hops of the control chain.
+    SpinThenBlock(Duration),
+}
+
+/// Index of a topic attached to a [`Selector`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct TopicId(usize);
+
+/// Why a [`Selector`] woke its callback.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wake {
+    /// The topic has data (its event was notified); receive until `try_recv` is empty.
+    Data(TopicId),
+    /// The topic's deadline passed without an event: its publisher is late or gone.
+    Missed(TopicId),
+}
+
+/// How a [`Selector::wait`] ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WaitOutcome {
+    /// The callback was called at least once.
+    Woke,
+    /// The timeout passed with nothing to report.
+    TimedOut,
+    /// SIGINT or SIGTERM was received: the process should stop.
+    Shutdown,
+}
+
+/// The iceoryx2 WaitSet a [`Selector`] attaches to. Create it first, in the same scope.
+pub struct WaitSet {
+    inner: iceoryx2::waitset::WaitSet<ipc::Service>,
+}
+
+impl fmt::Debug for WaitSet {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("WaitSet").field("attached", &self.inner.len()).finish()
+    }
+}
+
+impl WaitSet {
+    /// Creates a WaitSet that reports SIGINT/SIGTERM as [`WaitOutcome::Shutdown`].
+    pub fn new() -> Result<Self, IpcError> {
+        let inner = WaitSetBuilder::new()
+            .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
+            .create::<ipc::Service>()
+            .map_err(|e| IpcError::new(IpcErrorKind::WaitSet, "", e))?;
+        Ok(Self { inner })
+    }
+
+    /// A selector over this WaitSet; attach the topics to it.
+    pub fn selector<'w, 'a>(&'w self, strategy: WaitStrategy) -> Selector<'w, 'a> {
+        Selector {
+            waitset: self,
+            entries: Vec::new(),
+            strategy,
+        }
+    }
+}
+
+struct Entry<'w, 'a> {
+    guard: WaitSetGuard<'w, 'a, ipc::Service>,
+    source: &'a dyn Waitable,
+}
+
+/// Waits on several topics at once, each with an optional deadline.
+///
+/// ```no_run
+/// # use agv_ipc_types::{ipc::*, WheelOdometry, LaserScan};
+/// # use core::time::Duration;
+/// # fn main() -> Result<(), IpcError> {
+/// let bus = Bus::open("estimator")?;
+/// let odom = bus.subscriber::<WheelOdometry>()?;
+/// let scan = bus.subscriber::<LaserScan>()?;
+/// let ws = WaitSet::new()?;
+/// let mut sel = ws.selector(WaitStrategy::Block);
+/// let odom_id = sel.attach(&odom, Some(Duration::from_millis(30)))?;
+/// let scan_id = sel.attach(&scan, None)?;
+/// loop {
+///     let outcome = sel.wait(Duration::from_secs(1), |wake| match wake {
+///         Wake::Data(id) if id == odom_id => while let Ok(Some(s)) = odom.try_recv() { /* predict */ },
+///         Wake::Data(id) if id == scan_id => while let Ok(Some(s)) = scan.try_recv() { /* update */ },
+///         Wake::Missed(id) => eprintln!("{} is late", sel_topic(id)),
+///         _ => {}
+///     })?;
+///     if outcome == WaitOutcome::Shutdown { break; }
+/// }
+/// # fn sel_topic(_: TopicId) -> &'static str { "" }
+/// # Ok(()) }
+/// ```
+pub struct Selector<'w, 'a> {
+    waitset: &'w WaitSet,
+    entries: Vec<Entry<'w, 'a>>,
+    strategy: WaitStrategy,
+}
+
+impl fmt::Debug for Selector<'_, '_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let topics: Vec<_> = self.entries.iter().map(|e| e.source.topic()).collect();
+        f.debug_struct("Selector")
+            .field("topics", &topics)
+            .field("strategy", &self.strategy)
+            .finish()
+    }
+}
+
+impl<'w, 'a> Selector<'w, 'a> {
+    /// Attaches a subscriber. With `deadline`, [`Wake::Missed`] is reported whenever that
+    /// long passes without an event on the topic (the watchdog of its publisher).
+    pub fn attach(
+        &mut self,
+        source: &'a dyn Waitable,
+        deadline: Option<Duration>,
+    ) -> Result<TopicId, IpcError> {
+        let ws = &self.waitset.inner;
+        let guard = match deadline {
+            Some(d) => ws.attach_deadline(source.listener(), d),
+            None => ws.attach_notification(source.listener()),
+        }
+        .map_err(|e| IpcError::new(IpcErrorKind::WaitSet, source.topic(), e))?;
+        self.entries.push(Entry { guard, source });
+        Ok(TopicId(self.entries.len() - 1))
+    }
+
+    /// The service name of an attached topic.
+    pub fn topic(&self, id: TopicId) -> &'static str {
+        self.entries.get(id.0).map_or("", |e| e.source.topic())
+    }
+
+    /// Waits up to `timeout` for data or missed deadlines and calls `on` for each. The
+    /// topic's event is consumed before `on` runs; `on` should receive every queued sample.
+    pub fn wait(
+        &self,
+        timeout: Duration,
+        mut on: impl FnMut(Wake),
+    ) -> Result<WaitOutcome, IpcError> {
+        if shutdown_requested() {
+            return Ok(WaitOutcome::Shutdown);
+        }
+        let mut timeout = timeout;
+        if let WaitStrategy::SpinThenBlock(spin) = self.strategy {
+            let start = Instant::now();
+            let budget = spin.min(timeout);
+            let ready = loop {
+                if let Some(i) = self.entries.iter().position(|e| e.source.has_samples()) {
+                    break Some(i);
+                }
+                if start.elapsed() >= budget {
+                    break None;
+                }
+                core::hint::spin_loop();
+            };
+            timeout = timeout.saturating_sub(start.elapsed());
+            if let Some(i) = ready {
+                // The sample is there; its event follows within the publisher's next
+                // instructions. Let the WaitSet see it (resets the deadline) without sleeping.
+                let outcome = self.wait_once(Duration::ZERO, &mut on)?;
+                if outcome != WaitOutcome::TimedOut {
+                    return Ok(outcome);
+                }
+                on(Wake::Data(TopicId(i)));
+                return Ok(WaitOutcome::Woke);
+            }
+        }
+        self.wait_once(timeout, &mut on)
+    }
+
+    fn wait_once(
+        &self,
+        timeout: Duration,
+        on: &mut impl FnMut(Wake),
+    ) -> Result<WaitOutcome, IpcError> {
+        let mut woke = false;
+        let result = self.waitset.inner.wait_and_process_once_with_timeout(
+            |id| {
+                for (i, e) in self.entries.iter().enumerate() {
+                    if id.has_event_from(&e.guard) {
+                        e.source.listener().try_wait(|_| {}).ok();
+                        woke = true;
+                        on(Wake::Data(TopicId(i)));
+                        break;
+                    } else if id.has_missed_deadline(&e.guard) {
+                        woke = true;
+                        on(Wake::Missed(TopicId(i)));
+                        break;
+                    }
+                }
+                CallbackProgression::Continue
+            },
+            timeout,
+        );
+        match result {
+            Ok(WaitSetRunResult::TerminationRequest) => {
+                request_shutdown();
+                Ok(WaitOutcome::Shutdown)
+            }
+            Ok(WaitSetRunResult::Interrupt) => {
+                // A signal interrupted the wait; it is a stop request only if it was
+                // SIGINT/SIGTERM (iceoryx2 recorded which).
+                if shutdown_requested() {
+                    Ok(WaitOutcome::Shutdown)
+                } else if woke {
+                    Ok(WaitOutcome::Woke)
+                } else {
+                    Ok(WaitOutcome::TimedOut)
+                }
+            }
+            Ok(_) if woke => Ok(WaitOutcome::Woke),
+            Ok(_) => Ok(WaitOutcome::TimedOut),
+            Err(e) => Err(IpcError::new(IpcErrorKind::WaitSet, "", e)),
+        }
+    }
+}
