@@ -26,9 +26,9 @@ use core::time::Duration;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
+use iceoryx2::identifiers::UniquePublisherId;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
-use iceoryx2::identifiers::UniquePublisherId;
 use iceoryx2::port::publisher::Publisher as RawPublisher;
 use iceoryx2::port::subscriber::Subscriber as RawSubscriber;
 use iceoryx2::prelude::*;
@@ -277,9 +277,7 @@ impl Bus {
             .map_err(|e| IpcError::new(IpcErrorKind::ServiceName, T::SERVICE, e))
     }
 
-    fn pubsub<T: Topic>(
-        &self,
-    ) -> Result<PubSubFactory<ipc::Service, T, ()>, IpcError> {
+    fn pubsub<T: Topic>(&self) -> Result<PubSubFactory<ipc::Service, T, ()>, IpcError> {
         self.node
             .service_builder(&Self::service_name::<T>()?)
             .publish_subscribe::<T>()
@@ -293,9 +291,7 @@ impl Bus {
             .map_err(|e| IpcError::new(IpcErrorKind::OpenService, T::SERVICE, e))
     }
 
-    fn event<T: Topic>(
-        &self,
-    ) -> Result<EventFactory<ipc::Service>, IpcError> {
+    fn event<T: Topic>(&self) -> Result<EventFactory<ipc::Service>, IpcError> {
         self.node
             .service_builder(&Self::service_name::<T>()?)
             .event()
@@ -423,7 +419,9 @@ impl<T: Topic> Deref for Received<T> {
 
 impl<T: Topic> fmt::Debug for Received<T> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.debug_tuple("Received").field(self.sample.payload()).finish()
+        f.debug_tuple("Received")
+            .field(self.sample.payload())
+            .finish()
     }
 }
 
@@ -579,7 +577,9 @@ pub struct WaitSet {
 
 impl fmt::Debug for WaitSet {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.debug_struct("WaitSet").field("attached", &self.inner.len()).finish()
+        f.debug_struct("WaitSet")
+            .field("attached", &self.inner.len())
+            .finish()
     }
 }
 

@@ -9,7 +9,9 @@ use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use agv_ipc_types::ipc::{Bus, DOMAIN_ENV, WaitOutcome, WaitSet, WaitStrategy, Wake, domain_prefix};
+use agv_ipc_types::ipc::{
+    Bus, DOMAIN_ENV, WaitOutcome, WaitSet, WaitStrategy, Wake, domain_prefix,
+};
 use agv_ipc_types::{Goal, LASER_MAX_BEAMS, LaserScan};
 
 const ROLE_ENV: &str = "AGV_TEST_ROLE";
@@ -176,7 +178,9 @@ fn run_subscriber() -> i32 {
     let ack = bus.publisher::<Goal>().expect("ack publisher");
     let ws = WaitSet::new().expect("waitset");
     let mut sel = ws.selector(WaitStrategy::Block);
-    let id = sel.attach(&scans, Some(Duration::from_secs(5))).expect("attach");
+    let id = sel
+        .attach(&scans, Some(Duration::from_secs(5)))
+        .expect("attach");
     let maps = shm_mappings();
     println!("READY");
 
@@ -194,7 +198,8 @@ fn run_subscriber() -> i32 {
                         }
                         let ok = scan.count as usize == LASER_MAX_BEAMS
                             && scan.ranges[0] == beam(received, 0)
-                            && scan.ranges[LASER_MAX_BEAMS - 1] == beam(received, LASER_MAX_BEAMS - 1)
+                            && scan.ranges[LASER_MAX_BEAMS - 1]
+                                == beam(received, LASER_MAX_BEAMS - 1)
                             && scan.intensities[LASER_MAX_BEAMS - 1] == (received % 65_536) as u16;
                         if !ok {
                             bad_payload += 1;
@@ -282,7 +287,10 @@ fn ten_thousand_scans_arrive_in_order_zero_copy_woken_by_the_event() {
     let deadline = Instant::now() + WATCHDOG;
     for i in 0..SAMPLES {
         while i - acked >= window {
-            assert!(Instant::now() < deadline, "subscriber stopped acknowledging at {acked}");
+            assert!(
+                Instant::now() < deadline,
+                "subscriber stopped acknowledging at {acked}"
+            );
             if let Some(a) = acks.recv_timeout(Duration::from_millis(100)).expect("ack") {
                 acked = acked.max(a.goal_id);
             }
@@ -315,8 +323,15 @@ fn a_killed_publisher_is_replaced_without_manual_cleanup() {
         let deadline = Instant::now() + WATCHDOG;
         let mut seqs = Vec::new();
         while seqs.len() < n as usize {
-            assert!(Instant::now() < deadline, "only {} scans within {WATCHDOG:?}", seqs.len());
-            if let Some(s) = scans.recv_timeout(Duration::from_millis(100)).expect("receive") {
+            assert!(
+                Instant::now() < deadline,
+                "only {} scans within {WATCHDOG:?}",
+                seqs.len()
+            );
+            if let Some(s) = scans
+                .recv_timeout(Duration::from_millis(100))
+                .expect("receive")
+            {
                 seqs.push(s.header.seq);
             }
         }
@@ -339,13 +354,19 @@ fn a_killed_publisher_is_replaced_without_manual_cleanup() {
     let seqs = receive(200);
     let restart = seqs.windows(2).position(|w| w[1] < w[0]);
     let tail = &seqs[restart.map_or(0, |p| p + 1)..];
-    assert!(tail.len() >= 50, "too few scans from the new publisher: {seqs:?}");
+    assert!(
+        tail.len() >= 50,
+        "too few scans from the new publisher: {seqs:?}"
+    );
     assert!(tail.windows(2).all(|w| w[1] > w[0]), "{tail:?}");
 
     second.sigterm();
     let stopped = second.expect_line("STOPPED");
     let status = second.wait();
-    assert!(status.success(), "publisher did not stop cleanly on SIGTERM: {status} {stopped}");
+    assert!(
+        status.success(),
+        "publisher did not stop cleanly on SIGTERM: {status} {stopped}"
+    );
     drop((scans, bus));
     assert_domain_clean(&domain);
 }

@@ -1,0 +1,106 @@
+//! The `agv` binary as a user runs it.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn agv(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_agv"))
+        .args(args)
+        .output()
+        .expect("run agv")
+}
+
+fn shipped_config() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/config/vehicle.toml")
+}
+
+fn write_tmp(name: &str, text: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("agv-cli-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join(name);
+    std::fs::write(&path, text).expect("write temp file");
+    path
+}
+
+#[test]
+fn shipped_configuration_checks_ok() {
+    let path = shipped_config();
+    let out = agv(&["config", "check", path.to_str().unwrap()]);
+    assert!(out.status.success(), "{out:?}");
+    assert!(String::from_utf8_lossy(&out.stdout).starts_with("ok: "));
+}
+
+#[test]
+fn print_shows_the_effective_configuration() {
+    let path = write_tmp("minimal.toml", "schema_version = 1\n");
+    let out = agv(&["config", "check", "--print", path.to_str().unwrap()]);
+    assert!(out.status.success(), "{out:?}");
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert_eq!(json["vehicle"]["wheel_radius_m"], 0.09);
+    assert_eq!(json["controller"]["k2"], 6.0);
+}
+
+/// Each bad file gives exit code 2 and exactly one stderr line naming the file and key.
+#[test]
+fn bad_configurations_give_one_line_naming_file_and_key_and_exit_2() {
+    let cases = [
+        (
+            "unknown.toml",
+            "schema_version = 1\n[vehicle]\nwheel_radus_m = 0.1\n",
+            ":3: vehicle.wheel_radus_m: unknown field",
+        ),
+        (
+            "type.toml",
+            "schema_version = 1\n[controller]\nk1 = \"fast\"\n",
+            ":3: controller.k1: invalid type",
+        ),
+        (
+            "range.toml",
+            "schema_version = 1\n[estimator]\nsigma_rho_rho = -0.002\n",
+            ":3: estimator.sigma_rho_rho: must be > 0 (got -0.002)",
+        ),
+        (
+            "iface.toml",
+            "schema_version = 1\n[devices.can]\ninterface = \"\"\n",
+            ":3: devices.can.interface: must be",
+        ),
+        ("version.toml", "[vehicle]\n", "schema_version"),
+    ];
+    for (name, text, expected) in cases {
+        let path = write_tmp(name, text);
+        let out = agv(&["config", "check", path.to_str().unwrap()]);
+        assert_eq!(out.status.code(), Some(2), "{name}: {out:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(err.lines().count(), 1, "{name}: {err}");
+        assert!(err.contains(path.to_str().unwrap()), "{name}: {err}");
+        assert!(err.contains(expected), "{name}: {err}");
+    }
+}
+
+#[test]
+fn a_missing_file_is_named() {
+    let out = agv(&["config", "check", "/nonexistent/vehicle.toml"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("/nonexistent/vehicle.toml: cannot read"),
+        "{err}"
+    );
+}
+
+#[test]
+fn every_subcommand_has_help() {
+    for args in [
+        &["--help"][..],
+        &["config", "--help"],
+        &["config", "check", "--help"],
+        &["demo", "--help"],
+    ] {
+        let out = agv(args);
+        assert!(out.status.success(), "{args:?}: {out:?}");
+        assert!(
+            String::from_utf8_lossy(&out.stdout).contains("Usage:"),
+            "{args:?}"
+        );
+    }
+}
