@@ -674,6 +674,11 @@ impl<'w, 'a> Selector<'w, 'a> {
 
     /// Waits up to `timeout` for data or missed deadlines and calls `on` for each. The
     /// topic's event is consumed before `on` runs; `on` should receive every queued sample.
+    ///
+    /// SIGINT/SIGTERM end the wait with [`WaitOutcome::Shutdown`] at once when the signal
+    /// lands on the waiting thread. In a process with several threads the kernel may deliver
+    /// it to another thread; the stop is then seen when this wait's timeout ends, so loops
+    /// that must stop promptly keep their timeout short (1 s or less).
     pub fn wait(
         &self,
         timeout: Duration,

@@ -1,0 +1,180 @@
+//! The Selector: several topics in one WaitSet, per-topic deadlines, stop requests.
+
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use agv_ipc_types::ipc::{Bus, DOMAIN_ENV, WaitOutcome, WaitSet, WaitStrategy, Wake};
+use agv_ipc_types::{GroundTruth, PoseEstimate, WheelOdometry};
+
+const ROLE_ENV: &str = "AGV_TEST_ROLE";
+
+fn domain(tag: &str) -> String {
+    format!("s{tag}{}", std::process::id())
+}
+
+fn remove_domain_counter(domain: &str) {
+    let prefix = agv_ipc_types::ipc::domain_prefix(Some(domain));
+    if let Ok(dir) = std::fs::read_dir("/dev/shm") {
+        for e in dir.filter_map(Result::ok) {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.starts_with(&prefix) && name.ends_with(".global_mgmt") {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+}
+
+fn routes_data_and_deadlines(strategy: WaitStrategy, tag: &str) {
+    let d = domain(tag);
+    let bus = Bus::open_in("selector-test", Some(&d)).unwrap();
+    let odom_pub = bus.publisher::<WheelOdometry>().unwrap();
+    let pose_pub = bus.publisher::<PoseEstimate>().unwrap();
+    let odom = bus.subscriber::<WheelOdometry>().unwrap();
+    let pose = bus.subscriber::<PoseEstimate>().unwrap();
+    let truth = bus.subscriber::<GroundTruth>().unwrap();
+
+    let ws = WaitSet::new().unwrap();
+    let mut sel = ws.selector(strategy);
+    let odom_id = sel.attach(&odom, Some(Duration::from_secs(30))).unwrap();
+    let pose_id = sel.attach(&pose, None).unwrap();
+    // Nobody publishes ground truth here: its deadline must fire.
+    let truth_id = sel.attach(&truth, Some(Duration::from_millis(50))).unwrap();
+    assert_eq!(sel.topic(truth_id), "agv/v1/ground_truth");
+
+    odom_pub
+        .publish(&WheelOdometry {
+            sync_counter: 7,
+            ..Default::default()
+        })
+        .unwrap();
+    pose_pub.publish(&PoseEstimate::default()).unwrap();
+
+    let (mut odoms, mut poses, mut missed_truth, mut other) = (Vec::new(), 0, 0, 0);
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while (odoms.is_empty() || poses == 0 || missed_truth == 0) && Instant::now() < deadline {
+        let outcome = sel
+            .wait(Duration::from_secs(1), |wake| match wake {
+                Wake::Data(id) if id == odom_id => {
+                    while let Some(s) = odom.try_recv().unwrap() {
+                        odoms.push(s.sync_counter);
+                    }
+                }
+                Wake::Data(id) if id == pose_id => {
+                    while pose.try_recv().unwrap().is_some() {
+                        poses += 1;
+                    }
+                }
+                Wake::Missed(id) if id == truth_id => missed_truth += 1,
+                _ => other += 1,
+            })
+            .unwrap();
+        assert_ne!(outcome, WaitOutcome::Shutdown);
+    }
+    assert_eq!(odoms, vec![7]);
+    assert_eq!(poses, 1);
+    assert!(missed_truth >= 1);
+    assert_eq!(
+        other, 0,
+        "no data on ground truth, no missed odometry deadline"
+    );
+    // Nothing queued and no deadline due soon: a short wait times out.
+    let outcome = sel.wait(Duration::from_millis(10), |_| {}).unwrap();
+    assert!(matches!(outcome, WaitOutcome::TimedOut | WaitOutcome::Woke));
+    drop(sel);
+    drop((odom, pose, truth, odom_pub, pose_pub, bus));
+    remove_domain_counter(&d);
+}
+
+#[test]
+fn blocking_selector_routes_data_and_reports_missed_deadlines() {
+    routes_data_and_deadlines(WaitStrategy::Block, "block");
+}
+
+#[test]
+fn spinning_selector_routes_data_and_reports_missed_deadlines() {
+    routes_data_and_deadlines(
+        WaitStrategy::SpinThenBlock(Duration::from_micros(200)),
+        "spin",
+    );
+}
+
+/// Child role: waits in a Selector until SIGTERM, then reports how the wait ended.
+#[test]
+fn child_entry() {
+    if std::env::var(ROLE_ENV).as_deref() != Ok("waiter") {
+        return;
+    }
+    let bus = Bus::open("selector-waiter").unwrap();
+    let odom = bus.subscriber::<WheelOdometry>().unwrap();
+    let ws = WaitSet::new().unwrap();
+    let mut sel = ws.selector(WaitStrategy::Block);
+    sel.attach(&odom, None).unwrap();
+    println!("READY");
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_secs(60) {
+        // libtest runs this in a thread of its own, so SIGTERM may land on the main thread
+        // and not interrupt this wait: the stop is then seen when the wait times out.
+        if sel.wait(Duration::from_millis(500), |_| {}).unwrap() == WaitOutcome::Shutdown {
+            println!("SHUTDOWN");
+            std::process::exit(0);
+        }
+    }
+    println!("WATCHDOG");
+    std::process::exit(1);
+}
+
+#[test]
+fn sigterm_ends_a_blocking_wait_with_shutdown() {
+    use std::io::{BufRead, BufReader};
+    let d = domain("term");
+    let mut child = Command::new(std::env::current_exe().unwrap())
+        .args(["--exact", "child_entry", "--nocapture"])
+        .env(ROLE_ENV, "waiter")
+        .env(DOMAIN_ENV, &d)
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    let stdout = child.stdout.take().unwrap();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+            let _ = tx.send(line);
+        }
+    });
+    let wait_for = |marker: &str| {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while Instant::now() < deadline {
+            if let Ok(line) = rx.recv_timeout(Duration::from_millis(100))
+                && line.contains(marker)
+            {
+                return true;
+            }
+        }
+        false
+    };
+    let ready = wait_for("READY");
+    if !ready {
+        let _ = child.kill();
+    }
+    assert!(ready, "waiter did not start");
+    // Give it time to block in the WaitSet, then ask it to stop.
+    std::thread::sleep(Duration::from_millis(200));
+    let pid = child.id().to_string();
+    assert!(
+        Command::new("kill")
+            .args(["-TERM", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let stopped = wait_for("SHUTDOWN");
+    let status = if stopped {
+        child.wait().unwrap()
+    } else {
+        let _ = child.kill();
+        child.wait().unwrap()
+    };
+    assert!(stopped, "SIGTERM did not end the wait");
+    assert!(status.success(), "{status}");
+    remove_domain_counter(&d);
+}
