@@ -272,14 +272,20 @@ impl Bus {
         self.node.name().as_str()
     }
 
-    fn service_name<T: Topic>() -> Result<ServiceName, IpcError> {
-        ServiceName::new(T::SERVICE)
-            .map_err(|e| IpcError::new(IpcErrorKind::ServiceName, T::SERVICE, e))
+    fn service_name<T: Topic>(instance: Option<&str>) -> Result<ServiceName, IpcError> {
+        let name = match instance {
+            None => ServiceName::new(T::SERVICE),
+            Some(i) => ServiceName::new(&format!("{}/{i}", T::SERVICE)),
+        };
+        name.map_err(|e| IpcError::new(IpcErrorKind::ServiceName, T::SERVICE, e))
     }
 
-    fn pubsub<T: Topic>(&self) -> Result<PubSubFactory<ipc::Service, T, ()>, IpcError> {
+    fn pubsub<T: Topic>(
+        &self,
+        instance: Option<&str>,
+    ) -> Result<PubSubFactory<ipc::Service, T, ()>, IpcError> {
         self.node
-            .service_builder(&Self::service_name::<T>()?)
+            .service_builder(&Self::service_name::<T>(instance)?)
             .publish_subscribe::<T>()
             .history_size(T::HISTORY)
             .subscriber_max_buffer_size(T::BUFFER.max(T::HISTORY).max(1))
@@ -291,9 +297,12 @@ impl Bus {
             .map_err(|e| IpcError::new(IpcErrorKind::OpenService, T::SERVICE, e))
     }
 
-    fn event<T: Topic>(&self) -> Result<EventFactory<ipc::Service>, IpcError> {
+    fn event<T: Topic>(
+        &self,
+        instance: Option<&str>,
+    ) -> Result<EventFactory<ipc::Service>, IpcError> {
         self.node
-            .service_builder(&Self::service_name::<T>()?)
+            .service_builder(&Self::service_name::<T>(instance)?)
             .event()
             .max_notifiers(MAX_PUBLISHERS)
             .max_listeners(MAX_SUBSCRIBERS)
@@ -304,13 +313,23 @@ impl Bus {
 
     /// Opens `T`'s topic for publishing.
     pub fn publisher<T: Topic>(&self) -> Result<Publisher<T>, IpcError> {
+        self.publisher_impl(None)
+    }
+
+    /// Opens instance `instance` of `T`'s topic (`<service>/<instance>`) for publishing,
+    /// for topics that exist once per named thing (a virtual CAN bus).
+    pub fn publisher_at<T: Topic>(&self, instance: &str) -> Result<Publisher<T>, IpcError> {
+        self.publisher_impl(Some(instance))
+    }
+
+    fn publisher_impl<T: Topic>(&self, instance: Option<&str>) -> Result<Publisher<T>, IpcError> {
         let publisher = self
-            .pubsub::<T>()?
+            .pubsub::<T>(instance)?
             .publisher_builder()
             .create()
             .map_err(|e| IpcError::new(IpcErrorKind::CreatePort, T::SERVICE, e))?;
         let notifier = self
-            .event::<T>()?
+            .event::<T>(instance)?
             .notifier_builder()
             .create()
             .map_err(|e| IpcError::new(IpcErrorKind::CreatePort, T::SERVICE, e))?;
@@ -323,13 +342,22 @@ impl Bus {
 
     /// Opens `T`'s topic for receiving.
     pub fn subscriber<T: Topic>(&self) -> Result<Subscriber<T>, IpcError> {
+        self.subscriber_impl(None)
+    }
+
+    /// Opens instance `instance` of `T`'s topic for receiving (see [`Bus::publisher_at`]).
+    pub fn subscriber_at<T: Topic>(&self, instance: &str) -> Result<Subscriber<T>, IpcError> {
+        self.subscriber_impl(Some(instance))
+    }
+
+    fn subscriber_impl<T: Topic>(&self, instance: Option<&str>) -> Result<Subscriber<T>, IpcError> {
         let subscriber = self
-            .pubsub::<T>()?
+            .pubsub::<T>(instance)?
             .subscriber_builder()
             .create()
             .map_err(|e| IpcError::new(IpcErrorKind::CreatePort, T::SERVICE, e))?;
         let listener = self
-            .event::<T>()?
+            .event::<T>(instance)?
             .listener_builder()
             .create()
             .map_err(|e| IpcError::new(IpcErrorKind::CreatePort, T::SERVICE, e))?;

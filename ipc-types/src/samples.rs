@@ -752,6 +752,32 @@ assert_layout!(GroundTruth, size = 96, align = 8, {
     collision: 88
 });
 
+/// One frame on the user-space virtual CAN bus (for machines whose kernel has no CAN).
+///
+/// Every endpoint publishes the frames it sends and receives everyone else's; `sender`
+/// lets an endpoint skip its own, as a SocketCAN socket does.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("agv::v1::CanBusFrame")]
+#[repr(C)]
+pub struct CanBusFrame {
+    /// Common header.
+    pub header: Header,
+    /// Identity of the sending endpoint.
+    pub sender: u64,
+    /// SocketCAN id word: id plus the EFF (0x80000000), RTR (0x40000000) and ERR
+    /// (0x20000000) flags.
+    pub id_word: u32,
+    /// Data length code, 0..=8.
+    pub len: u8,
+    /// Explicit padding, always zero.
+    pub _reserved: [u8; 3],
+    /// Data bytes; those past `len` are zero.
+    pub data: [u8; 8],
+}
+assert_layout!(CanBusFrame, size = 48, align = 8, {
+    header: 0, sender: 24, id_word: 32, len: 36, data: 40
+});
+
 #[cfg(test)]
 mod test {
     use super::*;

@@ -104,6 +104,11 @@ fn child_entry() {
     if std::env::var(ROLE_ENV).as_deref() != Ok("waiter") {
         return;
     }
+    // Exit only after `waiter` returned and dropped its ports: `exit` skips destructors.
+    std::process::exit(waiter());
+}
+
+fn waiter() -> i32 {
     let bus = Bus::open("selector-waiter").unwrap();
     let odom = bus.subscriber::<WheelOdometry>().unwrap();
     let ws = WaitSet::new().unwrap();
@@ -116,11 +121,11 @@ fn child_entry() {
         // and not interrupt this wait: the stop is then seen when the wait times out.
         if sel.wait(Duration::from_millis(500), |_| {}).unwrap() == WaitOutcome::Shutdown {
             println!("SHUTDOWN");
-            std::process::exit(0);
+            return 0;
         }
     }
     println!("WATCHDOG");
-    std::process::exit(1);
+    1
 }
 
 #[test]
@@ -176,5 +181,16 @@ fn sigterm_ends_a_blocking_wait_with_shutdown() {
     };
     assert!(stopped, "SIGTERM did not end the wait");
     assert!(status.success(), "{status}");
+    let prefix = agv_ipc_types::ipc::domain_prefix(Some(&d));
+    let left: Vec<String> = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .filter_map(Result::ok)
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with(&prefix) && !n.ends_with(".global_mgmt"))
+        .collect();
+    assert!(
+        left.is_empty(),
+        "the stopped process left shared memory: {left:?}"
+    );
     remove_domain_counter(&d);
 }

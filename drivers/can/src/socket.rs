@@ -1,0 +1,119 @@
+//! SocketCAN transport (`can0` on the vehicle, `vcan0` in the HIL tests).
+
+use core::time::Duration;
+use std::io::ErrorKind;
+
+use socketcan::{
+    CanFrame as SockFrame, CanSocket, EmbeddedFrame, ExtendedId, Frame, Socket, SocketOptions,
+    StandardId,
+};
+
+use crate::frame::{CanFrame, Kind};
+use crate::{CanError, CanErrorKind, CanEvent, CanTransport, TransportStats};
+
+/// A raw SocketCAN socket bound to one interface, receiving every frame and every error
+/// frame.
+pub struct SocketCan {
+    socket: CanSocket,
+    interface: String,
+    stats: TransportStats,
+}
+
+impl core::fmt::Debug for SocketCan {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("SocketCan")
+            .field("interface", &self.interface)
+            .field("stats", &self.stats)
+            .finish()
+    }
+}
+
+impl SocketCan {
+    /// Opens `interface` (it must exist and be up) with all error frames enabled.
+    pub fn open(interface: &str) -> Result<Self, CanError> {
+        let socket = CanSocket::open(interface).map_err(|e| {
+            let hint = if e.raw_os_error() == Some(97) {
+                " (the kernel has no SocketCAN: see tests/hil or use user:NAME)"
+            } else if e.kind() == ErrorKind::NotFound || e.raw_os_error() == Some(19) {
+                " (no such interface: is it created and up? `ip link show`)"
+            } else {
+                ""
+            };
+            CanError::new(CanErrorKind::Open, interface, format!("{e}{hint}"))
+        })?;
+        socket
+            .set_error_filter_accept_all()
+            .map_err(|e| CanError::new(CanErrorKind::Open, interface, e))?;
+        Ok(Self {
+            socket,
+            interface: interface.to_string(),
+            stats: TransportStats::default(),
+        })
+    }
+
+    fn to_socket_frame(&self, frame: &CanFrame) -> Result<SockFrame, CanError> {
+        let unsupported = || {
+            CanError::new(
+                CanErrorKind::Unsupported,
+                &self.interface,
+                format!("{frame} cannot be sent"),
+            )
+        };
+        let id: socketcan::Id = if frame.is_extended() {
+            ExtendedId::new(frame.id()).ok_or_else(unsupported)?.into()
+        } else {
+            let id = u16::try_from(frame.id()).map_err(|_| unsupported())?;
+            StandardId::new(id).ok_or_else(unsupported)?.into()
+        };
+        match frame.kind() {
+            Kind::Data => SockFrame::new(id, frame.data()).ok_or_else(unsupported),
+            Kind::Remote => SockFrame::new_remote(id, frame.len()).ok_or_else(unsupported),
+            Kind::Error => Err(unsupported()),
+        }
+    }
+}
+
+impl CanTransport for SocketCan {
+    fn send(&mut self, frame: &CanFrame) -> Result<(), CanError> {
+        let f = self.to_socket_frame(frame)?;
+        self.socket
+            .write_frame(&f)
+            .map_err(|e| CanError::new(CanErrorKind::Send, &self.interface, e))?;
+        self.stats.tx_frames += 1;
+        Ok(())
+    }
+
+    fn recv(&mut self, timeout: Duration) -> Result<Option<CanEvent>, CanError> {
+        // A zero timeout would block forever in poll(2) semantics of some kernels' sockets;
+        // poll for at least a microsecond.
+        let timeout = timeout.max(Duration::from_micros(1));
+        let f = match self.socket.read_frame_timeout(timeout) {
+            Ok(f) => f,
+            Err(e) if matches!(e.kind(), ErrorKind::TimedOut | ErrorKind::WouldBlock) => {
+                return Ok(None);
+            }
+            Err(e) if e.kind() == ErrorKind::Interrupted => return Ok(None),
+            Err(e) => return Err(CanError::new(CanErrorKind::Receive, &self.interface, e)),
+        };
+        let frame = CanFrame::from_raw(f.id_word(), f.data())
+            .map_err(|e| CanError::new(CanErrorKind::Receive, &self.interface, e))?;
+        Ok(Some(match frame.bus_error() {
+            Some(err) => {
+                self.stats.rx_errors += 1;
+                CanEvent::Error(err)
+            }
+            None => {
+                self.stats.rx_frames += 1;
+                CanEvent::Frame(frame)
+            }
+        }))
+    }
+
+    fn interface(&self) -> &str {
+        &self.interface
+    }
+
+    fn stats(&self) -> TransportStats {
+        self.stats
+    }
+}

@@ -1,0 +1,104 @@
+//! The transports, as the CAN driver and the simulated drives use them.
+
+use std::time::Duration;
+
+use agv_can::{CanErrorKind, CanEvent, CanFrame, CanTransport, SocketCan, UserBus, frame_err};
+
+fn domain(tag: &str) -> String {
+    format!("c{tag}{}", std::process::id())
+}
+
+/// Removes the test domain's iceoryx2 node counter (the only file a clean stop leaves).
+fn remove_domain_counter(domain: &str) {
+    let prefix = agv_ipc_types::ipc::domain_prefix(Some(domain));
+    for e in std::fs::read_dir("/dev/shm")
+        .into_iter()
+        .flatten()
+        .flatten()
+    {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name.starts_with(&prefix) && name.ends_with(".global_mgmt") {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+}
+
+fn recv_frame(t: &mut dyn CanTransport) -> CanEvent {
+    t.recv(Duration::from_secs(10))
+        .expect("receive")
+        .expect("a frame within the watchdog")
+}
+
+#[test]
+fn user_bus_delivers_to_others_in_order_and_not_to_the_sender() {
+    let d = domain("order");
+    let mut a = UserBus::open_in("test", Some(&d)).unwrap();
+    let mut b = UserBus::open_in("test", Some(&d)).unwrap();
+    let mut c = UserBus::open_in("test", Some(&d)).unwrap();
+    assert_eq!(a.interface(), "user:test");
+    for i in 0..200u16 {
+        a.send(&CanFrame::new(0x180 + (i % 8), &i.to_le_bytes()).unwrap())
+            .unwrap();
+        // Keep within the receivers' queue: this test is about order, not overflow.
+        if i % 100 == 99 {
+            for r in [&mut b, &mut c] {
+                for j in (i - 99)..=i {
+                    match recv_frame(r) {
+                        CanEvent::Frame(f) => {
+                            assert_eq!(f.id(), u32::from(0x180 + (j % 8)));
+                            assert_eq!(f.data(), &j.to_le_bytes());
+                        }
+                        other => panic!("unexpected {other:?}"),
+                    }
+                }
+            }
+        }
+    }
+    assert_eq!(
+        a.recv(Duration::ZERO).unwrap(),
+        None,
+        "the sender hears nothing of its own"
+    );
+    b.send(&CanFrame::new(0x701, &[0x05]).unwrap()).unwrap();
+    match recv_frame(&mut a) {
+        CanEvent::Frame(f) => assert_eq!(f.to_string(), "701#05"),
+        other => panic!("unexpected {other:?}"),
+    }
+    assert_eq!(a.stats().tx_frames, 200);
+    assert_eq!(b.stats().rx_frames, 200);
+    assert_eq!(b.stats().rx_lost, 0);
+    drop((a, b, c));
+    remove_domain_counter(&d);
+}
+
+#[test]
+fn user_bus_carries_error_frames_as_bus_errors() {
+    let d = domain("err");
+    let mut injector = UserBus::open_in("test", Some(&d)).unwrap();
+    let mut driver = UserBus::open_in("test", Some(&d)).unwrap();
+    let bus_off = CanFrame::new_error(frame_err::BUSOFF, &[0; 8]).unwrap();
+    injector.send(&bus_off).unwrap();
+    match recv_frame(&mut driver) {
+        CanEvent::Error(e) => assert!(e.bus_off, "{e}"),
+        other => panic!("unexpected {other:?}"),
+    }
+    assert_eq!(driver.stats().rx_errors, 1);
+    drop((injector, driver));
+    remove_domain_counter(&d);
+}
+
+#[test]
+fn a_missing_socketcan_interface_is_named_in_the_error() {
+    let err = SocketCan::open("nocan7").unwrap_err();
+    assert_eq!(err.kind(), CanErrorKind::Open);
+    let text = err.to_string();
+    assert!(text.starts_with("CAN nocan7: cannot open: "), "{text}");
+}
+
+#[test]
+fn open_chooses_the_transport_by_name() {
+    // In the default domain: the user:NAME form is what the configuration holds.
+    let t = agv_can::open("user:choose").unwrap();
+    assert_eq!(t.interface(), "user:choose");
+    assert!(agv_can::open("nocan8").is_err());
+}
