@@ -104,3 +104,53 @@ fn every_subcommand_has_help() {
         );
     }
 }
+
+/// The benchmark machinery works end to end (it reports; nothing about speed is asserted).
+#[test]
+fn bench_ipc_reports_every_transport_and_payload_as_json() {
+    let out = agv(&[
+        "bench",
+        "ipc",
+        "--iterations",
+        "50",
+        "--warmup",
+        "5",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{out:?}");
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let results = json["results"].as_array().expect("results array");
+    assert_eq!(results.len(), 6 * 3);
+    for r in results {
+        assert_eq!(r["samples"], 100, "{r}");
+        for key in ["p50_ns", "p90_ns", "p99_ns", "p999_ns", "max_ns", "bytes"] {
+            assert!(r[key].as_u64().is_some(), "{key} in {r}");
+        }
+        assert!(r["p50_ns"].as_u64() <= r["max_ns"].as_u64(), "{r}");
+    }
+    let names: std::collections::BTreeSet<_> = results
+        .iter()
+        .map(|r| r["transport"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names.into_iter().collect::<Vec<_>>(),
+        [
+            "crossbeam",
+            "floor",
+            "iceoryx2-event",
+            "iceoryx2-poll",
+            "tcp",
+            "uds"
+        ]
+    );
+    let left: Vec<_> = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .filter_map(Result::ok)
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains("agvbench"))
+        .collect();
+    assert!(
+        left.is_empty(),
+        "the benchmark left shared memory behind: {left:?}"
+    );
+}

@@ -1,0 +1,18 @@
+//! Latency benchmarks of the AGV stack. Benchmarks report figures; they assert nothing.
+//!
+//! [`ipc`] ping-pongs samples of the real shared-memory types between two OS processes and
+//! measures the one-way latency of each transport side by side: the machine's floor (a
+//! cache line handed back and forth), iceoryx2 with a busy-polling receiver, iceoryx2 with
+//! the event + WaitSet wake-up the services use, a Unix domain socket and TCP on loopback
+//! copying the same bytes, and a crossbeam channel between two threads of one process.
+//!
+//! One-way latency is measured from the sender's `CLOCK_MONOTONIC` stamp, carried in the
+//! message, to the receiver's clock read after the message is in its hands: both processes
+//! read the same kernel clock, so no round-trip halving is involved.
+
+#![deny(missing_docs)]
+
+pub mod ipc;
+pub mod stats;
+
+pub use stats::{Percentiles, percentiles};
