@@ -95,8 +95,21 @@ impl CanTransport for SocketCan {
             Err(e) if e.kind() == ErrorKind::Interrupted => return Ok(None),
             Err(e) => return Err(CanError::new(CanErrorKind::Receive, &self.interface, e)),
         };
-        let frame = CanFrame::from_raw(f.id_word(), f.data())
-            .map_err(|e| CanError::new(CanErrorKind::Receive, &self.interface, e))?;
+        let word = f.id_word();
+        let frame = if word & crate::frame::RTR_FLAG != 0 && word & crate::frame::ERR_FLAG == 0 {
+            // A remote frame's length is its DLC; it carries no data bytes.
+            let extended = word & crate::frame::EFF_FLAG != 0;
+            let id = word
+                & if extended {
+                    crate::frame::EFF_MAX
+                } else {
+                    crate::frame::SFF_MAX
+                };
+            CanFrame::new_remote(id, extended, f.dlc().min(8) as u8)
+        } else {
+            CanFrame::from_raw(word, f.data())
+        }
+        .map_err(|e| CanError::new(CanErrorKind::Receive, &self.interface, e))?;
         Ok(Some(match frame.bus_error() {
             Some(err) => {
                 self.stats.rx_errors += 1;
