@@ -36,6 +36,8 @@ use iceoryx2::sample::Sample;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use iceoryx2::waitset::WaitSetRunResult;
+use iceoryx2_bb_posix::file_descriptor::{FileDescriptor, FileDescriptorBased};
+use iceoryx2_bb_posix::file_descriptor_set::SynchronousMultiplexing;
 use iceoryx2_bb_posix::signal::SignalHandler;
 
 use crate::clock::monotonic_ns;
@@ -542,24 +544,84 @@ impl<T: Topic> Subscriber<T> {
 
 /// Anything a [`Selector`] can wait on: a subscriber of any topic.
 pub trait Waitable {
-    /// The event listener the WaitSet attaches to.
-    fn listener(&self) -> &Listener<ipc::Service>;
+    /// What the WaitSet attaches to: the topic's event listener, or a file descriptor.
+    fn attachment(&self) -> &dyn Attachable;
     /// True if data is queued (used by the spinning strategy).
     fn has_samples(&self) -> bool;
-    /// The service name, for logs.
-    fn topic(&self) -> &'static str;
+    /// The service name or device, for logs.
+    fn topic(&self) -> &str;
+    /// Consumes pending wake-ups before the callback runs (an event listener's
+    /// notifications; nothing for a file descriptor, whose data the callback reads).
+    fn drain(&self);
 }
 
+/// Something an iceoryx2 WaitSet can wait on.
+pub trait Attachable: SynchronousMultiplexing + fmt::Debug {}
+impl<T: SynchronousMultiplexing + fmt::Debug> Attachable for T {}
+
 impl<T: Topic> Waitable for Subscriber<T> {
-    fn listener(&self) -> &Listener<ipc::Service> {
+    fn attachment(&self) -> &dyn Attachable {
         &self.listener
     }
     fn has_samples(&self) -> bool {
         Subscriber::has_samples(self)
     }
-    fn topic(&self) -> &'static str {
+    fn topic(&self) -> &str {
         T::SERVICE
     }
+    fn drain(&self) {
+        self.drain_events();
+    }
+}
+
+/// A file descriptor that a [`Selector`] waits on beside the topics: a CAN socket, a
+/// serial port, a TCP stream. Readable data wakes the selector ([`Wake::Data`]); the
+/// callback reads it. The descriptor is borrowed, not owned: it must stay open while the
+/// selector is attached to it.
+#[derive(Debug)]
+pub struct FdSource {
+    fd: FdHandle,
+    name: String,
+}
+
+#[derive(Debug)]
+struct FdHandle(FileDescriptor);
+
+impl FileDescriptorBased for FdHandle {
+    fn file_descriptor(&self) -> &FileDescriptor {
+        &self.0
+    }
+}
+
+impl SynchronousMultiplexing for FdHandle {}
+
+impl FdSource {
+    /// Wraps the open descriptor `fd` of `source` (named `name` in logs).
+    pub fn new(source: &impl std::os::fd::AsRawFd, name: &str) -> Result<Self, IpcError> {
+        let raw = source.as_raw_fd();
+        let fd = FileDescriptor::non_owning_new(raw).ok_or_else(|| IpcError {
+            kind: IpcErrorKind::WaitSet,
+            topic: "",
+            detail: format!("{name}: file descriptor {raw} is not open"),
+        })?;
+        Ok(Self {
+            fd: FdHandle(fd),
+            name: name.to_string(),
+        })
+    }
+}
+
+impl Waitable for FdSource {
+    fn attachment(&self) -> &dyn Attachable {
+        &self.fd
+    }
+    fn has_samples(&self) -> bool {
+        false
+    }
+    fn topic(&self) -> &str {
+        &self.name
+    }
+    fn drain(&self) {}
 }
 
 /// How a [`Selector`] waits.
@@ -585,6 +647,8 @@ pub enum Wake {
     Data(TopicId),
     /// The topic's deadline passed without an event: its publisher is late or gone.
     Missed(TopicId),
+    /// An interval attached with [`Selector::attach_interval`] elapsed.
+    Tick(TopicId),
 }
 
 /// How a [`Selector::wait`] ended.
@@ -631,9 +695,20 @@ impl WaitSet {
     }
 }
 
-struct Entry<'w, 'a> {
-    guard: WaitSetGuard<'w, 'a, ipc::Service>,
-    source: &'a dyn Waitable,
+enum Entry<'w, 'a> {
+    /// A topic or file descriptor.
+    Source(WaitSetGuard<'w, 'a, ipc::Service>, &'a dyn Waitable),
+    /// An interval (its guard borrows nothing but the WaitSet).
+    Tick(WaitSetGuard<'w, 'static, ipc::Service>),
+}
+
+impl Entry<'_, '_> {
+    fn source(&self) -> Option<&dyn Waitable> {
+        match self {
+            Entry::Source(_, s) => Some(*s),
+            Entry::Tick(_) => None,
+        }
+    }
 }
 
 /// Waits on several topics at once, each with an optional deadline.
@@ -669,7 +744,11 @@ pub struct Selector<'w, 'a> {
 
 impl fmt::Debug for Selector<'_, '_> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let topics: Vec<_> = self.entries.iter().map(|e| e.source.topic()).collect();
+        let topics: Vec<_> = self
+            .entries
+            .iter()
+            .map(|e| e.source().map_or("(tick)", |s| s.topic()))
+            .collect();
         f.debug_struct("Selector")
             .field("topics", &topics)
             .field("strategy", &self.strategy)
@@ -687,17 +766,38 @@ impl<'w, 'a> Selector<'w, 'a> {
     ) -> Result<TopicId, IpcError> {
         let ws = &self.waitset.inner;
         let guard = match deadline {
-            Some(d) => ws.attach_deadline(source.listener(), d),
-            None => ws.attach_notification(source.listener()),
+            Some(d) => ws.attach_deadline(source.attachment(), d),
+            None => ws.attach_notification(source.attachment()),
         }
-        .map_err(|e| IpcError::new(IpcErrorKind::WaitSet, source.topic(), e))?;
-        self.entries.push(Entry { guard, source });
+        .map_err(|e| {
+            IpcError::new(
+                IpcErrorKind::WaitSet,
+                "",
+                format!("{}: {e:?}", source.topic()),
+            )
+        })?;
+        self.entries.push(Entry::Source(guard, source));
         Ok(TopicId(self.entries.len() - 1))
     }
 
-    /// The service name of an attached topic.
-    pub fn topic(&self, id: TopicId) -> &'static str {
-        self.entries.get(id.0).map_or("", |e| e.source.topic())
+    /// Attaches a periodic tick: [`Wake::Tick`] every `period` (the cycle of a loop that
+    /// also waits on topics, such as can-driver's SYNC).
+    pub fn attach_interval(&mut self, period: Duration) -> Result<TopicId, IpcError> {
+        let waitset: &'w WaitSet = self.waitset;
+        let guard = waitset
+            .inner
+            .attach_interval(period)
+            .map_err(|e| IpcError::new(IpcErrorKind::WaitSet, "", e))?;
+        self.entries.push(Entry::Tick(guard));
+        Ok(TopicId(self.entries.len() - 1))
+    }
+
+    /// The service name (or device name) of an attached topic; empty for a tick.
+    pub fn topic(&self, id: TopicId) -> &str {
+        self.entries
+            .get(id.0)
+            .and_then(|e| e.source())
+            .map_or("", |s| s.topic())
     }
 
     /// Waits up to `timeout` for data or missed deadlines and calls `on` for each. The
@@ -720,7 +820,11 @@ impl<'w, 'a> Selector<'w, 'a> {
             let start = Instant::now();
             let budget = spin.min(timeout);
             let ready = loop {
-                if let Some(i) = self.entries.iter().position(|e| e.source.has_samples()) {
+                if let Some(i) = self
+                    .entries
+                    .iter()
+                    .position(|e| e.source().is_some_and(|s| s.has_samples()))
+                {
                     break Some(i);
                 }
                 if start.elapsed() >= budget {
@@ -752,12 +856,25 @@ impl<'w, 'a> Selector<'w, 'a> {
         let result = self.waitset.inner.wait_and_process_once_with_timeout(
             |id| {
                 for (i, e) in self.entries.iter().enumerate() {
-                    if id.has_event_from(&e.guard) {
-                        e.source.listener().try_wait(|_| {}).ok();
+                    let guard = match e {
+                        Entry::Source(g, _) => g,
+                        Entry::Tick(g) => {
+                            if id.has_event_from(g) {
+                                woke = true;
+                                on(Wake::Tick(TopicId(i)));
+                                break;
+                            }
+                            continue;
+                        }
+                    };
+                    if id.has_event_from(guard) {
                         woke = true;
+                        if let Some(source) = e.source() {
+                            source.drain();
+                        }
                         on(Wake::Data(TopicId(i)));
                         break;
-                    } else if id.has_missed_deadline(&e.guard) {
+                    } else if id.has_missed_deadline(guard) {
                         woke = true;
                         on(Wake::Missed(TopicId(i)));
                         break;

@@ -194,3 +194,37 @@ fn sigterm_ends_a_blocking_wait_with_shutdown() {
     );
     remove_domain_counter(&d);
 }
+
+#[test]
+fn file_descriptors_and_ticks_wake_the_selector() {
+    use agv_ipc_types::ipc::FdSource;
+    use std::io::{Read, Write};
+    use std::os::unix::net::UnixStream;
+
+    let (mut tx, mut rx) = UnixStream::pair().unwrap();
+    let source = FdSource::new(&rx, "test socket").unwrap();
+    let ws = WaitSet::new().unwrap();
+    let mut sel = ws.selector(WaitStrategy::Block);
+    let fd_id = sel.attach(&source, None).unwrap();
+    let tick_id = sel.attach_interval(Duration::from_millis(20)).unwrap();
+    assert_eq!(sel.topic(fd_id), "test socket");
+    assert_eq!(sel.topic(tick_id), "");
+
+    let (mut ticks, mut bytes) = (0, Vec::new());
+    let deadline = Instant::now() + Duration::from_secs(30);
+    tx.write_all(b"x").unwrap();
+    while (ticks < 3 || bytes.is_empty()) && Instant::now() < deadline {
+        sel.wait(Duration::from_secs(1), |wake| match wake {
+            Wake::Tick(id) if id == tick_id => ticks += 1,
+            Wake::Data(id) if id == fd_id => {
+                let mut b = [0u8; 1];
+                rx.read_exact(&mut b).unwrap();
+                bytes.push(b[0]);
+            }
+            other => panic!("unexpected {other:?}"),
+        })
+        .unwrap();
+    }
+    assert!(ticks >= 3, "{ticks} ticks");
+    assert_eq!(bytes, b"x");
+}

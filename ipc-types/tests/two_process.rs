@@ -217,7 +217,7 @@ fn run_subscriber() -> i32 {
                     }
                 }
                 Wake::Missed(_) => missed += 1,
-                Wake::Data(_) => {}
+                Wake::Data(_) | Wake::Tick(_) => {}
             })
             .expect("wait");
         if outcome == WaitOutcome::Shutdown {

@@ -108,10 +108,14 @@ impl std::error::Error for CanError {}
 /// user-space bus's iceoryx2 ports are single-threaded).
 pub trait CanTransport {
     /// Sends one frame.
-    fn send(&mut self, frame: &CanFrame) -> Result<(), CanError>;
+    fn send(&self, frame: &CanFrame) -> Result<(), CanError>;
     /// Waits up to `timeout` for the next frame or error report; `Ok(None)` on timeout.
     /// A zero timeout polls.
-    fn recv(&mut self, timeout: Duration) -> Result<Option<CanEvent>, CanError>;
+    fn recv(&self, timeout: Duration) -> Result<Option<CanEvent>, CanError>;
+    /// What a [`Selector`](agv_ipc_types::ipc::Selector) waits on to learn that a frame can
+    /// be received: the socket's descriptor, or the user-space bus's event. After a wake,
+    /// receive with a zero timeout until `Ok(None)`.
+    fn waitable(&self) -> &dyn agv_ipc_types::ipc::Waitable;
     /// The interface name as configured (`can0`, `user:sim`).
     fn interface(&self) -> &str;
     /// Counters.

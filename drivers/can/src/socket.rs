@@ -1,5 +1,6 @@
 //! SocketCAN transport (`can0` on the vehicle, `vcan0` in the HIL tests).
 
+use core::cell::Cell;
 use core::time::Duration;
 use std::io::ErrorKind;
 
@@ -8,15 +9,19 @@ use socketcan::{
     StandardId,
 };
 
+use agv_ipc_types::ipc::{FdSource, Waitable};
+
 use crate::frame::{CanFrame, Kind};
 use crate::{CanError, CanErrorKind, CanEvent, CanTransport, TransportStats};
 
 /// A raw SocketCAN socket bound to one interface, receiving every frame and every error
 /// frame.
 pub struct SocketCan {
+    // Field order: the descriptor wrapper before the socket that owns the descriptor.
+    source: FdSource,
     socket: CanSocket,
     interface: String,
-    stats: TransportStats,
+    stats: Cell<TransportStats>,
 }
 
 impl core::fmt::Debug for SocketCan {
@@ -44,10 +49,13 @@ impl SocketCan {
         socket
             .set_error_filter_accept_all()
             .map_err(|e| CanError::new(CanErrorKind::Open, interface, e))?;
+        let source = FdSource::new(&socket, interface)
+            .map_err(|e| CanError::new(CanErrorKind::Open, interface, e))?;
         Ok(Self {
+            source,
             socket,
             interface: interface.to_string(),
-            stats: TransportStats::default(),
+            stats: Cell::new(TransportStats::default()),
         })
     }
 
@@ -73,17 +81,25 @@ impl SocketCan {
     }
 }
 
+impl SocketCan {
+    fn bump(&self, f: impl FnOnce(&mut TransportStats)) {
+        let mut s = self.stats.get();
+        f(&mut s);
+        self.stats.set(s);
+    }
+}
+
 impl CanTransport for SocketCan {
-    fn send(&mut self, frame: &CanFrame) -> Result<(), CanError> {
+    fn send(&self, frame: &CanFrame) -> Result<(), CanError> {
         let f = self.to_socket_frame(frame)?;
         self.socket
             .write_frame(&f)
             .map_err(|e| CanError::new(CanErrorKind::Send, &self.interface, e))?;
-        self.stats.tx_frames += 1;
+        self.bump(|s| s.tx_frames += 1);
         Ok(())
     }
 
-    fn recv(&mut self, timeout: Duration) -> Result<Option<CanEvent>, CanError> {
+    fn recv(&self, timeout: Duration) -> Result<Option<CanEvent>, CanError> {
         // A zero timeout would block forever in poll(2) semantics of some kernels' sockets;
         // poll for at least a microsecond.
         let timeout = timeout.max(Duration::from_micros(1));
@@ -112,11 +128,11 @@ impl CanTransport for SocketCan {
         .map_err(|e| CanError::new(CanErrorKind::Receive, &self.interface, e))?;
         Ok(Some(match frame.bus_error() {
             Some(err) => {
-                self.stats.rx_errors += 1;
+                self.bump(|s| s.rx_errors += 1);
                 CanEvent::Error(err)
             }
             None => {
-                self.stats.rx_frames += 1;
+                self.bump(|s| s.rx_frames += 1);
                 CanEvent::Frame(frame)
             }
         }))
@@ -127,6 +143,10 @@ impl CanTransport for SocketCan {
     }
 
     fn stats(&self) -> TransportStats {
-        self.stats
+        self.stats.get()
+    }
+
+    fn waitable(&self) -> &dyn Waitable {
+        &self.source
     }
 }

@@ -7,11 +7,12 @@
 //! differently at different receivers. Frames a slow receiver loses to its queue (256
 //! frames) are counted in [`TransportStats::rx_lost`].
 
+use core::cell::Cell;
 use core::time::Duration;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use agv_ipc_types::CanBusFrame;
-use agv_ipc_types::ipc::{Bus, Publisher, Subscriber};
+use agv_ipc_types::ipc::{Bus, Publisher, Subscriber, Waitable};
 
 use crate::frame::CanFrame;
 use crate::{CanError, CanErrorKind, CanEvent, CanTransport, TransportStats};
@@ -26,7 +27,7 @@ pub struct UserBus {
     _bus: Bus,
     interface: String,
     sender: u64,
-    stats: TransportStats,
+    stats: Cell<TransportStats>,
 }
 
 impl core::fmt::Debug for UserBus {
@@ -64,13 +65,21 @@ impl UserBus {
             _bus: bus,
             sender: (u64::from(std::process::id()) << 32) | (n & 0xFFFF_FFFF),
             interface,
-            stats: TransportStats::default(),
+            stats: Cell::new(TransportStats::default()),
         })
     }
 }
 
+impl UserBus {
+    fn bump(&self, f: impl FnOnce(&mut TransportStats)) {
+        let mut s = self.stats.get();
+        f(&mut s);
+        self.stats.set(s);
+    }
+}
+
 impl CanTransport for UserBus {
-    fn send(&mut self, frame: &CanFrame) -> Result<(), CanError> {
+    fn send(&self, frame: &CanFrame) -> Result<(), CanError> {
         let sender = self.sender;
         self.publisher
             .publish_with(|s| {
@@ -81,11 +90,11 @@ impl CanTransport for UserBus {
                 s.data[..data.len()].copy_from_slice(data);
             })
             .map_err(|e| CanError::new(CanErrorKind::Send, &self.interface, e))?;
-        self.stats.tx_frames += 1;
+        self.bump(|s| s.tx_frames += 1);
         Ok(())
     }
 
-    fn recv(&mut self, timeout: Duration) -> Result<Option<CanEvent>, CanError> {
+    fn recv(&self, timeout: Duration) -> Result<Option<CanEvent>, CanError> {
         let deadline = std::time::Instant::now() + timeout;
         loop {
             let left = deadline.saturating_duration_since(std::time::Instant::now());
@@ -95,7 +104,8 @@ impl CanTransport for UserBus {
                 self.subscriber.recv_timeout(left)
             }
             .map_err(|e| CanError::new(CanErrorKind::Receive, &self.interface, e))?;
-            self.stats.rx_lost = self.subscriber.lost();
+            let lost = self.subscriber.lost();
+            self.bump(|s| s.rx_lost = lost);
             let Some(s) = sample else {
                 if left.is_zero() {
                     return Ok(None);
@@ -110,11 +120,11 @@ impl CanTransport for UserBus {
                 .map_err(|e| CanError::new(CanErrorKind::Receive, &self.interface, e))?;
             return Ok(Some(match frame.bus_error() {
                 Some(err) => {
-                    self.stats.rx_errors += 1;
+                    self.bump(|s| s.rx_errors += 1);
                     CanEvent::Error(err)
                 }
                 None => {
-                    self.stats.rx_frames += 1;
+                    self.bump(|s| s.rx_frames += 1);
                     CanEvent::Frame(frame)
                 }
             }));
@@ -126,6 +136,10 @@ impl CanTransport for UserBus {
     }
 
     fn stats(&self) -> TransportStats {
-        self.stats
+        self.stats.get()
+    }
+
+    fn waitable(&self) -> &dyn Waitable {
+        &self.subscriber
     }
 }

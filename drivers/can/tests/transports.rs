@@ -23,7 +23,7 @@ fn remove_domain_counter(domain: &str) {
     }
 }
 
-fn recv_frame(t: &mut dyn CanTransport) -> CanEvent {
+fn recv_frame(t: &dyn CanTransport) -> CanEvent {
     t.recv(Duration::from_secs(10))
         .expect("receive")
         .expect("a frame within the watchdog")
@@ -32,16 +32,16 @@ fn recv_frame(t: &mut dyn CanTransport) -> CanEvent {
 #[test]
 fn user_bus_delivers_to_others_in_order_and_not_to_the_sender() {
     let d = domain("order");
-    let mut a = UserBus::open_in("test", Some(&d)).unwrap();
-    let mut b = UserBus::open_in("test", Some(&d)).unwrap();
-    let mut c = UserBus::open_in("test", Some(&d)).unwrap();
+    let a = UserBus::open_in("test", Some(&d)).unwrap();
+    let b = UserBus::open_in("test", Some(&d)).unwrap();
+    let c = UserBus::open_in("test", Some(&d)).unwrap();
     assert_eq!(a.interface(), "user:test");
     for i in 0..200u16 {
         a.send(&CanFrame::new(0x180 + (i % 8), &i.to_le_bytes()).unwrap())
             .unwrap();
         // Keep within the receivers' queue: this test is about order, not overflow.
         if i % 100 == 99 {
-            for r in [&mut b, &mut c] {
+            for r in [&b, &c] {
                 for j in (i - 99)..=i {
                     match recv_frame(r) {
                         CanEvent::Frame(f) => {
@@ -60,7 +60,7 @@ fn user_bus_delivers_to_others_in_order_and_not_to_the_sender() {
         "the sender hears nothing of its own"
     );
     b.send(&CanFrame::new(0x701, &[0x05]).unwrap()).unwrap();
-    match recv_frame(&mut a) {
+    match recv_frame(&a) {
         CanEvent::Frame(f) => assert_eq!(f.to_string(), "701#05"),
         other => panic!("unexpected {other:?}"),
     }
@@ -74,11 +74,11 @@ fn user_bus_delivers_to_others_in_order_and_not_to_the_sender() {
 #[test]
 fn user_bus_carries_error_frames_as_bus_errors() {
     let d = domain("err");
-    let mut injector = UserBus::open_in("test", Some(&d)).unwrap();
-    let mut driver = UserBus::open_in("test", Some(&d)).unwrap();
+    let injector = UserBus::open_in("test", Some(&d)).unwrap();
+    let driver = UserBus::open_in("test", Some(&d)).unwrap();
     let bus_off = CanFrame::new_error(frame_err::BUSOFF, &[0; 8]).unwrap();
     injector.send(&bus_off).unwrap();
-    match recv_frame(&mut driver) {
+    match recv_frame(&driver) {
         CanEvent::Error(e) => assert!(e.bus_off, "{e}"),
         other => panic!("unexpected {other:?}"),
     }

@@ -11,7 +11,7 @@ fn interface() -> String {
         .expect("AGV_HIL_CAN names the vcan interface (tests/hil/run sets it)")
 }
 
-fn next(t: &mut SocketCan) -> CanEvent {
+fn next(t: &SocketCan) -> CanEvent {
     t.recv(Duration::from_secs(5))
         .expect("receive")
         .expect("a frame within the watchdog")
@@ -21,8 +21,8 @@ fn next(t: &mut SocketCan) -> CanEvent {
 #[ignore = "needs a vcan interface: run through tests/hil/run"]
 fn vcan_frames_reach_the_other_socket_and_not_the_sender() {
     let iface = interface();
-    let mut a = SocketCan::open(&iface).unwrap();
-    let mut b = SocketCan::open(&iface).unwrap();
+    let a = SocketCan::open(&iface).unwrap();
+    let b = SocketCan::open(&iface).unwrap();
     let frames = [
         CanFrame::new(0x601, &[0x2B, 0x40, 0x60, 0x00, 0x06, 0x00, 0x00, 0x00]).unwrap(),
         CanFrame::new(0x080, &[]).unwrap(),
@@ -33,7 +33,7 @@ fn vcan_frames_reach_the_other_socket_and_not_the_sender() {
         a.send(f).unwrap();
     }
     for f in &frames {
-        match next(&mut b) {
+        match next(&b) {
             CanEvent::Frame(got) => assert_eq!(&got, f),
             other => panic!("expected {f}, got {other:?}"),
         }
@@ -50,7 +50,7 @@ fn vcan_frames_reach_the_other_socket_and_not_the_sender() {
 #[ignore = "needs a vcan interface: run through tests/hil/run"]
 fn vcan_error_frames_arrive_as_bus_errors() {
     let iface = interface();
-    let mut listener = SocketCan::open(&iface).unwrap();
+    let listener = SocketCan::open(&iface).unwrap();
     // The kernel tool injects what a controller would report: bus-off.
     let status = std::process::Command::new("cansend")
         .args([&iface, "20000040#0000000000000000"])

@@ -150,8 +150,8 @@ pub struct PeerSpec {
 }
 
 impl PeerSpec {
-    /// The spec as command-line arguments (`--transport ... --cpu N`), for
-    /// [`PeerSpec::from_args`] in the peer.
+    /// The spec as command-line arguments (`--transport ... --cpu N`), which the peer's
+    /// command line (`agv bench ipc-peer`) reads back.
     pub fn to_args(&self) -> Vec<String> {
         let mut a = vec![
             "--transport".into(),
