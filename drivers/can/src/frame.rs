@@ -221,13 +221,13 @@ impl fmt::Display for CanFrame {
 pub mod err {
     /// TX timeout (by netdevice driver).
     pub const TX_TIMEOUT: u32 = 0x0001;
-    /// Lost arbitration (data[0]: bit number).
+    /// Lost arbitration (`data[0]`: bit number).
     pub const LOSTARB: u32 = 0x0002;
-    /// Controller problems (data[1]).
+    /// Controller problems (`data[1]`).
     pub const CRTL: u32 = 0x0004;
-    /// Protocol violations (data[2], data[3]).
+    /// Protocol violations (`data[2]`, `data[3]`).
     pub const PROT: u32 = 0x0008;
-    /// Transceiver status (data[4]).
+    /// Transceiver status (`data[4]`).
     pub const TRX: u32 = 0x0010;
     /// No ACK received on transmission.
     pub const ACK: u32 = 0x0020;
@@ -237,22 +237,22 @@ pub mod err {
     pub const BUSERROR: u32 = 0x0080;
     /// Controller restarted.
     pub const RESTARTED: u32 = 0x0100;
-    /// TX / RX error counters in data[6] / data[7].
+    /// TX / RX error counters in `data[6]` / `data[7]`.
     pub const CNT: u32 = 0x0200;
 
-    /// data[1]: RX buffer overflow.
+    /// `data[1]`: RX buffer overflow.
     pub const CRTL_RX_OVERFLOW: u8 = 0x01;
-    /// data[1]: TX buffer overflow.
+    /// `data[1]`: TX buffer overflow.
     pub const CRTL_TX_OVERFLOW: u8 = 0x02;
-    /// data[1]: reached warning level for RX errors.
+    /// `data[1]`: reached warning level for RX errors.
     pub const CRTL_RX_WARNING: u8 = 0x04;
-    /// data[1]: reached warning level for TX errors.
+    /// `data[1]`: reached warning level for TX errors.
     pub const CRTL_TX_WARNING: u8 = 0x08;
-    /// data[1]: reached error passive status RX.
+    /// `data[1]`: reached error passive status RX.
     pub const CRTL_RX_PASSIVE: u8 = 0x10;
-    /// data[1]: reached error passive status TX.
+    /// `data[1]`: reached error passive status TX.
     pub const CRTL_TX_PASSIVE: u8 = 0x20;
-    /// data[1]: recovered to error active state.
+    /// `data[1]`: recovered to error active state.
     pub const CRTL_ACTIVE: u8 = 0x40;
 }
 

@@ -13,7 +13,7 @@
 //!   centre. Eq. (3) is the kinematics; b is the half track everywhere here.
 //! - Eq. (41), printed as the inverse of eq. (3), is not its inverse (its rows are not even
 //!   the same wheel: [1/r, -b/(2r); b/r, b/(2r)]). The true inverse of eq. (3) is
-//!   phi_R' = (V + b omega) / r, phi_L' = (V - b omega) / r: [`wheel_speeds`].
+//!   phi_R' = (V + b omega) / r, phi_L' = (V - b omega) / r: [`DiffDrive::wheel_speeds`].
 
 #![deny(missing_docs)]
 
