@@ -1,0 +1,402 @@
+//! Our wheel drives' CANopen configuration: PDO layout, start-up SDOs, and the typed
+//! command / feedback frames.
+//!
+//! Default PDO layout (PROTOCOLS.md's example remapped for profile velocity; statusword +
+//! position + velocity is 2 + 4 + 4 = 10 bytes, more than one frame, hence two TPDOs):
+//!
+//! | PDO | COB-ID | objects | bytes | transmission |
+//! |---|---|---|---|---|
+//! | RPDO1 | 0x200 + node | 6040 controlword (u16), 60FF target velocity (i32) | 6 | 255: applied on receipt |
+//! | TPDO1 | 0x180 + node | 6041 statusword (u16), 6064 position actual (i32) | 6 | 1: every SYNC |
+//! | TPDO2 | 0x280 + node | 606C velocity actual (i32) | 4 | 1: every SYNC |
+//!
+//! The RPDO is event-driven (type 255) so a command is applied as soon as it arrives, not one
+//! SYNC later (the control cycle SYNC -> TPDO -> ... -> RPDO is latency-critical); set
+//! [`TRANSMISSION_EVERY_SYNC`] with [`PdoMapping::with_transmission_type`] to have both drives
+//! apply their commands at the same SYNC instead. Every COB-ID can be overridden with
+//! [`PdoMapping::with_cob_id`], and the objects remapped with [`PdoMapping::new`]: commands and
+//! feedback are filled by object index, not by position.
+
+use core::fmt;
+
+use crate::cia402::{mode, object};
+use crate::cob::NodeId;
+use crate::frame::Frame;
+use crate::nmt::NmtCommand;
+use crate::pdo::{
+    MAX_PDO_ENTRIES, PdoDirection, PdoEntry, PdoId, PdoMapping, PdoPackError, PdoUnpackError,
+    TRANSMISSION_EVENT, TRANSMISSION_EVERY_SYNC,
+};
+use crate::sdo::{SdoData, SdoListFull, SdoRequest, SdoRequestList};
+
+/// 0x1017 producer heartbeat time (CiA 301), UNSIGNED16, milliseconds; 0 disables it.
+pub const HEARTBEAT_PRODUCER_TIME: u16 = 0x1017;
+
+/// Default heartbeat producer time of the drives, milliseconds.
+pub const DEFAULT_HEARTBEAT_MS: u16 = 100;
+
+const fn entries<const N: usize>(list: [PdoEntry; N]) -> [PdoEntry; MAX_PDO_ENTRIES] {
+    let mut out = [PdoEntry::new(0, 0, 0); MAX_PDO_ENTRIES];
+    let mut i = 0;
+    while i < N && i < MAX_PDO_ENTRIES {
+        out[i] = list[i];
+        i += 1;
+    }
+    out
+}
+
+/// The three PDOs of one drive.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct DrivePdos {
+    /// Commands to the drive (must map 6040 and 60FF, may map nothing else).
+    pub rpdo1: PdoMapping,
+    /// First feedback PDO.
+    pub tpdo1: PdoMapping,
+    /// Second feedback PDO.
+    pub tpdo2: PdoMapping,
+}
+
+/// Feedback of one drive, filled from its TPDOs by object index. A field stays `None` until
+/// a TPDO that maps it arrives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub struct DriveFeedback {
+    /// 0x6041.
+    pub statusword: Option<u16>,
+    /// 0x6064, raw (feed it to an [`crate::encoder::Unwrapper`]).
+    pub position: Option<i32>,
+    /// 0x606C, drive velocity units.
+    pub velocity: Option<i32>,
+    /// 0x6061, if mapped.
+    pub mode_display: Option<i8>,
+}
+
+/// Which TPDO a frame was.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum FeedbackSource {
+    /// TPDO1 of the configuration.
+    Tpdo1,
+    /// TPDO2 of the configuration.
+    Tpdo2,
+}
+
+impl DrivePdos {
+    /// The default layout of the module documentation, with COB-IDs derived from `node`.
+    pub const fn default_for(node: NodeId) -> Self {
+        let n = node.get() as u16;
+        DrivePdos {
+            rpdo1: PdoMapping::trusted(
+                PdoId {
+                    direction: PdoDirection::Receive,
+                    number: 1,
+                },
+                0x200 + n,
+                TRANSMISSION_EVENT,
+                entries([
+                    PdoEntry::new(object::CONTROLWORD, 0, 16),
+                    PdoEntry::new(object::TARGET_VELOCITY, 0, 32),
+                ]),
+                2,
+            ),
+            tpdo1: PdoMapping::trusted(
+                PdoId {
+                    direction: PdoDirection::Transmit,
+                    number: 1,
+                },
+                0x180 + n,
+                TRANSMISSION_EVERY_SYNC,
+                entries([
+                    PdoEntry::new(object::STATUSWORD, 0, 16),
+                    PdoEntry::new(object::POSITION_ACTUAL, 0, 32),
+                ]),
+                2,
+            ),
+            tpdo2: PdoMapping::trusted(
+                PdoId {
+                    direction: PdoDirection::Transmit,
+                    number: 2,
+                },
+                0x280 + n,
+                TRANSMISSION_EVERY_SYNC,
+                entries([PdoEntry::new(object::VELOCITY_ACTUAL, 0, 32)]),
+                1,
+            ),
+        }
+    }
+
+    /// The RPDO frame carrying `controlword` and `target_velocity` (0x60FF units).
+    ///
+    /// Fails only if the configured RPDO maps an object other than 6040 / 60FF.
+    pub fn command_frame(
+        &self,
+        controlword: u16,
+        target_velocity: i32,
+    ) -> Result<Frame, PdoPackError> {
+        self.rpdo1.pack_with(|index, sub| match (index, sub) {
+            (object::CONTROLWORD, 0) => Some(u64::from(controlword)),
+            (object::TARGET_VELOCITY, 0) => Some(target_velocity as i64 as u64),
+            _ => None,
+        })
+    }
+
+    /// If `frame` is one of the TPDOs, updates `feedback` with the objects it maps and says
+    /// which one it was; `Ok(None)` for any other COB-ID.
+    pub fn decode_feedback(
+        &self,
+        frame: &Frame,
+        feedback: &mut DriveFeedback,
+    ) -> Result<Option<FeedbackSource>, PdoUnpackError> {
+        let (mapping, source) = if frame.id() == self.tpdo1.cob_id() {
+            (&self.tpdo1, FeedbackSource::Tpdo1)
+        } else if frame.id() == self.tpdo2.cob_id() {
+            (&self.tpdo2, FeedbackSource::Tpdo2)
+        } else {
+            return Ok(None);
+        };
+        let v = mapping.unpack(frame)?;
+        if let Some(sw) = v.find(object::STATUSWORD, 0) {
+            feedback.statusword = u16::try_from(sw).ok();
+        }
+        if let Some(p) = v.find_signed(object::POSITION_ACTUAL, 0) {
+            feedback.position = i32::try_from(p).ok();
+        }
+        if let Some(s) = v.find_signed(object::VELOCITY_ACTUAL, 0) {
+            feedback.velocity = i32::try_from(s).ok();
+        }
+        if let Some(m) = v.find_signed(object::MODES_OF_OPERATION_DISPLAY, 0) {
+            feedback.mode_display = i8::try_from(m).ok();
+        }
+        Ok(Some(source))
+    }
+
+    /// Appends the SDO writes configuring the three PDOs on `node`.
+    pub fn push_configuration(
+        &self,
+        node: NodeId,
+        list: &mut SdoRequestList,
+    ) -> Result<(), SdoListFull> {
+        self.rpdo1.push_configuration(node, list)?;
+        self.tpdo1.push_configuration(node, list)?;
+        self.tpdo2.push_configuration(node, list)
+    }
+}
+
+/// One drive's CANopen configuration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct DriveConfig {
+    /// The drive's node id.
+    pub node: NodeId,
+    /// Its PDO layout.
+    pub pdos: DrivePdos,
+    /// Heartbeat producer time written to 0x1017, milliseconds (0 disables: not advised,
+    /// the master then cannot tell a dead drive from a quiet one).
+    pub heartbeat_ms: u16,
+    /// Mode of operation written to 0x6060; [`mode::PROFILE_VELOCITY`] by default.
+    pub mode: i8,
+}
+
+/// An invalid [`DriveConfig`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DriveConfigError {
+    /// The start-up list does not fit an [`SdoRequestList`].
+    TooManyRequests(SdoListFull),
+}
+
+impl fmt::Display for DriveConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            DriveConfigError::TooManyRequests(e) => write!(f, "drive start-up: {e}"),
+        }
+    }
+}
+
+impl core::error::Error for DriveConfigError {}
+
+impl DriveConfig {
+    /// The defaults for `node`: default PDOs, heartbeat every [`DEFAULT_HEARTBEAT_MS`],
+    /// profile velocity mode.
+    pub const fn new(node: NodeId) -> Self {
+        DriveConfig {
+            node,
+            pdos: DrivePdos::default_for(node),
+            heartbeat_ms: DEFAULT_HEARTBEAT_MS,
+            mode: mode::PROFILE_VELOCITY,
+        }
+    }
+
+    /// The heartbeat period, seconds (for [`crate::nmt::HeartbeatMonitor::new`]).
+    pub fn heartbeat_period_s(&self) -> f64 {
+        f64::from(self.heartbeat_ms) / 1000.0
+    }
+
+    /// The SDO writes to run while the node is pre-operational, in order:
+    ///
+    /// 1. 0x1017 heartbeat producer time (ms, u16), so liveness is known early;
+    /// 2. the three PDOs (see [`PdoMapping::push_configuration`]);
+    /// 3. 0x60FF target velocity = 0, so nothing moves when the drive is enabled;
+    /// 4. 0x6060 modes of operation (i8), 3 = profile velocity.
+    ///
+    /// Then send [`DriveConfig::nmt_start`] and drive the state machine with
+    /// [`crate::cia402::DriveMaster`].
+    pub fn startup_requests(&self) -> Result<SdoRequestList, DriveConfigError> {
+        let mut list = SdoRequestList::new();
+        let node = self.node;
+        let push =
+            |list: &mut SdoRequestList, r| list.push(r).map_err(DriveConfigError::TooManyRequests);
+        push(
+            &mut list,
+            SdoRequest::download(
+                node,
+                HEARTBEAT_PRODUCER_TIME,
+                0,
+                SdoData::from_u16(self.heartbeat_ms),
+            ),
+        )?;
+        self.pdos
+            .push_configuration(node, &mut list)
+            .map_err(DriveConfigError::TooManyRequests)?;
+        push(
+            &mut list,
+            SdoRequest::download(node, object::TARGET_VELOCITY, 0, SdoData::from_i32(0)),
+        )?;
+        push(
+            &mut list,
+            SdoRequest::download(
+                node,
+                object::MODES_OF_OPERATION,
+                0,
+                SdoData::from_i8(self.mode),
+            ),
+        )?;
+        Ok(list)
+    }
+
+    /// NMT "start remote node" for this drive (after the start-up SDOs): PDOs begin.
+    pub const fn nmt_start(&self) -> NmtCommand {
+        NmtCommand::start(self.node)
+    }
+}
+
+#[cfg(test)]
+mod test {
+    use super::*;
+
+    fn n(v: u8) -> NodeId {
+        NodeId::new(v).unwrap()
+    }
+
+    #[test]
+    fn test_default_mappings_are_valid() {
+        for node in [1u8, 2, 127] {
+            let p = DrivePdos::default_for(n(node));
+            for m in [p.rpdo1, p.tpdo1, p.tpdo2] {
+                let again = PdoMapping::new(
+                    m.pdo().direction,
+                    m.pdo().number,
+                    m.cob_id(),
+                    m.transmission_type(),
+                    m.entries(),
+                )
+                .unwrap();
+                assert_eq!(again, m);
+                assert_eq!(
+                    PdoMapping::default_cob_id(m.pdo().direction, m.pdo().number, n(node)),
+                    Some(m.cob_id())
+                );
+            }
+            assert_eq!(p.rpdo1.byte_len(), 6);
+            assert_eq!(p.tpdo1.byte_len(), 6);
+            assert_eq!(p.tpdo2.byte_len(), 4);
+        }
+    }
+
+    // RPDO1 of node 1: enable operation + target velocity 1000: `201#0F00E8030000`.
+    #[test]
+    fn test_command_frame() {
+        let p = DrivePdos::default_for(n(1));
+        assert_eq!(
+            p.command_frame(0x000F, 1000).unwrap().to_string(),
+            "201#0F00E8030000"
+        );
+        assert_eq!(
+            p.command_frame(0x010F, -1).unwrap().to_string(),
+            "201#0F01FFFFFFFF"
+        );
+        assert_eq!(
+            p.command_frame(0x0006, i32::MIN).unwrap().to_string(),
+            "201#060000000080"
+        );
+        // A remapped RPDO with an object the command does not know fails loudly.
+        let odd = DrivePdos {
+            rpdo1: PdoMapping::new(
+                PdoDirection::Receive,
+                1,
+                0x201,
+                255,
+                &[PdoEntry::new(0x6040, 0, 16), PdoEntry::new(0x607A, 0, 32)],
+            )
+            .unwrap(),
+            ..p
+        };
+        assert!(matches!(
+            odd.command_frame(0x0F, 0),
+            Err(PdoPackError::MissingObject { .. })
+        ));
+    }
+
+    // TPDO1 of node 1: statusword 0x0637, position -2: `181#3706FEFFFFFF`;
+    // TPDO2: velocity 81920: `281#00400100`.
+    #[test]
+    fn test_decode_feedback() {
+        let p = DrivePdos::default_for(n(1));
+        let mut fb = DriveFeedback::default();
+        let t1 = Frame::new(0x181, &[0x37, 0x06, 0xFE, 0xFF, 0xFF, 0xFF]).unwrap();
+        assert_eq!(
+            p.decode_feedback(&t1, &mut fb),
+            Ok(Some(FeedbackSource::Tpdo1))
+        );
+        assert_eq!(fb.statusword, Some(0x0637));
+        assert_eq!(fb.position, Some(-2));
+        assert_eq!(fb.velocity, None);
+        let t2 = Frame::new(0x281, &[0x00, 0x40, 0x01, 0x00]).unwrap();
+        assert_eq!(
+            p.decode_feedback(&t2, &mut fb),
+            Ok(Some(FeedbackSource::Tpdo2))
+        );
+        assert_eq!(fb.velocity, Some(81920));
+        assert_eq!(
+            p.decode_feedback(&Frame::new(0x182, &[0; 6]).unwrap(), &mut fb),
+            Ok(None)
+        );
+        assert!(
+            p.decode_feedback(&Frame::new(0x181, &[0x37]).unwrap(), &mut fb)
+                .is_err()
+        );
+        assert_eq!(fb.statusword, Some(0x0637));
+    }
+
+    #[test]
+    fn test_startup_requests() {
+        let cfg = DriveConfig::new(n(1));
+        let list = cfg.startup_requests().unwrap();
+        let frames: Vec<String> = list
+            .as_slice()
+            .iter()
+            .map(|r| r.emit().to_string())
+            .collect();
+        // 1 heartbeat + (7 + 7 + 6) PDO writes + target velocity + mode.
+        assert_eq!(frames.len(), 23);
+        assert_eq!(frames[0], "601#2B17100064000000"); // 0x1017 = 100 ms
+        assert_eq!(frames[1], "601#2300140101020080"); // RPDO1 disabled
+        assert_eq!(frames[8], "601#2300180181010080"); // TPDO1 disabled
+        assert_eq!(frames[9], "601#2F00180201000000"); // TPDO1 every SYNC
+        assert_eq!(frames[11], "601#23001A0110004160"); // 0x1A00 sub 1 = 0x60410010
+        assert_eq!(frames[12], "601#23001A0220006460"); // 0x1A00 sub 2 = 0x60640020
+        assert_eq!(frames[15], "601#2301180181020080"); // TPDO2 disabled
+        assert_eq!(frames[18], "601#23011A0120006C60"); // 0x1A01 sub 1 = 0x606C0020
+        assert_eq!(frames[20], "601#2301180181020000"); // TPDO2 enabled
+        assert_eq!(frames[21], "601#23FF600000000000"); // 0x60FF = 0
+        assert_eq!(frames[22], "601#2F60600003000000"); // 0x6060 = 3 (PROTOCOLS.md)
+        assert_eq!(cfg.nmt_start().emit().to_string(), "000#0101");
+        assert!((cfg.heartbeat_period_s() - 0.1).abs() < 1e-12);
+    }
+}

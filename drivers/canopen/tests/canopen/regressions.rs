@@ -1,0 +1,1 @@
+//! Regression tests, one per bug found (by fuzzing or otherwise), named after it.

@@ -1,0 +1,241 @@
+//! The laser-driver process against the emulated LMS151 on a loopback TCP port: the start-up
+//! sequence, the stream, garbage and a corrupt telegram mid-stream, the scanner going away
+//! and coming back. Every wait has a watchdog.
+
+use std::io::{Read, Write};
+use std::net::{TcpListener, TcpStream};
+use std::process::{Child, Command};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use agv_cola::{Deframer, Dialect, Telegram};
+use agv_devices::lms151::{Lms151, Lms151Config};
+use agv_ipc_types::LaserScan;
+use agv_ipc_types::ipc::{Bus, DOMAIN_ENV, domain_prefix};
+
+const WATCHDOG: Duration = Duration::from_secs(60);
+
+struct Driver(Child);
+
+impl Drop for Driver {
+    fn drop(&mut self) {
+        if let Ok(None) = self.0.try_wait() {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+}
+
+/// Serves one client connection as an LMS151 until `stop` is set or the client leaves.
+/// With `corrupt`, the 5th scan is preceded by garbage and sent with a broken checksum.
+fn serve(listener: &TcpListener, dialect: Dialect, stop: &AtomicBool, corrupt: bool) {
+    listener.set_nonblocking(true).unwrap();
+    let deadline = Instant::now() + WATCHDOG;
+    let mut stream: TcpStream = loop {
+        match listener.accept() {
+            Ok((s, _)) => break s,
+            Err(_) if Instant::now() < deadline && !stop.load(Ordering::Relaxed) => {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            Err(_) => return,
+        }
+    };
+    stream.set_nonblocking(false).unwrap();
+    stream
+        .set_read_timeout(Some(Duration::from_millis(5)))
+        .unwrap();
+    let clock = Instant::now();
+    let mut dev = Lms151::new(Lms151Config::default());
+    let mut deframer = Deframer::new(dialect, agv_cola::DEFAULT_MAX_TELEGRAM);
+    let mut buf = [0u8; 4096];
+    let mut out = Vec::new();
+    let mut next_scan = 0.0;
+    let mut scans = 0u32;
+    while !stop.load(Ordering::Relaxed) && Instant::now() < deadline {
+        match stream.read(&mut buf) {
+            Ok(0) => return,
+            Ok(n) => deframer.push(&buf[..n]),
+            Err(_) => {}
+        }
+        let t = clock.elapsed().as_secs_f64();
+        while let Some(Ok(payload)) = deframer.next_telegram() {
+            let request =
+                Telegram::parse(dialect, payload).expect("the driver sends valid telegrams");
+            let reply = dev.handle(t, &request);
+            out.clear();
+            Lms151::frame(dialect, &reply, &mut out);
+            if stream.write_all(&out).is_err() {
+                return;
+            }
+        }
+        if dev.streaming(t) && t >= next_scan {
+            next_scan = t + 0.04;
+            let n = dev.beams();
+            let ranges: Vec<f32> = (0..n).map(|i| 1.0 + (i % 100) as f32 * 0.01).collect();
+            let scan = dev.scan(t, &ranges, &vec![50; n]);
+            out.clear();
+            Lms151::frame(dialect, &scan, &mut out);
+            if corrupt && scans == 4 {
+                let mut bad = b"garbage\x02\x02 noise".to_vec();
+                let mut broken = out.clone();
+                if let Some(last) = broken.last_mut() {
+                    *last ^= 0x55; // CoLa-B: checksum; CoLa-A: the ETX becomes garbage
+                }
+                bad.extend(broken);
+                if stream.write_all(&bad).is_err() {
+                    return;
+                }
+            }
+            if stream.write_all(&out).is_err() {
+                return;
+            }
+            scans += 1;
+        }
+    }
+}
+
+fn config(port: u16, dialect: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("agv-laser-test-{}-{dialect}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("vehicle.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "schema_version = 1\n[devices.laser]\naddress = \"127.0.0.1:{port}\"\ndialect = \"{dialect}\"\nreconnect_min_s = 0.1\nreconnect_max_s = 0.4\n"
+        ),
+    )
+    .unwrap();
+    path
+}
+
+fn receive(sub: &agv_ipc_types::ipc::Subscriber<LaserScan>, n: usize) -> Vec<(u32, f32, u32)> {
+    let deadline = Instant::now() + WATCHDOG;
+    let mut got = Vec::new();
+    while got.len() < n {
+        assert!(
+            Instant::now() < deadline,
+            "only {} scans arrived",
+            got.len()
+        );
+        if let Some(s) = sub.recv_timeout(Duration::from_millis(100)).unwrap() {
+            got.push((s.scan_counter, s.ranges[1], s.count));
+        }
+    }
+    got
+}
+
+fn run(dialect: Dialect, name: &str) {
+    let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = listener.local_addr().unwrap().port();
+    let domain = format!("tl{name}{}", std::process::id());
+    let bus = Bus::open_in("laser-test", Some(&domain)).unwrap();
+    let scans = bus.subscriber::<LaserScan>().unwrap();
+    let driver = Driver(
+        Command::new(env!("CARGO_BIN_EXE_laser-driver"))
+            .args(["--config", config(port, name).to_str().unwrap()])
+            .env(DOMAIN_ENV, &domain)
+            .spawn()
+            .unwrap(),
+    );
+
+    // First scanner session, with garbage and a corrupt telegram in the stream.
+    let stop = Arc::new(AtomicBool::new(false));
+    let server = {
+        let (stop, listener) = (stop.clone(), listener.try_clone().unwrap());
+        std::thread::spawn(move || serve(&listener, dialect, &stop, true))
+    };
+    let first = receive(&scans, 12);
+    assert!(
+        first
+            .iter()
+            .all(|&(_, r, n)| n == 541 && (r - 1.01).abs() < 1e-6),
+        "{first:?}"
+    );
+    assert!(
+        first.windows(2).all(|w| w[1].0 > w[0].0),
+        "scan counters increase: {first:?}"
+    );
+    // The corrupt 5th scan was dropped, the stream resynchronised.
+    assert!(first.iter().any(|s| s.0 > 5));
+
+    // The scanner goes away (connection and port), then comes back on the same port.
+    stop.store(true, Ordering::Relaxed);
+    server.join().unwrap();
+    drop(listener);
+    std::thread::sleep(Duration::from_millis(500));
+    while scans.try_recv().unwrap().is_some() {}
+    let listener = TcpListener::bind(("127.0.0.1", port)).unwrap();
+    let stop = Arc::new(AtomicBool::new(false));
+    let server = {
+        let stop = stop.clone();
+        std::thread::spawn(move || serve(&listener, dialect, &stop, false))
+    };
+    let second = receive(&scans, 10);
+    // A new session of the device: its counters start again.
+    assert!(second.first().unwrap().0 < 5, "{second:?}");
+    stop.store(true, Ordering::Relaxed);
+    server.join().unwrap();
+
+    // A clean stop on SIGTERM.
+    let mut driver = driver;
+    let pid = driver.0.id().to_string();
+    assert!(
+        Command::new("kill")
+            .args(["-TERM", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let deadline = Instant::now() + WATCHDOG;
+    let status = loop {
+        if let Some(s) = driver.0.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "laser-driver did not stop on SIGTERM"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert!(status.success(), "{status}");
+    drop((scans, bus));
+    let prefix = domain_prefix(Some(&domain));
+    for e in std::fs::read_dir("/dev/shm").unwrap().flatten() {
+        let n = e.file_name().to_string_lossy().into_owned();
+        if n.starts_with(&prefix) {
+            assert!(n.ends_with(".global_mgmt"), "left behind: {n}");
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+}
+
+#[test]
+fn cola_b_stream_survives_corruption_and_a_scanner_restart() {
+    run(Dialect::ColaB, "cola-b");
+}
+
+#[test]
+fn cola_a_stream_survives_corruption_and_a_scanner_restart() {
+    run(Dialect::ColaA, "cola-a");
+}
+
+#[test]
+fn a_bad_configuration_exits_2_with_one_line() {
+    let dir = std::env::temp_dir().join(format!("agv-laser-badcfg-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("bad.toml");
+    std::fs::write(
+        &path,
+        "schema_version = 1\n[devices.laser]\ndialect = \"cola-c\"\n",
+    )
+    .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_laser-driver"))
+        .args(["--config", path.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("bad.toml:3: devices.laser.dialect"), "{err}");
+}

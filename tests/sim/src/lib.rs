@@ -1,0 +1,106 @@
+//! The pure core of the vehicle simulator of the HIL rig: the world, the physics of the
+//! vehicle and the geometry its emulated devices read.
+//!
+//! The simulator is the hardware (DESIGN.md): a separate process owns a world and emulates
+//! the LMS151, the NAV200 and the two CiA 402 drives over their real protocols. This crate is
+//! what that process computes, with no clock, thread or socket: time and inputs are
+//! arguments, and every noise comes from a seeded deterministic generator, one independent
+//! stream per noise source, so a world's seed fixes a run bit for bit.
+//!
+//! - [`world`]: the world file (format, loading, validation with file:line: key errors).
+//! - [`geometry`]: points, circles, simple polygons and their tests.
+//! - [`raycast`]: rays, the LMS151 scan ([`raycast::Lidar`]), the NAV200's line of sight.
+//! - [`nav200`]: the NAV200's noisy pose.
+//! - [`vehicle`]: the drives (lag, acceleration limit, timeout), slip, encoders, the true
+//!   pose integrated with agv-model's exact arc, the collision check.
+//! - [`export`]: the given map as a ROS map_server YAML + PGM.
+//! - [`rng`]: the generator.
+//!
+//! The vehicle model itself (eqs. 1-6 and their inverse, the footprint) is agv-model's; this
+//! crate only calls it.
+//!
+//! [`Sim`] bundles one world, its vehicle and its two sensors:
+//!
+//! ```
+//! use agv_model::Twist;
+//! use agv_sim::{Nav200Reading, Sim, World};
+//!
+//! let mut sim = Sim::new(World::paper_hall().unwrap());
+//! for _ in 0..100 {
+//!     // What the CAN emulation does on each RPDO; then 10 ms of physics.
+//!     sim.vehicle.command_twist(Twist { v: 0.3, omega: 0.0 });
+//!     sim.step(0.01).unwrap();
+//! }
+//! assert!((sim.pose().x - 1.65 - 0.27).abs() < 0.05); // 1 s at 0.3 m/s, less the motor lag
+//! let scan = sim.scan(); // 541 beams, 0 = no echo
+//! assert_eq!(scan.ranges.len(), 541);
+//! let counts = sim.vehicle.encoder_counts(); // position actual (0x6064) of each drive
+//! assert!(counts.right > 0);
+//! assert!(matches!(sim.measure_nav200(), Nav200Reading::Position { .. }));
+//! ```
+
+#![deny(missing_docs)]
+#![forbid(unsafe_code)]
+
+pub mod export;
+pub mod geometry;
+pub mod nav200;
+pub mod raycast;
+pub mod rng;
+pub mod vehicle;
+pub mod world;
+
+pub use export::{ExportError, Layer, OccupancyGrid, export_map};
+pub use geometry::{Circle, Polygon, Shape, Vec2};
+pub use nav200::{Nav200, Nav200Reading};
+pub use raycast::{Hit, Lidar, Scan, cast, visible_reflectors};
+pub use vehicle::{Drive, EncoderCounts, Side, StepError, Vehicle, clearance};
+pub use world::{ObjectId, ObjectKind, World, WorldError};
+
+use agv_model::Pose2;
+
+/// One simulated world with its vehicle and sensors.
+#[derive(Debug, Clone)]
+pub struct Sim {
+    /// The world.
+    pub world: World,
+    /// The true vehicle.
+    pub vehicle: Vehicle,
+    /// The laser scanner.
+    pub lidar: Lidar,
+    /// The NAV200.
+    pub nav200: Nav200,
+}
+
+impl Sim {
+    /// The world's vehicle at its start pose, at rest, time 0, with the sensors seeded by the
+    /// world.
+    pub fn new(world: World) -> Self {
+        Self {
+            vehicle: Vehicle::new(&world),
+            lidar: Lidar::new(&world),
+            nav200: Nav200::new(&world),
+            world,
+        }
+    }
+
+    /// Advances the vehicle by `dt` seconds.
+    pub fn step(&mut self, dt: f64) -> Result<(), StepError> {
+        self.vehicle.step(&self.world, dt)
+    }
+
+    /// One scan from the vehicle's current true pose.
+    pub fn scan(&mut self) -> Scan {
+        self.lidar.scan(&self.world, self.vehicle.pose())
+    }
+
+    /// One NAV200 measurement from the vehicle's current true pose.
+    pub fn measure_nav200(&mut self) -> Nav200Reading {
+        self.nav200.measure(&self.world, self.vehicle.pose())
+    }
+
+    /// The vehicle's true pose.
+    pub fn pose(&self) -> Pose2 {
+        self.vehicle.pose()
+    }
+}
