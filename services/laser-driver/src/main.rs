@@ -21,7 +21,7 @@ use tracing::{info, warn};
 #[derive(Debug, Parser)]
 #[command(name = "laser-driver", version, about)]
 struct Args {
-    /// The vehicle configuration ([devices.laser] is used).
+    /// The vehicle configuration (`[devices.laser]` is used).
     #[arg(long, default_value = "deploy/config/vehicle.toml")]
     config: PathBuf,
 }

@@ -8,4 +8,5 @@
 
 #![deny(missing_docs)]
 
+pub mod cia402;
 pub mod lms151;

@@ -1,0 +1,231 @@
+//! can-driver: the SYNC clock of the vehicle and the CANopen master of its two wheel drives.
+//!
+//! One WaitSet waits on the CAN interface, the WheelCommand topic and the SYNC interval;
+//! [`agv_can_driver::Core`] does the rest. A WheelCommand goes to the drives' RPDOs as soon
+//! as it arrives; without a fresh one the drives are commanded zero velocity.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use agv_can::{CanEvent, CanTransport};
+use agv_can_driver::{Core, Event, Params, to_canopen, to_transport};
+use agv_canopen::Frame;
+use agv_ipc_types::clock::monotonic_ns;
+use agv_ipc_types::ipc::{
+    Bus, Publisher, WaitOutcome, WaitSet, WaitStrategy, Wake, shutdown_requested,
+};
+use agv_ipc_types::{DriveStatus, WheelCommand, WheelOdometry};
+use clap::Parser;
+use tracing::{error, info, warn};
+
+/// The CANopen master of the wheel drives.
+#[derive(Debug, Parser)]
+#[command(name = "can-driver", version, about)]
+struct Args {
+    /// The vehicle configuration (`[control]` and `[devices.can]` are used).
+    #[arg(long, default_value = "deploy/config/vehicle.toml")]
+    config: PathBuf,
+    /// Busy-poll for new frames and commands up to this many µs before sleeping (0: always
+    /// sleep). Spinning saves the CPU's wake-up latency at the price of CPU time.
+    #[arg(long, default_value_t = 0)]
+    spin_us: u64,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    agv_runtime::init_logging("can-driver");
+    let config = agv_runtime::load_config(&args.config, "can-driver");
+    let params = match Params::from_config(&config) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("can-driver: configuration error: {e}");
+            return ExitCode::from(agv_runtime::EXIT_BAD_CONFIG as u8);
+        }
+    };
+    let interface = config.devices.can.interface.clone();
+    let bus = match Bus::open("can-driver") {
+        Ok(b) => b,
+        Err(e) => {
+            eprintln!("can-driver: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let ports = (
+        bus.publisher::<WheelOdometry>(),
+        bus.publisher::<DriveStatus>(),
+        bus.subscriber::<WheelCommand>(),
+    );
+    let (Ok(odom), Ok(status), Ok(commands)) = ports else {
+        eprintln!(
+            "can-driver: cannot open the topics: {:?}",
+            ports.0.err().or(ports.1.err())
+        );
+        return ExitCode::from(1);
+    };
+    // The CAN interface may not be up yet (the vehicle is still booting): retry.
+    let mut backoff = agv_runtime::Backoff::new(0.5, 5.0);
+    let transport = loop {
+        match agv_can::open(&interface) {
+            Ok(t) => break t,
+            Err(e) => {
+                let d = backoff.next_delay_s();
+                error!(%e, retry_in_s = d, "CAN interface unavailable");
+                let end = Instant::now() + Duration::from_secs_f64(d);
+                while Instant::now() < end {
+                    if shutdown_requested() {
+                        return ExitCode::SUCCESS;
+                    }
+                    std::thread::sleep(Duration::from_millis(50));
+                }
+            }
+        }
+    };
+    let mut core = match Core::new(params) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("can-driver: {e}");
+            return ExitCode::from(agv_runtime::EXIT_BAD_CONFIG as u8);
+        }
+    };
+    info!(%interface, period_s = params.period_s, "can-driver started");
+    let code = run(
+        &mut core,
+        transport.as_ref(),
+        &odom,
+        &status,
+        &commands,
+        params.period_s,
+        args.spin_us,
+    );
+    let mut out = Vec::new();
+    core.stop_all(&mut out);
+    send_all(transport.as_ref(), &mut core, &out);
+    info!(stats = ?transport.stats(), "can-driver stopped");
+    code
+}
+
+fn send_all(transport: &dyn CanTransport, core: &mut Core, frames: &[Frame]) {
+    for f in frames {
+        let sent = to_transport(f).map(|f| transport.send(&f));
+        if !matches!(sent, Some(Ok(()))) {
+            core.on_send_failure();
+        }
+    }
+}
+
+fn log_events(core: &mut Core) {
+    for e in core.drain_events() {
+        match e {
+            Event::Configuring(n) => info!(node = n.get(), "configuring drive"),
+            Event::Operational(n) => info!(node = n.get(), "drive operational"),
+            Event::Enabled(n) => info!(node = n.get(), "drive enabled (operation enabled)"),
+            Event::Silent(n) => error!(
+                node = n.get(),
+                "drive silent: heartbeat lost, both wheels stopped"
+            ),
+            Event::SdoFailed(n, m) => {
+                warn!(node = n.get(), error = %m, "start-up SDO failed, retrying")
+            }
+            Event::Emergency(n, 0) => info!(node = n.get(), "drive error reset (EMCY 0000)"),
+            Event::Emergency(n, c) => {
+                error!(node = n.get(), code = format!("0x{c:04X}"), "drive EMCY")
+            }
+            Event::Stuck(n, m) => warn!(node = n.get(), %m, "drive state machine stuck"),
+            Event::Bus(m) => warn!(error = %m, "CAN bus error"),
+        }
+    }
+}
+
+fn run(
+    core: &mut Core,
+    transport: &dyn CanTransport,
+    odom: &Publisher<WheelOdometry>,
+    status: &Publisher<DriveStatus>,
+    commands: &agv_ipc_types::ipc::Subscriber<WheelCommand>,
+    period_s: f64,
+    spin_us: u64,
+) -> ExitCode {
+    let strategy = if spin_us > 0 {
+        WaitStrategy::SpinThenBlock(Duration::from_micros(spin_us))
+    } else {
+        WaitStrategy::Block
+    };
+    let ws = match WaitSet::new() {
+        Ok(w) => w,
+        Err(e) => {
+            eprintln!("can-driver: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let mut sel = ws.selector(strategy);
+    let ids = (
+        sel.attach(transport.waitable(), None),
+        sel.attach(commands, None),
+        sel.attach_interval(Duration::from_secs_f64(period_s)),
+    );
+    let (Ok(can_id), Ok(cmd_id), Ok(tick_id)) = ids else {
+        eprintln!("can-driver: cannot attach to the WaitSet");
+        return ExitCode::from(1);
+    };
+    let clock = Instant::now();
+    let mut out: Vec<Frame> = Vec::with_capacity(64);
+    let mut publish_failed = false;
+    loop {
+        let outcome = sel.wait(Duration::from_millis(500), |wake| {
+            out.clear();
+            let now_s = clock.elapsed().as_secs_f64();
+            match wake {
+                Wake::Tick(id) if id == tick_id => {
+                    let t = core.on_tick(now_s, monotonic_ns(), &mut out);
+                    send_all(transport, core, &out);
+                    if let Some(o) = t.odometry {
+                        publish_failed |= odom.publish(&o).is_err();
+                    }
+                    if let Some(s) = t.status {
+                        publish_failed |= status.publish(&s).is_err();
+                    }
+                }
+                Wake::Data(id) if id == can_id => loop {
+                    match transport.recv(Duration::ZERO) {
+                        Ok(Some(CanEvent::Frame(f))) => {
+                            let Some(f) = to_canopen(&f) else { continue };
+                            let now_s = clock.elapsed().as_secs_f64();
+                            if let Some(o) = core.on_frame(now_s, &f, &mut out) {
+                                publish_failed |= odom.publish(&o).is_err();
+                            }
+                        }
+                        Ok(Some(CanEvent::Error(e))) => core.on_bus_error(&e),
+                        Ok(None) => break,
+                        Err(_) => break,
+                    }
+                },
+                Wake::Data(id) if id == cmd_id => {
+                    while let Ok(Some(c)) = commands.try_recv() {
+                        core.on_command(now_s, &c, &mut out);
+                    }
+                }
+                _ => {}
+            }
+            if !out.is_empty() && !matches!(wake, Wake::Tick(_)) {
+                send_all(transport, core, &out);
+            }
+        });
+        match outcome {
+            Ok(WaitOutcome::Shutdown) => break,
+            Ok(_) => {}
+            Err(e) => {
+                error!(%e, "WaitSet failed");
+                return ExitCode::from(1);
+            }
+        }
+        if std::mem::take(&mut publish_failed) {
+            warn!("a sample could not be published");
+        }
+        log_events(core);
+        if shutdown_requested() {
+            break;
+        }
+    }
+    ExitCode::SUCCESS
+}

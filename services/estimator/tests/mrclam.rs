@@ -1,0 +1,219 @@
+//! Validation on real data: UTIAS MRCLAM dataset 7, robot 1 (iRobot Create, commanded
+//! velocities at ~70 Hz, camera range-bearing to 15 barcoded landmarks, Vicon ground truth),
+//! converted at test time to the replay log format and run through the replay, with and
+//! without landmark identities. The whole run (about 15 minutes of data) takes a few seconds
+//! in a debug build, so it is not shortened.
+//!
+//! Data: `/work/shared/data/mrclam7` (or `AGV_MRCLAM_DIR`); see its README. Without it the
+//! test says so and passes (nothing to validate against).
+//!
+//! Parameters (why):
+//! - r = 0.036 m, b = 0.13 m: the Create's wheel radius and half track. The dataset has body
+//!   velocities, so r and b only shape the wheel-space noise model of eq. (18).
+//! - k_r = k_l = 0.015 rad: from the data's own odometry (2 s windows of commanded vs Vicon
+//!   rotation: residual std 0.055 rad for ~11 rad of wheel rotation, i.e. k ~ 0.014).
+//! - R = diag(0.15^2 m^2, 0.05^2 rad^2): the camera's range errors against the truth have a
+//!   std of 0.125 m with heavy tails (99th percentile 0.44 m), bearing std 0.027 rad (99th
+//!   percentile 0.073 rad).
+//! - Everything else is the default: gate 9.21, new landmark at 25, confirmation after 3
+//!   sightings, 2 s timeout for tentative landmarks, P0 = 0 (init from the first truth pose).
+
+use std::path::PathBuf;
+
+use agv_estimator::mrclam::{ConvertOptions, MrclamFiles, parse_landmarks, to_log};
+use agv_estimator::replay::{ErrorMetrics, ReplayParams, ReplaySummary, replay};
+use agv_estimator::{EkfParams, EkfStatus};
+
+fn data_dir() -> PathBuf {
+    std::env::var_os("AGV_MRCLAM_DIR").map_or_else(
+        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/mrclam7"),
+        PathBuf::from,
+    )
+}
+
+/// The parameters used for this robot (see the module documentation).
+fn params() -> ReplayParams {
+    ReplayParams {
+        ekf: EkfParams {
+            wheel_radius: 0.036,
+            half_track: 0.13,
+            kr: 0.015,
+            kl: 0.015,
+            sigma_rho_rho: 0.15 * 0.15,
+            sigma_alpha_alpha: 0.05 * 0.05,
+            ..EkfParams::default()
+        },
+        ..ReplayParams::default()
+    }
+}
+
+fn line(name: &str, m: &ErrorMetrics) -> String {
+    format!(
+        "{name:<28} ATE RMSE {:6.3} m  max {:6.3} m  heading RMSE {:6.2} deg  final {:6.3} m  aligned RMSE {:6.3} m  ({} poses)",
+        m.ate_rmse_m,
+        m.ate_max_m,
+        m.heading_rmse_deg,
+        m.final_error_m,
+        m.ate_aligned_rmse_m,
+        m.evaluated
+    )
+}
+
+fn finite(m: &ErrorMetrics) -> bool {
+    [
+        m.ate_rmse_m,
+        m.ate_max_m,
+        m.heading_rmse_deg,
+        m.final_error_m,
+        m.ate_aligned_rmse_m,
+    ]
+    .iter()
+    .all(|v| v.is_finite())
+        && m.evaluated > 0
+}
+
+#[test]
+fn mrclam7_robot1_with_and_without_identities() {
+    let dir = data_dir();
+    let read = |name: &str| std::fs::read_to_string(dir.join(name));
+    let (Ok(odometry), Ok(measurement), Ok(groundtruth), Ok(barcodes), Ok(landmarks)) = (
+        read("Robot1_Odometry.dat"),
+        read("Robot1_Measurement.dat"),
+        read("Robot1_Groundtruth.dat"),
+        read("Barcodes.dat"),
+        read("Landmark_Groundtruth.dat"),
+    ) else {
+        println!(
+            "SKIPPED: MRCLAM data not found in {} (set AGV_MRCLAM_DIR)",
+            dir.display()
+        );
+        return;
+    };
+    let files = MrclamFiles {
+        odometry: &odometry,
+        measurement: &measurement,
+        groundtruth: &groundtruth,
+        barcodes: &barcodes,
+    };
+    let truth_map = parse_landmarks(&landmarks).expect("landmark ground truth parses");
+    assert_eq!(truth_map.len(), 15);
+    let params = params();
+    println!("MRCLAM dataset 7, robot 1; parameters: {:?}", params.ekf);
+    let mut results: Vec<(bool, ReplaySummary)> = Vec::new();
+    for identities in [true, false] {
+        let converted = to_log(
+            &files,
+            &ConvertOptions {
+                identities,
+                max_duration_s: None,
+            },
+        )
+        .expect("converts");
+        let started = std::time::Instant::now();
+        let s = replay(&converted.log, &params).expect("replays");
+        let elapsed = started.elapsed();
+        let ekf = s.ekf_error.expect("truth present");
+        let dr = s.dead_reckoning_error.expect("truth present");
+        let label = if identities {
+            "with identities"
+        } else {
+            "without identities"
+        };
+        println!(
+            "--- {label}: {} odom, {} observations ({} robot detections, {} unknown barcodes dropped), {:.0} s of data, replayed in {elapsed:.2?}",
+            converted.odometry,
+            converted.observations,
+            converted.robot_detections,
+            converted.unknown_barcodes,
+            s.final_pose.t
+        );
+        println!("{}", line("EKF-SLAM", &ekf));
+        println!("{}", line("dead reckoning (same input)", &dr));
+        let c = &s.counts;
+        let o = &c.observations;
+        println!(
+            "counts: predictions {} updates {} associated {} new {} ambiguous {} rejected {} (invalid {} outlier {} duplicate {} cap {} overflow {} degenerate {}) confirmed {} pruned {}; final status {:?}",
+            c.predictions,
+            c.updates,
+            o.associated,
+            o.new_landmarks,
+            o.ambiguous,
+            o.rejected,
+            o.rejected_invalid,
+            o.rejected_outlier,
+            o.rejected_duplicate,
+            o.rejected_cap,
+            o.rejected_overflow,
+            o.rejected_degenerate,
+            o.confirmed,
+            o.pruned,
+            s.status
+        );
+        // Map error: each landmark against its subject (with identities) or the nearest one.
+        let mut errors: Vec<(u32, f64)> = s
+            .landmarks
+            .iter()
+            .map(|l| {
+                let near = truth_map
+                    .iter()
+                    .filter(|(subject, _, _)| l.tag.is_none_or(|t| t == *subject))
+                    .map(|&(subject, x, y)| (subject, (l.x - x).hypot(l.y - y)))
+                    .min_by(|a, b| a.1.total_cmp(&b.1));
+                near.expect("a landmark matches")
+            })
+            .collect();
+        errors.sort_by_key(|e| e.0);
+        println!(
+            "map: {} landmarks ({} confirmed); error to {} truth (subject: m): {}",
+            s.landmarks.len(),
+            s.landmarks.iter().filter(|l| l.confirmed).count(),
+            if identities { "their" } else { "the nearest" },
+            errors
+                .iter()
+                .map(|(s, e)| format!("{s}:{e:.2}"))
+                .collect::<Vec<_>>()
+                .join(" ")
+        );
+        let json = serde_json::to_string(&s).expect("serialises");
+        let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!(
+            "mrclam7-robot1-{}.json",
+            if identities { "ids" } else { "noids" }
+        ));
+        if std::fs::write(&out, json).is_ok() {
+            println!("summary: {}", out.display());
+        }
+
+        // What must hold.
+        assert!(finite(&ekf) && finite(&dr), "{ekf:?} {dr:?}");
+        assert_ne!(s.status, EkfStatus::Diverged);
+        assert_eq!(o.received as usize, converted.observations);
+        assert_eq!(
+            o.associated + o.new_landmarks + o.ambiguous + o.rejected,
+            o.received,
+            "every observation is accounted for"
+        );
+        assert_eq!(s.poses.len(), converted.odometry);
+        if identities {
+            assert!(
+                ekf.ate_rmse_m <= 0.5 * dr.ate_rmse_m,
+                "with identities the EKF must at least halve dead reckoning's error: {} vs {}",
+                ekf.ate_rmse_m,
+                dr.ate_rmse_m
+            );
+            let mut tags: Vec<u32> = s.landmarks.iter().filter_map(|l| l.tag).collect();
+            tags.sort_unstable();
+            assert_eq!(
+                tags,
+                (6..=20).collect::<Vec<_>>(),
+                "one landmark per subject"
+            );
+            assert_eq!(o.ambiguous, 0);
+        }
+        results.push((identities, s));
+    }
+    // Same input, same dead reckoning.
+    assert_eq!(
+        results[0].1.dead_reckoning_final_pose,
+        results[1].1.dead_reckoning_final_pose
+    );
+}
