@@ -1,0 +1,457 @@
+//! agv-sim: the hardware of the HIL rig, over the real protocols.
+//!
+//! `agv-sim --world FILE` runs the world in real time: the vehicle's physics at 1 kHz, two
+//! CiA 402 drives on the CAN interface of the configuration, an LMS151 on TCP (CoLa-B on
+//! 2112, CoLa-A on 2111 by default) streaming ray-cast scans at the world's scan rate, and
+//! the ground truth on its own topic (for the evaluation only). Any client can talk to it:
+//! our drivers, can-utils, a third-party CoLa client.
+//!
+//! `agv-sim export-map WORLD --out DIR` writes the given map (known objects only) in ROS
+//! map_server format for the planner.
+
+use std::io::{ErrorKind, Read, Write};
+use std::net::{TcpListener, TcpStream};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use agv_can::CanEvent;
+use agv_canopen::encoder::{VelocityUnit, WheelScale};
+use agv_canopen::{Frame, NodeId};
+use agv_cola::{Deframer, Dialect, Telegram};
+use agv_devices::cia402::{Drive as DriveDevice, DriveDeviceConfig};
+use agv_devices::lms151::{Lms151, Lms151Config};
+use agv_ipc_types::GroundTruth;
+use agv_ipc_types::ipc::{Bus, shutdown_requested};
+use agv_model::Pose2;
+use agv_sim::{Lidar, Scan, Side, Sim, World};
+use clap::{Parser, Subcommand};
+use tracing::{info, warn};
+
+/// The vehicle simulator.
+#[derive(Debug, Parser)]
+#[command(
+    name = "agv-sim",
+    version,
+    about,
+    args_conflicts_with_subcommands = true
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Cmd>,
+    #[command(flatten)]
+    run: RunArgs,
+}
+
+#[derive(Debug, Subcommand)]
+enum Cmd {
+    /// Write the world's given map (known objects only) in ROS map_server format.
+    ExportMap {
+        /// The world file.
+        world: PathBuf,
+        /// Output directory.
+        #[arg(long, default_value = ".")]
+        out: PathBuf,
+        /// Cell size, m.
+        #[arg(long, default_value_t = 0.1)]
+        resolution: f64,
+        /// Base name of the YAML and PGM files.
+        #[arg(long, default_value = "map")]
+        name: String,
+    },
+}
+
+#[derive(Debug, clap::Args)]
+struct RunArgs {
+    /// The world file (walls, obstacles, poles, reflectors, start, goal, noise).
+    #[arg(long, default_value = "tests/sim/worlds/paper-hall.toml")]
+    world: PathBuf,
+    /// Seed of every noise source (default: the world's).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// The vehicle configuration: the CAN interface and node ids of the drives, their
+    /// velocity unit.
+    #[arg(long, default_value = "deploy/config/vehicle.toml")]
+    config: PathBuf,
+    /// The CAN interface of the drives (default: the configuration's `devices.can.interface`).
+    #[arg(long)]
+    can: Option<String>,
+    /// Address of the LMS151's CoLa-B port.
+    #[arg(long, default_value = "127.0.0.1:2112")]
+    laser_cola_b: String,
+    /// Address of the LMS151's CoLa-A port.
+    #[arg(long, default_value = "127.0.0.1:2111")]
+    laser_cola_a: String,
+    /// Stop after this many seconds (default: run until SIGINT/SIGTERM).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Ignore the world's slip (encoder odometry then equals truth within quantisation).
+    #[arg(long)]
+    no_slip: bool,
+}
+
+/// What the physics thread shares with the device servers.
+#[derive(Debug, Clone, Copy)]
+struct Snapshot {
+    time_s: f64,
+    pose: Pose2,
+    twist: agv_model::Twist,
+}
+
+impl Snapshot {
+    /// The pose at `t`, extrapolated along the last twist (the snapshot is up to 10 ms old).
+    fn pose_at(&self, t: f64) -> Pose2 {
+        let dt = (t - self.time_s).clamp(0.0, 0.05);
+        agv_model::integrate_twist(self.pose, self.twist, dt)
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    agv_runtime::init_logging("agv-sim");
+    match cli.command {
+        Some(Cmd::ExportMap {
+            world,
+            out,
+            resolution,
+            name,
+        }) => export(&world, &out, resolution, &name),
+        None => run(&cli.run),
+    }
+}
+
+fn export(world: &std::path::Path, out: &std::path::Path, resolution: f64, name: &str) -> ExitCode {
+    let world = match World::load(world) {
+        Ok(w) => w,
+        Err(e) => {
+            eprintln!("agv-sim export-map: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    if let Err(e) = std::fs::create_dir_all(out) {
+        eprintln!("agv-sim export-map: cannot create {}: {e}", out.display());
+        return ExitCode::from(1);
+    }
+    match agv_sim::export_map(&world, resolution, out, name) {
+        Ok((yaml, pgm)) => {
+            println!("{}", yaml.display());
+            println!("{}", pgm.display());
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("agv-sim export-map: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn run(args: &RunArgs) -> ExitCode {
+    let mut world = match World::load(&args.world) {
+        Ok(w) => w,
+        Err(e) => {
+            eprintln!("agv-sim: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    if let Some(seed) = args.seed {
+        world.seed = seed;
+    }
+    if args.no_slip {
+        world.slip = agv_sim::world::Slip::default();
+    }
+    let config = agv_runtime::load_config(&args.config, "agv-sim");
+    let interface = args
+        .can
+        .clone()
+        .unwrap_or(config.devices.can.interface.clone());
+    let unit = match config.devices.can.velocity_unit {
+        agv_config::VelocityUnit::CountsPerSecond => VelocityUnit::CountsPerSecond,
+        agv_config::VelocityUnit::MotorRpm => VelocityUnit::MotorRpm,
+    };
+    // The drives report what the TRUE hardware (the world's) measures.
+    let scale = match WheelScale::new(
+        f64::from(world.drives.counts_per_rev),
+        world.drives.gear_ratio,
+        unit,
+    ) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("agv-sim: {}: drives: {e}", args.world.display());
+            return ExitCode::from(2);
+        }
+    };
+    let nodes = [
+        config.devices.can.right.node_id,
+        config.devices.can.left.node_id,
+    ];
+    let inverted = [
+        config.devices.can.right.inverted,
+        config.devices.can.left.inverted,
+    ];
+    let Ok(nodes) = nodes
+        .map(NodeId::new)
+        .into_iter()
+        .collect::<Result<Vec<_>, _>>()
+    else {
+        eprintln!("agv-sim: bad node ids in {}", args.config.display());
+        return ExitCode::from(2);
+    };
+
+    let transport = match agv_can::open(&interface) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("agv-sim: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let bus = match Bus::open("agv-sim") {
+        Ok(b) => b,
+        Err(e) => {
+            eprintln!("agv-sim: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let truth = match bus.publisher::<GroundTruth>() {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("agv-sim: {e}");
+            return ExitCode::from(1);
+        }
+    };
+
+    let shared = Arc::new(Mutex::new(Snapshot {
+        time_s: 0.0,
+        pose: world.start,
+        twist: agv_model::Twist::default(),
+    }));
+    let world = Arc::new(world);
+    let clock = Instant::now();
+    let mut servers = Vec::new();
+    for (addr, dialect) in [
+        (&args.laser_cola_b, Dialect::ColaB),
+        (&args.laser_cola_a, Dialect::ColaA),
+    ] {
+        let listener = match TcpListener::bind(addr.as_str()) {
+            Ok(l) => l,
+            Err(e) => {
+                eprintln!("agv-sim: cannot listen on {addr} for the LMS151 ({dialect:?}): {e}");
+                return ExitCode::from(1);
+            }
+        };
+        let (world, shared) = (world.clone(), shared.clone());
+        servers.push(std::thread::spawn(move || {
+            laser_server(listener, dialect, &world, &shared, clock)
+        }));
+        println!("agv-sim: LMS151 {dialect:?} on {addr}");
+    }
+    println!(
+        "agv-sim: drives (nodes {}, {}) on {interface}",
+        nodes[0].get(),
+        nodes[1].get()
+    );
+    let _ = std::io::stdout().flush();
+    info!(world = %args.world.display(), seed = world.seed, "agv-sim started");
+
+    let device_config = DriveDeviceConfig {
+        command_timeout_s: world.drives.command_timeout_s,
+        ..DriveDeviceConfig::default()
+    };
+    let mut drives = [
+        DriveDevice::new(nodes[0], device_config),
+        DriveDevice::new(nodes[1], device_config),
+    ];
+    for d in &mut drives {
+        d.power_on(0.0);
+    }
+    let mut sim = Sim::new((*world).clone());
+    let dt = 0.001;
+    let mut step = 0u64;
+    let mut out: Vec<Frame> = Vec::with_capacity(32);
+    let sides = [Side::Right, Side::Left];
+    let mut collided_reported = false;
+    loop {
+        if shutdown_requested()
+            || args
+                .duration
+                .is_some_and(|d| clock.elapsed().as_secs_f64() > d)
+        {
+            break;
+        }
+        // Real time: step k runs at k ms.
+        let due = Duration::from_secs_f64(step as f64 * dt);
+        let now = clock.elapsed();
+        if due > now {
+            std::thread::sleep(due - now);
+        }
+        let t = step as f64 * dt;
+        step += 1;
+        // The bus.
+        while let Ok(Some(ev)) = transport.recv(Duration::ZERO) {
+            if let CanEvent::Frame(f) = ev
+                && !f.is_extended()
+                && let Ok(id) = u16::try_from(f.id())
+                && let Ok(frame) = Frame::new(id, f.data())
+            {
+                for d in &mut drives {
+                    d.on_frame(t, &frame, &mut out);
+                }
+            }
+        }
+        // Drives -> motors.
+        for i in 0..2 {
+            drives[i].poll(t, &mut out);
+            let m = drives[i].motor(t);
+            let sign = if inverted[i] { -1.0 } else { 1.0 };
+            sim.vehicle.set_enabled(sides[i], m.enabled);
+            sim.vehicle
+                .command(sides[i], sign * scale.wheel_rad_s(m.target_velocity));
+        }
+        if let Err(e) = sim.step(dt) {
+            warn!(%e, "physics step refused");
+        }
+        // Encoders -> drives (the mirrored drive counts the other way).
+        let counts = sim.vehicle.encoder_counts();
+        for (i, c) in [counts.right, counts.left].into_iter().enumerate() {
+            let sign: i64 = if inverted[i] { -1 } else { 1 };
+            let raw = (i64::from(c) * sign) as i32;
+            let w = sim.vehicle.drive(sides[i]).velocity() * sign as f64;
+            drives[i].set_feedback(raw, scale.target_velocity(w));
+        }
+        for f in out.drain(..) {
+            if let Ok(cf) = agv_can::CanFrame::new(f.id(), f.data()) {
+                let _ = transport.send(&cf);
+            }
+        }
+        // Snapshot and ground truth at 100 Hz.
+        if step.is_multiple_of(10) {
+            let pose = sim.pose();
+            let twist = sim.vehicle.twist();
+            if let Ok(mut s) = shared.lock() {
+                *s = Snapshot {
+                    time_s: t,
+                    pose,
+                    twist,
+                };
+            }
+            let wheels = sim.vehicle.wheel_angles();
+            let collision = sim.vehicle.in_collision();
+            if collision && !collided_reported {
+                warn!(x = pose.x, y = pose.y, "the vehicle touches an obstacle");
+            }
+            collided_reported = collision;
+            let _ = truth.publish(&GroundTruth {
+                sim_time_s: t,
+                x: pose.x,
+                y: pose.y,
+                theta: pose.theta,
+                v: twist.v,
+                omega: twist.omega,
+                wheel_angle_rad: [wheels.right, wheels.left],
+                collision: u8::from(collision),
+                ..GroundTruth::default()
+            });
+        }
+    }
+    info!(
+        time_s = clock.elapsed().as_secs_f64(),
+        distance_m = sim.vehicle.distance_travelled(),
+        "agv-sim stopped"
+    );
+    ExitCode::SUCCESS
+}
+
+/// The LMS151 on one TCP port: one client at a time, as the device serves its port.
+fn laser_server(
+    listener: TcpListener,
+    dialect: Dialect,
+    world: &World,
+    shared: &Mutex<Snapshot>,
+    clock: Instant,
+) {
+    if listener.set_nonblocking(true).is_err() {
+        return;
+    }
+    while !shutdown_requested() {
+        match listener.accept() {
+            Ok((stream, peer)) => {
+                info!(%peer, ?dialect, "LMS151 client connected");
+                serve_laser(stream, dialect, world, shared, clock);
+                info!(%peer, ?dialect, "LMS151 client left");
+            }
+            Err(e) if e.kind() == ErrorKind::WouldBlock => {
+                std::thread::sleep(Duration::from_millis(20))
+            }
+            Err(_) => std::thread::sleep(Duration::from_millis(20)),
+        }
+    }
+}
+
+fn serve_laser(
+    mut stream: TcpStream,
+    dialect: Dialect,
+    world: &World,
+    shared: &Mutex<Snapshot>,
+    clock: Instant,
+) {
+    if stream.set_nonblocking(false).is_err()
+        || stream
+            .set_read_timeout(Some(Duration::from_millis(2)))
+            .is_err()
+    {
+        return;
+    }
+    let _ = stream.set_nodelay(true);
+    let mut device = Lms151::new(Lms151Config::default());
+    let mut lidar = Lidar::new(world);
+    let mut deframer = Deframer::new(dialect, agv_cola::DEFAULT_MAX_TELEGRAM);
+    let mut buf = [0u8; 4096];
+    let mut out = Vec::with_capacity(8192);
+    let mut scan = Scan::default();
+    let mut ranges: Vec<f32> = Vec::with_capacity(1081);
+    let period = 1.0 / world.laser.scan_rate_hz.max(1.0);
+    let mut next_scan = 0.0;
+    while !shutdown_requested() {
+        match stream.read(&mut buf) {
+            Ok(0) => return,
+            Ok(n) => deframer.push(&buf[..n]),
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted
+                ) => {}
+            Err(_) => return,
+        }
+        let now = clock.elapsed().as_secs_f64();
+        while let Some(item) = deframer.next_telegram() {
+            // A telegram that does not parse gets the device's error reply.
+            let reply = match item.map(|p| Telegram::parse(dialect, p)) {
+                Ok(Ok(request)) => device.handle(now, &request),
+                Ok(Err(_)) => Telegram::Error(agv_cola::SopasError::UNKNOWN_COLA_COMMAND),
+                Err(_) => continue,
+            };
+            out.clear();
+            Lms151::frame(dialect, &reply, &mut out);
+            if stream.write_all(&out).is_err() {
+                return;
+            }
+        }
+        if device.streaming(now) && now >= next_scan {
+            next_scan = if now - next_scan > period {
+                now + period
+            } else {
+                next_scan + period
+            };
+            let pose = shared.lock().map(|s| s.pose_at(now)).unwrap_or(world.start);
+            lidar.scan_into(world, pose, &mut scan);
+            ranges.clear();
+            ranges.extend(scan.ranges.iter().map(|&r| r as f32));
+            let telegram = device.scan(now, &ranges, &scan.intensities);
+            out.clear();
+            Lms151::frame(dialect, &telegram, &mut out);
+            if stream.write_all(&out).is_err() {
+                return;
+            }
+        }
+    }
+}

@@ -1,0 +1,279 @@
+//! The simulator's emulated devices through the real client processes: agv-sim, laser-driver
+//! and can-driver as separate OS processes on the user-space CAN bus and loopback TCP, in a
+//! private IPC domain; their published samples checked against the ground truth.
+//!
+//! The client binaries are other packages of the workspace: they are found next to this test
+//! binary (target/<profile>/), which `cargo test --workspace` / `cargo nextest run
+//! --workspace` build first.
+
+use std::net::TcpListener;
+use std::path::PathBuf;
+use std::process::{Child, Command};
+use std::time::{Duration, Instant};
+
+use agv_ipc_types::ipc::{Bus, DOMAIN_ENV, domain_prefix};
+use agv_ipc_types::{
+    CommandMode, GroundTruth, LEFT, LaserScan, RIGHT, WheelCommand, WheelOdometry,
+};
+use agv_model::{DiffDrive, Pose2, Wheels, wrap_angle};
+use agv_sim::World;
+
+const WATCHDOG: Duration = Duration::from_secs(90);
+
+struct Proc(Child, &'static str);
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        if let Ok(None) = self.0.try_wait() {
+            let _ = Command::new("kill")
+                .args(["-TERM", &self.0.id().to_string()])
+                .status();
+            let deadline = Instant::now() + Duration::from_secs(10);
+            while Instant::now() < deadline {
+                if let Ok(Some(_)) = self.0.try_wait() {
+                    return;
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            eprintln!("{} did not stop on SIGTERM; killing it", self.1);
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+}
+
+/// A workspace binary next to this test's executable.
+fn workspace_bin(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let dir = exe.parent().and_then(|d| d.parent()).unwrap().to_path_buf();
+    let path = dir.join(name);
+    assert!(
+        path.exists(),
+        "{} not built: run `cargo build --workspace` (tests/run does) before this test",
+        path.display()
+    );
+    path
+}
+
+fn free_port() -> u16 {
+    TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+#[test]
+fn laser_and_wheel_odometry_match_the_ground_truth() {
+    let id = std::process::id();
+    let domain = format!("tsim{id}");
+    let (port_b, port_a) = (free_port(), free_port());
+    let dir = std::env::temp_dir().join(format!("agv-sim-e2e-{id}"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("vehicle.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "schema_version = 1\n[devices.laser]\naddress = \"127.0.0.1:{port_b}\"\nreconnect_min_s = 0.1\nreconnect_max_s = 0.5\n[devices.can]\ninterface = \"user:e2e\"\n"
+        ),
+    )
+    .unwrap();
+    let world_path = repo().join("tests/sim/worlds/paper-hall.toml");
+    let world = World::load(&world_path).unwrap();
+
+    let bus = Bus::open_in("e2e-test", Some(&domain)).unwrap();
+    let scans = bus.subscriber::<LaserScan>().unwrap();
+    let odom = bus.subscriber::<WheelOdometry>().unwrap();
+    let truth = bus.subscriber::<GroundTruth>().unwrap();
+    let commands = bus.publisher::<WheelCommand>().unwrap();
+
+    let spawn = |name: &'static str, args: &[&str]| {
+        Proc(
+            Command::new(workspace_bin(name))
+                .args(args)
+                .env(DOMAIN_ENV, &domain)
+                .spawn()
+                .unwrap(),
+            name,
+        )
+    };
+    let (b, a) = (format!("127.0.0.1:{port_b}"), format!("127.0.0.1:{port_a}"));
+    let cfg_s = cfg.to_str().unwrap();
+    let world_s = world_path.to_str().unwrap();
+    let _sim = spawn(
+        "agv-sim",
+        &[
+            "--world",
+            world_s,
+            "--config",
+            cfg_s,
+            "--laser-cola-b",
+            &b,
+            "--laser-cola-a",
+            &a,
+            "--no-slip",
+            "--duration",
+            "80",
+        ],
+    );
+    let _laser = spawn("laser-driver", &["--config", cfg_s]);
+    let _can = spawn("can-driver", &["--config", cfg_s]);
+
+    // 1. A scan at rest, compared beam by beam with a ray cast from the true pose.
+    let deadline = Instant::now() + WATCHDOG;
+    let (scan, pose) = loop {
+        assert!(Instant::now() < deadline, "no laser scan");
+        if let Some(s) = scans.recv_timeout(Duration::from_millis(200)).unwrap() {
+            if let Some(t) = truth.latest().unwrap() {
+                break (
+                    *s,
+                    Pose2 {
+                        x: t.x,
+                        y: t.y,
+                        theta: t.theta,
+                    },
+                );
+            }
+        }
+    };
+    assert_eq!(scan.count, 541);
+    let sensor = agv_sim::raycast::sensor_pose(pose, world.laser.offset_m);
+    let mut compared = 0;
+    for i in (0..541).step_by(10) {
+        let angle = sensor.theta + scan.angle(i);
+        let expected = agv_sim::cast(
+            &world,
+            agv_sim::Vec2::new(sensor.x, sensor.y),
+            angle,
+            world.laser.max_range_m,
+        )
+        .map_or(0.0, |h| h.range);
+        let got = f64::from(scan.ranges[i]);
+        if expected > 0.0 && got > 0.0 {
+            // Range noise 12 mm (5 sigma) plus the mm rounding of the telegram.
+            assert!(
+                (got - expected).abs() < 0.07,
+                "beam {i}: {got} m, ray cast {expected} m"
+            );
+            compared += 1;
+        }
+    }
+    assert!(compared > 40, "only {compared} beams compared");
+
+    // 2. Drive: wheel odometry integrated with the vehicle model follows the truth.
+    let model = DiffDrive {
+        wheel_radius: 0.09,
+        half_track: 0.3,
+    };
+    let mut est: Option<Pose2> = None;
+    let mut last: Option<WheelOdometry> = None;
+    let mut moved = 0.0;
+    let deadline = Instant::now() + WATCHDOG;
+    let start_truth = loop {
+        if let Some(t) = truth.latest().unwrap() {
+            break Pose2 {
+                x: t.x,
+                y: t.y,
+                theta: t.theta,
+            };
+        }
+        assert!(Instant::now() < deadline, "no ground truth");
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    let drive_until = Instant::now() + Duration::from_secs(3);
+    let mut final_truth = start_truth;
+    while Instant::now() < drive_until || est.is_none() {
+        assert!(Instant::now() < deadline, "no odometry");
+        // 4 rad/s right, 3 rad/s left: an arc.
+        commands
+            .publish(&WheelCommand {
+                wheel_speed_rad_s: [4.0, 3.0],
+                mode: CommandMode::Run.code(),
+                ..WheelCommand::default()
+            })
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(10));
+        while let Some(o) = odom.try_recv().unwrap() {
+            if let Some(prev) = last
+                && o.wheels.iter().all(|w| w.fault == 0)
+            {
+                let p = est.get_or_insert(start_truth);
+                let d = Wheels {
+                    right: o.wheels[RIGHT].position_rad - prev.wheels[RIGHT].position_rad,
+                    left: o.wheels[LEFT].position_rad - prev.wheels[LEFT].position_rad,
+                };
+                moved += model.displacement(d).0.abs();
+                *p = model.integrate(*p, d);
+            }
+            last = Some(*o);
+        }
+        if let Some(t) = truth.latest().unwrap() {
+            final_truth = Pose2 {
+                x: t.x,
+                y: t.y,
+                theta: t.theta,
+            };
+        }
+    }
+    // Stop, let both settle, compare the last odometry with the truth at rest.
+    for _ in 0..50 {
+        commands.publish(&WheelCommand::default()).unwrap();
+        std::thread::sleep(Duration::from_millis(10));
+        while let Some(o) = odom.try_recv().unwrap() {
+            if let (Some(prev), Some(p)) = (last, est.as_mut()) {
+                let d = Wheels {
+                    right: o.wheels[RIGHT].position_rad - prev.wheels[RIGHT].position_rad,
+                    left: o.wheels[LEFT].position_rad - prev.wheels[LEFT].position_rad,
+                };
+                *p = model.integrate(*p, d);
+            }
+            last = Some(*o);
+        }
+        if let Some(t) = truth.latest().unwrap() {
+            final_truth = Pose2 {
+                x: t.x,
+                y: t.y,
+                theta: t.theta,
+            };
+        }
+    }
+    let est = est.unwrap();
+    let dist =
+        ((final_truth.x - start_truth.x).powi(2) + (final_truth.y - start_truth.y).powi(2)).sqrt();
+    println!(
+        "drove {moved:.3} m (truth {dist:.3} m); odometry error x {:.4} y {:.4} theta {:.5}",
+        est.x - final_truth.x,
+        est.y - final_truth.y,
+        wrap_angle(est.theta - final_truth.theta)
+    );
+    assert!(moved > 0.5, "the vehicle did not move: {moved} m");
+    // Slip off: the encoder odometry equals the truth within quantisation and the sampling
+    // of the two (truth at 100 Hz, odometry once per SYNC).
+    assert!(
+        (est.x - final_truth.x).abs() < 0.01,
+        "x: {} vs {}",
+        est.x,
+        final_truth.x
+    );
+    assert!(
+        (est.y - final_truth.y).abs() < 0.01,
+        "y: {} vs {}",
+        est.y,
+        final_truth.y
+    );
+    assert!(wrap_angle(est.theta - final_truth.theta).abs() < 0.01);
+
+    drop((_can, _laser, _sim));
+    drop((scans, odom, truth, commands, bus));
+    let prefix = domain_prefix(Some(&domain));
+    for e in std::fs::read_dir("/dev/shm").unwrap().flatten() {
+        let n = e.file_name().to_string_lossy().into_owned();
+        if n.starts_with(&prefix) && n.ends_with(".global_mgmt") {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+}
