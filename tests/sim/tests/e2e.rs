@@ -127,17 +127,17 @@ fn laser_and_wheel_odometry_match_the_ground_truth() {
     let deadline = Instant::now() + WATCHDOG;
     let (scan, pose) = loop {
         assert!(Instant::now() < deadline, "no laser scan");
-        if let Some(s) = scans.recv_timeout(Duration::from_millis(200)).unwrap() {
-            if let Some(t) = truth.latest().unwrap() {
-                break (
-                    *s,
-                    Pose2 {
-                        x: t.x,
-                        y: t.y,
-                        theta: t.theta,
-                    },
-                );
-            }
+        if let Some(s) = scans.recv_timeout(Duration::from_millis(200)).unwrap()
+            && let Some(t) = truth.latest().unwrap()
+        {
+            break (
+                *s,
+                Pose2 {
+                    x: t.x,
+                    y: t.y,
+                    theta: t.theta,
+                },
+            );
         }
     };
     assert_eq!(scan.count, 541);
