@@ -71,6 +71,8 @@ topics! {
     PATH => Path, "path", history = 1, buffer = 2;
     /// Wheel-speed commands, from the controller to can-driver.
     WHEEL_COMMAND => WheelCommand, "wheel_command", history = 0, buffer = 16;
+    /// can-driver's receipt of each wheel command (latency of the control chain).
+    COMMAND_RECEIPT => CommandReceipt, "command_receipt", history = 0, buffer = 64;
     /// The CAN bus and drives, from can-driver.
     DRIVE_STATUS => DriveStatus, "drive_status", history = 1, buffer = 4;
     /// The planner's grid, for viewers.

@@ -15,7 +15,7 @@ use agv_ipc_types::clock::monotonic_ns;
 use agv_ipc_types::ipc::{
     Bus, Publisher, WaitOutcome, WaitSet, WaitStrategy, Wake, shutdown_requested,
 };
-use agv_ipc_types::{DriveStatus, WheelCommand, WheelOdometry};
+use agv_ipc_types::{CommandReceipt, DriveStatus, WheelCommand, WheelOdometry};
 use clap::Parser;
 use tracing::{error, info, warn};
 
@@ -55,12 +55,10 @@ fn main() -> ExitCode {
         bus.publisher::<WheelOdometry>(),
         bus.publisher::<DriveStatus>(),
         bus.subscriber::<WheelCommand>(),
+        bus.publisher::<CommandReceipt>(),
     );
-    let (Ok(odom), Ok(status), Ok(commands)) = ports else {
-        eprintln!(
-            "can-driver: cannot open the topics: {:?}",
-            ports.0.err().or(ports.1.err())
-        );
+    let (Ok(odom), Ok(status), Ok(commands), Ok(receipts)) = ports else {
+        eprintln!("can-driver: cannot open the topics");
         return ExitCode::from(1);
     };
     // The CAN interface may not be up yet (the vehicle is still booting): retry.
@@ -89,12 +87,16 @@ fn main() -> ExitCode {
         }
     };
     info!(%interface, period_s = params.period_s, "can-driver started");
+    let ports = Ports {
+        odom: &odom,
+        status: &status,
+        commands: &commands,
+        receipts: &receipts,
+    };
     let code = run(
         &mut core,
         transport.as_ref(),
-        &odom,
-        &status,
-        &commands,
+        &ports,
         params.period_s,
         args.spin_us,
     );
@@ -137,15 +139,27 @@ fn log_events(core: &mut Core) {
     }
 }
 
+/// The topics of the loop.
+struct Ports<'a> {
+    odom: &'a Publisher<WheelOdometry>,
+    status: &'a Publisher<DriveStatus>,
+    commands: &'a agv_ipc_types::ipc::Subscriber<WheelCommand>,
+    receipts: &'a Publisher<CommandReceipt>,
+}
+
 fn run(
     core: &mut Core,
     transport: &dyn CanTransport,
-    odom: &Publisher<WheelOdometry>,
-    status: &Publisher<DriveStatus>,
-    commands: &agv_ipc_types::ipc::Subscriber<WheelCommand>,
+    ports: &Ports<'_>,
     period_s: f64,
     spin_us: u64,
 ) -> ExitCode {
+    let Ports {
+        odom,
+        status,
+        commands,
+        receipts,
+    } = *ports;
     let strategy = if spin_us > 0 {
         WaitStrategy::SpinThenBlock(Duration::from_micros(spin_us))
     } else {
@@ -202,7 +216,16 @@ fn run(
                 },
                 Wake::Data(id) if id == cmd_id => {
                     while let Ok(Some(c)) = commands.try_recv() {
+                        let received_ns = monotonic_ns();
                         core.on_command(now_s, &c, &mut out);
+                        let mut r = CommandReceipt {
+                            command_seq: c.header.seq,
+                            command_stamp_ns: c.header.stamp_ns,
+                            received_ns,
+                            ..CommandReceipt::default()
+                        };
+                        r.header.origin_ns = c.header.origin_ns;
+                        publish_failed |= receipts.publish(&r).is_err();
                     }
                 }
                 _ => {}
