@@ -82,6 +82,67 @@ fn check_domain(domain: &str) -> Result<(), IpcError> {
     }
 }
 
+fn domain_config(domain: Option<&str>) -> Result<Config, IpcError> {
+    let mut config = Config::default();
+    // Dead nodes are removed explicitly, so that what was removed is reported.
+    config.global.node.cleanup_dead_nodes_on_creation = false;
+    if let Some(d) = domain {
+        check_domain(d)?;
+        config.global.prefix = FileName::new(domain_prefix(Some(d)).as_bytes())
+            .map_err(|e| IpcError::new(IpcErrorKind::Node, "", e))?;
+    }
+    Ok(config)
+}
+
+/// What [`cleanup_domain`] found and did.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct DomainCleanup {
+    /// Nodes of processes still running in the domain.
+    pub alive: u64,
+    /// Dead processes' nodes whose resources were removed.
+    pub removed: u64,
+    /// Dead nodes that could not be removed.
+    pub failed: u64,
+    /// The domain's persistent node counter was removed (only when no node is alive).
+    pub counter_removed: bool,
+}
+
+/// Removes what dead processes left in `domain`'s shared memory, and, when no process of the
+/// domain is alive any more, iceoryx2's per-domain node counter too, so that a stopped
+/// process set leaves nothing in /dev/shm. For launchers and tests, after their children
+/// have exited.
+pub fn cleanup_domain(domain: Option<&str>) -> Result<DomainCleanup, IpcError> {
+    let config = domain_config(domain)?;
+    let mut report = DomainCleanup::default();
+    Node::<ipc::Service>::list(&config, |state| {
+        match state {
+            NodeState::Alive(_) => report.alive += 1,
+            NodeState::Dead(view) => match view.try_remove_stale_resources() {
+                Ok(_) => report.removed += 1,
+                Err(_) => report.failed += 1,
+            },
+            NodeState::Inaccessible(_) | NodeState::Undefined(_) => report.alive += 1,
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| IpcError::new(IpcErrorKind::Node, "", e))?;
+    if report.alive == 0 {
+        let prefix = domain_prefix(domain);
+        if let Ok(dir) = std::fs::read_dir("/dev/shm") {
+            for e in dir.flatten() {
+                let name = e.file_name().to_string_lossy().into_owned();
+                if name.starts_with(&prefix)
+                    && name.ends_with(".global_mgmt")
+                    && std::fs::remove_file(e.path()).is_ok()
+                {
+                    report.counter_removed = true;
+                }
+            }
+        }
+    }
+    Ok(report)
+}
+
 /// Set once SIGINT or SIGTERM was seen; iceoryx2 reports a signal only once, we latch it.
 static SHUTDOWN: AtomicBool = AtomicBool::new(false);
 
@@ -220,14 +281,7 @@ impl Bus {
 
     /// As [`Bus::open`], in the given domain (`None`: the default domain).
     pub fn open_in(process: &str, domain: Option<&str>) -> Result<Self, IpcError> {
-        let mut config = Config::default();
-        // Dead nodes are removed below, explicitly, so that what was removed is reported.
-        config.global.node.cleanup_dead_nodes_on_creation = false;
-        if let Some(d) = domain {
-            check_domain(d)?;
-            config.global.prefix = FileName::new(domain_prefix(Some(d)).as_bytes())
-                .map_err(|e| IpcError::new(IpcErrorKind::Node, "", e))?;
-        }
+        let config = domain_config(domain)?;
         // iceoryx2 warns at info level about a missing config file; the process's own
         // tracing subscriber decides what reaches the log.
         set_log_level(LogLevel::Warn);

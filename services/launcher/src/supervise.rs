@@ -1,0 +1,251 @@
+//! `agv run` and `agv status`: the launcher's loop, its status file and the sample ages.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use agv_ipc_types::clock::monotonic_ns;
+use agv_ipc_types::ipc::{Bus, Subscriber, Topic, shutdown_requested};
+use agv_ipc_types::*;
+use serde::{Deserialize, Serialize};
+
+use crate::{LaunchError, Launcher, LogLine, ProcessStatus, Profile};
+
+/// Where a process set's status file lives: `$AGV_RUNTIME_DIR`, else
+/// `/tmp/agv-run-<domain>` (`default` for the default domain).
+pub fn runtime_dir(domain: Option<&str>) -> PathBuf {
+    match std::env::var_os("AGV_RUNTIME_DIR") {
+        Some(d) => PathBuf::from(d),
+        None => std::env::temp_dir().join(format!("agv-run-{}", domain.unwrap_or("default"))),
+    }
+}
+
+/// The status file's content.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct StatusFile {
+    /// Profile name.
+    pub profile: String,
+    /// IPC domain (`None`: default).
+    pub domain: Option<String>,
+    /// PID of the launcher.
+    pub launcher_pid: u32,
+    /// `CLOCK_MONOTONIC` ns when written.
+    pub written_ns: u64,
+    /// The processes.
+    pub processes: Vec<ProcessEntry>,
+    /// Age of the last sample per topic, s (absent: none seen).
+    pub topics: BTreeMap<String, f64>,
+}
+
+/// One process in the status file.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ProcessEntry {
+    /// Name.
+    pub name: String,
+    /// State (`starting`, `running`, `restarting`, `failed`, `exited`, `stopped`).
+    pub state: String,
+    /// PID while running.
+    pub pid: Option<u32>,
+    /// Restarts so far.
+    pub restarts: u32,
+    /// How the last run ended.
+    pub last_exit: Option<String>,
+    /// Age of its youngest sample among the topics it publishes, s.
+    pub last_sample_age_s: Option<f64>,
+}
+
+/// Watches every topic of the contract and remembers when its last sample was made.
+pub struct TopicAges {
+    watchers: Vec<Box<dyn Watch>>,
+    last: BTreeMap<&'static str, u64>,
+}
+
+trait Watch {
+    fn name(&self) -> &'static str;
+    fn newest_stamp(&self) -> Option<u64>;
+}
+
+struct Watcher<T: Topic>(Subscriber<T>);
+
+impl<T: Topic> Watch for Watcher<T> {
+    fn name(&self) -> &'static str {
+        T::SERVICE
+    }
+    fn newest_stamp(&self) -> Option<u64> {
+        self.0.latest().ok().flatten().map(|s| s.header().stamp_ns)
+    }
+}
+
+impl TopicAges {
+    /// Subscribes to every topic (ground truth included: `agv status` is not navigation).
+    pub fn new(bus: &Bus) -> Result<Self, LaunchError> {
+        let mut watchers: Vec<Box<dyn Watch>> = Vec::new();
+        macro_rules! watch {
+            ($($t:ty),*) => {$(
+                watchers.push(Box::new(Watcher(bus.subscriber::<$t>().map_err(|e| LaunchError(e.to_string()))?)));
+            )*};
+        }
+        watch!(
+            WheelOdometry,
+            LaserScan,
+            NavPose,
+            PoseEstimate,
+            LandmarkMap,
+            Goal,
+            agv_ipc_types::Path,
+            WheelCommand,
+            DriveStatus,
+            OccupancyGrid,
+            GroundTruth,
+            CommandReceipt
+        );
+        Ok(Self {
+            watchers,
+            last: BTreeMap::new(),
+        })
+    }
+
+    /// Takes every queued sample; returns the age of each topic's newest, s.
+    pub fn update(&mut self) -> BTreeMap<String, f64> {
+        let now = monotonic_ns();
+        for w in &self.watchers {
+            if let Some(s) = w.newest_stamp() {
+                self.last.insert(w.name(), s);
+            }
+        }
+        self.last
+            .iter()
+            .map(|(k, &v)| (k.to_string(), now.saturating_sub(v) as f64 / 1e9))
+            .collect()
+    }
+}
+
+fn entries(status: &[ProcessStatus], topics: &BTreeMap<String, f64>) -> Vec<ProcessEntry> {
+    status
+        .iter()
+        .map(|p| ProcessEntry {
+            name: p.name.clone(),
+            state: serde_json::to_value(p.state)
+                .ok()
+                .and_then(|v| v.as_str().map(str::to_string))
+                .unwrap_or_default(),
+            pid: p.pid,
+            restarts: p.restarts,
+            last_exit: p.last_exit.clone(),
+            last_sample_age_s: p
+                .publishes
+                .iter()
+                .filter_map(|t| topics.get(t).copied())
+                .reduce(f64::min),
+        })
+        .collect()
+}
+
+/// Writes the status file atomically.
+pub fn write_status(dir: &Path, status: &StatusFile) -> std::io::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    let tmp = dir.join("status.json.tmp");
+    std::fs::write(&tmp, serde_json::to_vec_pretty(status).unwrap_or_default())?;
+    std::fs::rename(tmp, dir.join("status.json"))
+}
+
+/// Reads the status file of `domain`.
+pub fn read_status(domain: Option<&str>) -> Result<StatusFile, LaunchError> {
+    let path = runtime_dir(domain).join("status.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| {
+        LaunchError(format!(
+            "no process set is running here ({}: {e}); start one with `agv run --profile NAME`",
+            path.display()
+        ))
+    })?;
+    serde_json::from_str(&text).map_err(|e| LaunchError(format!("{}: {e}", path.display())))
+}
+
+/// `agv run`: starts the profile, supervises it until SIGINT/SIGTERM, stops it in reverse
+/// order, removes its shared memory and status file. Output lines go to stderr prefixed
+/// with the process name.
+pub fn run(
+    profile: &Profile,
+    vars: BTreeMap<String, String>,
+    domain: Option<&str>,
+) -> Result<(), LaunchError> {
+    let mut env = BTreeMap::new();
+    if let Some(d) = domain {
+        env.insert(agv_ipc_types::ipc::DOMAIN_ENV.to_string(), d.to_string());
+    }
+    // Our own node: watches the topics and installs the SIGINT/SIGTERM handling.
+    let bus = Bus::open_in("agv-launcher", domain).map_err(|e| LaunchError(e.to_string()))?;
+    let mut ages = TopicAges::new(&bus)?;
+    let sink = Box::new(|l: &LogLine| eprintln!("[{}] {}", l.process, l.line));
+    let mut launcher = Launcher::start(profile, vars, env, sink, &shutdown_requested)?;
+    eprintln!(
+        "agv run: profile {} running ({} processes); Ctrl-C stops it",
+        profile.name,
+        launcher.status().len()
+    );
+    let dir = runtime_dir(domain);
+    let mut last_write = Instant::now() - Duration::from_secs(10);
+    while !shutdown_requested() {
+        launcher.poll();
+        if last_write.elapsed() >= Duration::from_secs(1) {
+            last_write = Instant::now();
+            let topics = ages.update();
+            let file = StatusFile {
+                profile: profile.name.clone(),
+                domain: domain.map(str::to_string),
+                launcher_pid: std::process::id(),
+                written_ns: monotonic_ns(),
+                processes: entries(&launcher.status(), &topics),
+                topics,
+            };
+            if let Err(e) = write_status(&dir, &file) {
+                eprintln!("agv run: cannot write {}: {e}", dir.display());
+            }
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    eprintln!("agv run: stopping {}", profile.name);
+    launcher.stop();
+    drop(ages);
+    drop(bus);
+    let _ = std::fs::remove_file(dir.join("status.json"));
+    let _ = std::fs::remove_dir(&dir);
+    match agv_ipc_types::ipc::cleanup_domain(domain) {
+        Ok(c) if c.alive > 0 => eprintln!(
+            "agv run: {} processes of the domain are still alive",
+            c.alive
+        ),
+        Ok(_) => {}
+        Err(e) => eprintln!("agv run: shared-memory clean-up: {e}"),
+    }
+    Ok(())
+}
+
+/// The status as a table, for `agv status`.
+pub fn format_status(s: &StatusFile) -> String {
+    let now = monotonic_ns();
+    let mut out = format!(
+        "profile {} (domain {}), launcher pid {}, status {:.1} s old\n",
+        s.profile,
+        s.domain.as_deref().unwrap_or("default"),
+        s.launcher_pid,
+        now.saturating_sub(s.written_ns) as f64 / 1e9
+    );
+    out.push_str(&format!(
+        "{:<16} {:<11} {:>8} {:>8} {:>12}  {}\n",
+        "process", "state", "pid", "restarts", "last sample", "last exit"
+    ));
+    for p in &s.processes {
+        out.push_str(&format!(
+            "{:<16} {:<11} {:>8} {:>8} {:>12}  {}\n",
+            p.name,
+            p.state,
+            p.pid.map_or("-".into(), |v| v.to_string()),
+            p.restarts,
+            p.last_sample_age_s
+                .map_or("-".into(), |a| format!("{a:.2} s ago")),
+            p.last_exit.as_deref().unwrap_or("-")
+        ));
+    }
+    out
+}
