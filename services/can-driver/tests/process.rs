@@ -1,13 +1,18 @@
-//! The can-driver process against emulated drives in another process, on the user-space CAN
-//! bus: PDO exchange, commands, the drives' process killed mid-stream (heartbeat loss, both
-//! wheels stopped) and restarted (the driver configures them again). The test binary
-//! re-executes itself as the drives' process (`AGV_TEST_ROLE=drives`).
+//! The can-driver process against emulated drives in another process: PDO exchange, commands,
+//! the drives' process killed mid-stream (heartbeat loss, both wheels stopped) and restarted
+//! (the driver configures them again). The test binary re-executes itself as the drives'
+//! process (`AGV_TEST_ROLE=drives`).
+//!
+//! On the user-space CAN bus in the ordinary run; on a real SocketCAN vcan interface in the
+//! HIL suite (tests/hil/run sets `AGV_HIL_CAN`), where `candump -L` (can-utils) records the
+//! traffic meanwhile, the recording is decoded back with our candump reader, and an error
+//! frame injected with `cansend` is reported as bus-off in DriveStatus.
 
 use std::io::Write;
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
-use agv_can::{CanEvent, CanTransport, UserBus};
+use agv_can::CanEvent;
 use agv_can_driver::{to_canopen, to_transport};
 use agv_canopen::NodeId;
 use agv_devices::cia402::{Drive, DriveDeviceConfig};
@@ -20,8 +25,8 @@ const WATCHDOG: Duration = Duration::from_secs(60);
 
 /// The drives' process: two emulated drives whose motors follow their target exactly.
 fn run_drives() -> i32 {
-    let name = std::env::var(BUS_ENV).expect("bus name");
-    let bus = UserBus::open(&name).expect("user bus");
+    let name = std::env::var(BUS_ENV).expect("interface name");
+    let bus = agv_can::open(&name).expect("CAN interface");
     let mut drives =
         [1, 2].map(|n| Drive::new(NodeId::new(n).unwrap(), DriveDeviceConfig::default()));
     let clock = Instant::now();
@@ -105,14 +110,76 @@ fn wait_until(what: &str, mut f: impl FnMut() -> bool) {
 
 #[test]
 fn drives_killed_and_restarted_mid_stream() {
-    let domain = format!("tcan{}", std::process::id());
-    let bus_name = "wheels";
-    let dir = std::env::temp_dir().join(format!("agv-can-test-{}", std::process::id()));
+    scenario("user:wheels", "u");
+}
+
+#[test]
+#[ignore = "needs a vcan interface: run through tests/hil/run"]
+fn vcan_drives_killed_and_restarted_mid_stream_recorded_by_candump() {
+    let iface = std::env::var("AGV_HIL_CAN").expect("AGV_HIL_CAN names the vcan interface");
+    let log = std::env::temp_dir().join(format!("agv-hil-candump-{}.log", std::process::id()));
+    let candump = Proc(
+        Command::new("candump")
+            .args(["-L", &iface])
+            .stdout(std::fs::File::create(&log).unwrap())
+            .spawn()
+            .expect("candump (can-utils) must be installed"),
+    );
+    std::thread::sleep(Duration::from_millis(200));
+    scenario(&iface, "v");
+    drop(candump);
+    // The kernel tool's recording, read back by our code: every line parses, and it holds the
+    // start-up SDOs, NMT start, SYNCs, PDOs and heartbeats of both drives.
+    let text = std::fs::read_to_string(&log).unwrap();
+    let mut kinds = std::collections::BTreeMap::<&str, usize>::new();
+    let mut lines = 0;
+    for record in agv_canopen::candump::Reader::new(text.as_bytes()) {
+        let record = record.expect("candump -L line");
+        lines += 1;
+        let raw = agv_can::CanFrame::from_raw(record.frame.can_id(), record.frame.data()).ok();
+        let Some(frame) = raw.as_ref().and_then(to_canopen) else {
+            continue;
+        };
+        let kind = match agv_canopen::Message::parse(&frame) {
+            Ok(agv_canopen::Message::Nmt(_)) => "nmt",
+            Ok(agv_canopen::Message::Sync(_)) => "sync",
+            Ok(agv_canopen::Message::Tpdo { .. }) => "tpdo",
+            Ok(agv_canopen::Message::Rpdo { .. }) => "rpdo",
+            Ok(agv_canopen::Message::SdoRequest(_)) => "sdo-request",
+            Ok(agv_canopen::Message::SdoResponse(_)) => "sdo-response",
+            Ok(agv_canopen::Message::Heartbeat(_)) => "heartbeat",
+            _ => "other",
+        };
+        *kinds.entry(kind).or_default() += 1;
+    }
+    println!("candump recorded {lines} frames: {kinds:?}");
+    for k in [
+        "nmt",
+        "sync",
+        "tpdo",
+        "rpdo",
+        "sdo-request",
+        "sdo-response",
+        "heartbeat",
+    ] {
+        assert!(
+            kinds.get(k).copied().unwrap_or(0) > 0,
+            "no {k} frame in {kinds:?}"
+        );
+    }
+    let _ = std::fs::remove_file(&log);
+}
+
+/// The scenario on interface `iface` (`user:NAME` or a SocketCAN name).
+fn scenario(iface: &str, tag: &str) {
+    let domain = format!("tcan{tag}{}", std::process::id());
+    let bus_name = iface;
+    let dir = std::env::temp_dir().join(format!("agv-can-test-{tag}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let cfg = dir.join("vehicle.toml");
     std::fs::write(
         &cfg,
-        format!("schema_version = 1\n[devices.can]\ninterface = \"user:{bus_name}\"\nheartbeat_period_s = 0.1\n"),
+        format!("schema_version = 1\n[devices.can]\ninterface = \"{bus_name}\"\nheartbeat_period_s = 0.1\n"),
     )
     .unwrap();
 
@@ -186,6 +253,21 @@ fn drives_killed_and_restarted_mid_stream() {
             moving(&last_odom)
         },
     );
+
+    if !iface.starts_with("user:") {
+        // A bus-off reported by the kernel (injected as the controller would report it).
+        let ok = Command::new("cansend")
+            .args([iface, "20000040#0000000000000000"])
+            .status()
+            .expect("cansend (can-utils)")
+            .success();
+        assert!(ok);
+        wait_until("bus-off in DriveStatus", || {
+            pump(&mut last_odom, &mut last_status);
+            last_status.bus_state() == Some(agv_ipc_types::BusState::BusOff)
+                && last_status.error_frames >= 1
+        });
+    }
 
     let mut driver = driver;
     let pid = driver.0.id().to_string();
