@@ -171,6 +171,9 @@ struct DriveCtx {
     emcy_fault: bool,
     enabled_reported: bool,
     stuck_reported: bool,
+    /// When the drive was configured (its heartbeat producer set): from then on a heartbeat
+    /// is due, even if none was ever heard (its boot-up may have gone unseen).
+    running_since_s: Option<f64>,
 }
 
 impl DriveCtx {
@@ -191,6 +194,7 @@ impl DriveCtx {
         self.unwrapper.reset();
         self.feedback = DriveFeedback::default();
         self.enabled_reported = false;
+        self.running_since_s = None;
         let _ = now_s;
         events.push(Event::Configuring(self.params.node));
     }
@@ -280,6 +284,7 @@ impl Core {
                 emcy_fault: false,
                 enabled_reported: false,
                 stuck_reported: false,
+                running_since_s: None,
             })
         };
         let drives = [
@@ -426,6 +431,7 @@ impl Core {
             Ok(SequenceAction::Done) => {
                 out.push(d.config.nmt_start().emit());
                 d.phase = Phase::Running;
+                d.running_since_s = Some(now_s);
                 d.master.set_target(DriveTarget::Operational);
                 let node = d.params.node;
                 self.status_dirty = true;
@@ -529,8 +535,17 @@ impl Core {
             .command
             .is_some_and(|(c, _)| c.mode() == Some(CommandMode::QuickStop));
         for i in 0..2 {
-            // Liveness.
-            let live = self.drives[i].heartbeat.check(now_s);
+            // Liveness. A configured drive never heard is as silent as one that stopped.
+            let live = match self.drives[i].heartbeat.check(now_s) {
+                Liveness::NeverHeard
+                    if self.drives[i]
+                        .running_since_s
+                        .is_some_and(|t| now_s - t > self.drives[i].heartbeat.deadline_s()) =>
+                {
+                    Liveness::Silent { since_s: f64::NAN }
+                }
+                l => l,
+            };
             {
                 let d = &mut self.drives[i];
                 d.info.heartbeat_age_s = d.heartbeat.last_heartbeat_s().map_or(-1.0, |t| now_s - t);

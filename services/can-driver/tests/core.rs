@@ -298,3 +298,34 @@ fn bus_errors_are_counted_and_bus_off_reported() {
     assert_eq!(s.error_frames, 1);
     assert_eq!(s.bus_state(), Some(agv_ipc_types::BusState::BusOff));
 }
+
+/// Regression (a CI failure of the two-process test): a master that missed the drives'
+/// boot-up and configured them must notice when they go silent even if it never heard a
+/// single heartbeat from them.
+#[test]
+fn drives_booted_before_the_master_are_still_watched() {
+    let mut rig = Rig::new();
+    // The drives boot and run alone for a while.
+    let mut sink = Vec::new();
+    for k in 0..500 {
+        let t = f64::from(k) * DT;
+        for d in &mut rig.drives {
+            d.poll(t, &mut sink);
+        }
+    }
+    rig.t = 0.5;
+    rig.next_tick = 0.5;
+    // Until enabled, and silent at once: no periodic heartbeat ever reached the master.
+    while !rig.core.ready() {
+        assert!(rig.t < 3.0, "not ready: {:?}", rig.status);
+        rig.step();
+    }
+    rig.drives[LEFT].set_silent(true);
+    rig.drive(0.6, 1.0, 1.0);
+    assert_eq!(
+        rig.status.unwrap().drives[LEFT].fault,
+        1,
+        "{:?}",
+        rig.status
+    );
+}

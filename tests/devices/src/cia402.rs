@@ -701,3 +701,33 @@ fn size_mask(size: u8) -> u32 {
         _ => 0xFFFF_FFFF,
     }
 }
+
+#[cfg(test)]
+mod test {
+    use super::*;
+    use agv_canopen::SdoRequest;
+
+    fn node(n: u8) -> NodeId {
+        NodeId::new(n).unwrap()
+    }
+
+    #[test]
+    fn heartbeats_follow_0x1017_written_after_boot() {
+        let mut d = Drive::new(node(1), DriveDeviceConfig::default());
+        let mut out = Vec::new();
+        d.power_on(0.0);
+        d.poll(0.06, &mut out);
+        assert_eq!(out.len(), 1, "boot-up");
+        out.clear();
+        let req = SdoRequest::download(node(1), 0x1017, 0, SdoData::from_u16(100)).emit();
+        d.on_frame(0.07, &req, &mut out);
+        assert_eq!(out.len(), 1, "SDO response");
+        out.clear();
+        let mut beats = 0;
+        for k in 0..100 {
+            d.poll(0.07 + f64::from(k) * 0.01, &mut out);
+            beats += out.drain(..).filter(|f| f.id() == 0x701).count();
+        }
+        assert!((9..=11).contains(&beats), "{beats} heartbeats in 1 s");
+    }
+}

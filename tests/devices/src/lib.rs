@@ -10,3 +10,4 @@
 
 pub mod cia402;
 pub mod lms151;
+pub mod nav200;

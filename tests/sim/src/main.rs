@@ -68,7 +68,7 @@ struct RunArgs {
     #[arg(long, default_value = "tests/sim/worlds/paper-hall.toml")]
     world: PathBuf,
     /// Seed of every noise source (default: the world's).
-    #[arg(long)]
+    #[arg(long, env = "AGV_SIM_SEED")]
     seed: Option<u64>,
     /// The vehicle configuration: the CAN interface and node ids of the drives, their
     /// velocity unit.
@@ -245,6 +245,32 @@ fn run(args: &RunArgs) -> ExitCode {
         }));
         println!("agv-sim: LMS151 {dialect:?} on {addr}");
     }
+    let link = PathBuf::from(&config.devices.nav200.port);
+    let byte_order = match config.devices.nav200.byte_order {
+        agv_config::ByteOrder::Little => agv_nav200::ByteOrder::Little,
+        agv_config::ByteOrder::Big => agv_nav200::ByteOrder::Big,
+    };
+    match nav200_pty(&link) {
+        Ok((master, slave)) => {
+            use serialport::SerialPort;
+            let (world, shared) = (world.clone(), shared.clone());
+            let slave_name = slave.name().unwrap_or_default();
+            println!(
+                "agv-sim: NAV200 on {slave_name}, linked at {}",
+                link.display()
+            );
+            servers.push(std::thread::spawn(move || {
+                nav200_server(master, slave, byte_order, &world, &shared, clock);
+            }));
+        }
+        Err(e) => {
+            eprintln!(
+                "agv-sim: cannot create the NAV200's pseudo-terminal at {}: {e}",
+                link.display()
+            );
+            return ExitCode::from(1);
+        }
+    }
     println!(
         "agv-sim: drives (nodes {}, {}) on {interface}",
         nodes[0].get(),
@@ -359,6 +385,88 @@ fn run(args: &RunArgs) -> ExitCode {
         "agv-sim stopped"
     );
     ExitCode::SUCCESS
+}
+
+/// A pty pair whose slave is linked at `link` (replacing an old link).
+fn nav200_pty(
+    link: &std::path::Path,
+) -> Result<(serialport::TTYPort, serialport::TTYPort), String> {
+    use serialport::SerialPort;
+    let (master, slave) = serialport::TTYPort::pair().map_err(|e| e.to_string())?;
+    let name = slave.name().ok_or("the pty has no name")?;
+    if let Some(dir) = link.parent() {
+        let _ = std::fs::create_dir_all(dir);
+    }
+    match std::fs::symlink_metadata(link) {
+        Ok(m) if m.file_type().is_symlink() => {
+            std::fs::remove_file(link).map_err(|e| e.to_string())?
+        }
+        Ok(_) => {
+            return Err(format!(
+                "{} exists and is not a symbolic link",
+                link.display()
+            ));
+        }
+        Err(_) => {}
+    }
+    std::os::unix::fs::symlink(&name, link).map_err(|e| e.to_string())?;
+    Ok((master, slave))
+}
+
+/// The NAV200 on its serial line: answers what the host sends with the device's replies,
+/// the position measured from the true pose with the NAV200's noise, only with at least 3
+/// reflectors in sight.
+fn nav200_server(
+    mut master: serialport::TTYPort,
+    _slave: serialport::TTYPort,
+    order: agv_nav200::ByteOrder,
+    world: &World,
+    shared: &Mutex<Snapshot>,
+    clock: Instant,
+) {
+    use serialport::SerialPort;
+    let _ = master.set_timeout(Duration::from_millis(5));
+    let mut device = agv_devices::nav200::Nav200Device::new(order);
+    let mut sensor = agv_sim::Nav200::new(world);
+    let mut buf = [0u8; 512];
+    let mut out = Vec::with_capacity(64);
+    let mut next_measurement = 0.0;
+    while !shutdown_requested() {
+        let now = clock.elapsed().as_secs_f64();
+        if now >= next_measurement {
+            // The device updates its position about every 100 ms (its rotation).
+            next_measurement = now + 0.1;
+            let pose = shared.lock().map(|s| s.pose_at(now)).unwrap_or(world.start);
+            let fix = match sensor.measure(world, pose) {
+                agv_sim::Nav200Reading::Position { pose, reflectors } => Some((
+                    pose.x,
+                    pose.y,
+                    pose.theta,
+                    100u8,
+                    reflectors.len().min(255) as u8,
+                )),
+                agv_sim::Nav200Reading::NoPosition { .. } => None,
+            };
+            device.set_pose(fix);
+        }
+        match master.read(&mut buf) {
+            Ok(0) => {}
+            Ok(n) => {
+                out.clear();
+                device.push(&buf[..n], &mut out);
+                if !out.is_empty() && master.write_all(&out).is_err() {
+                    warn!("NAV200: write to the pty failed");
+                }
+            }
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    ErrorKind::TimedOut | ErrorKind::WouldBlock | ErrorKind::Interrupted
+                ) => {}
+            // No client has the slave open yet (EIO on Linux): wait for one.
+            Err(_) => std::thread::sleep(Duration::from_millis(20)),
+        }
+    }
 }
 
 /// The LMS151 on one TCP port: one client at a time, as the device serves its port.

@@ -78,7 +78,8 @@ fn laser_and_wheel_odometry_match_the_ground_truth() {
     std::fs::write(
         &cfg,
         format!(
-            "schema_version = 1\n[devices.laser]\naddress = \"127.0.0.1:{port_b}\"\nreconnect_min_s = 0.1\nreconnect_max_s = 0.5\n[devices.can]\ninterface = \"user:e2e\"\n"
+            "schema_version = 1\n[devices.laser]\naddress = \"127.0.0.1:{port_b}\"\nreconnect_min_s = 0.1\nreconnect_max_s = 0.5\n[devices.can]\ninterface = \"user:e2e\"\n[devices.nav200]\nport = \"{}\"\n",
+            dir.join("nav200.pty").display()
         ),
     )
     .unwrap();
@@ -122,6 +123,28 @@ fn laser_and_wheel_odometry_match_the_ground_truth() {
     );
     let _laser = spawn("laser-driver", &["--config", cfg_s]);
     let _can = spawn("can-driver", &["--config", cfg_s]);
+    let _nav = spawn("nav200-reader", &["--config", cfg_s]);
+    let navs = bus.subscriber::<agv_ipc_types::NavPose>().unwrap();
+
+    // 0. NAV200 positions through the pty, within the device's noise of the truth.
+    let deadline = Instant::now() + WATCHDOG;
+    let mut valid = 0;
+    while valid < 5 {
+        assert!(Instant::now() < deadline, "no valid NavPose ({valid})");
+        if let Some(n) = navs.recv_timeout(Duration::from_millis(200)).unwrap()
+            && n.valid == 1
+            && let Some(t) = truth.latest().unwrap()
+        {
+            // At rest: the truth is the start pose; NAV200 noise 10 mm, 0.1 deg (5 sigma).
+            assert!(
+                (n.x - t.x).abs() < 0.06 && (n.y - t.y).abs() < 0.06,
+                "{n:?} vs {t:?}"
+            );
+            assert!(wrap_angle(n.theta - t.theta).abs() < 0.01, "{n:?} vs {t:?}");
+            assert!(n.reflectors >= 3);
+            valid += 1;
+        }
+    }
 
     // 1. A scan at rest, compared beam by beam with a ray cast from the true pose.
     let deadline = Instant::now() + WATCHDOG;
@@ -267,7 +290,8 @@ fn laser_and_wheel_odometry_match_the_ground_truth() {
     );
     assert!(wrap_angle(est.theta - final_truth.theta).abs() < 0.01);
 
-    drop((_can, _laser, _sim));
+    drop((_nav, _can, _laser, _sim));
+    drop(navs);
     drop((scans, odom, truth, commands, bus));
     let prefix = domain_prefix(Some(&domain));
     for e in std::fs::read_dir("/dev/shm").unwrap().flatten() {
