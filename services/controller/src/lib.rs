@@ -52,6 +52,12 @@
 //! 0.02 rad from 14-22 s on; the goal is reached within 2 mm and 0.011 rad (0.0003 rad on
 //! the grid path, after its final turn in place).
 
+//!
+//! # For the `controller` process
+//!
+//! [`params_from_config`]: the vehicle configuration to [`Params`] (`src/main.rs` is the
+//! process, a thin loop around [`Controller`]).
+
 #![deny(missing_docs)]
 #![forbid(unsafe_code)]
 
@@ -69,3 +75,51 @@ pub use params::{Params, ParamsError};
 pub use reference::{
     Anchor, LoadedPath, PATH_CAPACITY, PieceKind, ReferencePath, ReferenceSample, SetPathError,
 };
+
+/// The controller's parameters from the vehicle configuration: r and b, the wheel-speed and
+/// acceleration limits from `[vehicle]`; k1, k2, k3, V_r and the goal tolerances from
+/// `[controller]`; the pose deadline (`control.pose_timeout_s`) and the nominal period
+/// (`control.period_s`) from `[control]`. What the configuration does not hold (the
+/// reference's ramps and corner blends, the path deadline: none) keeps [`Params::paper`].
+pub fn params_from_config(c: &agv_config::Config) -> Params {
+    let (v, k) = (&c.vehicle, &c.controller);
+    Params {
+        drive: agv_model::DiffDrive {
+            wheel_radius: v.wheel_radius_m,
+            half_track: v.half_track_m,
+        },
+        gains: Gains {
+            k1: k.k1,
+            k2: k.k2,
+            k3: k.k3,
+        },
+        reference_speed_m_s: k.reference_speed_m_s,
+        max_wheel_speed_rad_s: v.max_wheel_speed_rad_s,
+        max_wheel_accel_rad_s2: v.max_wheel_accel_rad_s2,
+        goal_position_tolerance_m: k.goal_position_tolerance_m,
+        goal_heading_tolerance_rad: k.goal_heading_tolerance_rad,
+        pose_timeout_s: c.control.pose_timeout_s,
+        nominal_period_s: c.control.period_s,
+        ..Params::paper()
+    }
+}
+
+#[cfg(test)]
+mod adapter_test {
+    use super::*;
+
+    #[test]
+    fn the_shipped_defaults_are_the_paper_and_values_reach_the_parameters() {
+        let c = agv_config::Config::default();
+        assert_eq!(params_from_config(&c), Params::paper());
+        let mut c = c;
+        c.controller.k2 = 4.0;
+        c.controller.reference_speed_m_s = 0.2;
+        c.control.pose_timeout_s = 0.1;
+        c.vehicle.max_wheel_accel_rad_s2 = 5.0;
+        let p = params_from_config(&c);
+        assert_eq!((p.gains.k2, p.reference_speed_m_s), (4.0, 0.2));
+        assert_eq!((p.pose_timeout_s, p.max_wheel_accel_rad_s2), (0.1, 5.0));
+        assert_eq!(p.validate(), Ok(()));
+    }
+}

@@ -19,6 +19,11 @@
 //! - [`replay`](mod@replay): the text log format, a run over it with error figures against the truth and
 //!   against dead reckoning.
 //! - [`mrclam`]: converter from the UTIAS MRCLAM dataset to that log format.
+//! - For the `estimator` process (`src/main.rs`): [`params_from_config`] and
+//!   [`spike_params_from_config`] (the vehicle configuration to the filter's and the
+//!   extraction's parameters) and [`WheelIncrements`] (encoder positions of consecutive
+//!   `WheelOdometry` samples to the wheel increments of [`Ekf::predict`], with faulted wheels
+//!   and implausible jumps kept out of the filter).
 //!
 //! # Corrections to the paper, and gaps filled
 //! - Eq. (8): the rotation is printed `[sin th, cos th; -cos th, sin th]`; in REP-103 frames it
@@ -62,3 +67,257 @@ pub use ekf::{
 };
 pub use replay::{ReplayError, ReplayParams, ReplaySummary, replay};
 pub use spike::{SpikeError, SpikeParams, SpikeReport, extract_spikes};
+
+use agv_model::Wheels;
+
+/// The filter's parameters from the vehicle configuration: r and b from `[vehicle]`, R, Q,
+/// the association gates and the landmark management from `[estimator]`, absolute pose
+/// fusion from `estimator.fuse_nav200`. What the configuration does not hold
+/// ([`EkfParams::max_observations_per_scan`], [`EkfParams::outlier_chi2`],
+/// [`EkfParams::pose_gate_chi2`], [`EkfParams::dead_reckoning_after_s`],
+/// [`EkfParams::initial_pose_variance`] = Table 1's P0 = 0) keeps the [`EkfParams`] default.
+pub fn params_from_config(c: &agv_config::Config) -> EkfParams {
+    let e = &c.estimator;
+    EkfParams {
+        wheel_radius: c.vehicle.wheel_radius_m,
+        half_track: c.vehicle.half_track_m,
+        kr: e.kr,
+        kl: e.kl,
+        sigma_rho_rho: e.sigma_rho_rho,
+        sigma_alpha_alpha: e.sigma_alpha_alpha,
+        gate_chi2: e.gate_chi2,
+        new_landmark_chi2: e.new_landmark_chi2,
+        confirm_sightings: e.confirm_sightings,
+        tentative_timeout_s: e.tentative_timeout_s,
+        max_landmarks: e.max_landmarks as usize,
+        fuse_absolute_pose: e.fuse_nav200,
+        ..EkfParams::default()
+    }
+}
+
+/// The spike extraction's parameters from the vehicle configuration: the jump threshold
+/// (`estimator.spike_threshold_m`), the range limit (`estimator.max_landmark_range_m`) and
+/// the scanner offset D (`vehicle.laser_offset_m`); the object size limits keep the
+/// [`SpikeParams`] defaults.
+pub fn spike_params_from_config(c: &agv_config::Config) -> SpikeParams {
+    SpikeParams {
+        jump_threshold_m: c.estimator.spike_threshold_m,
+        max_range_m: c.estimator.max_landmark_range_m,
+        sensor_offset_m: c.vehicle.laser_offset_m,
+        ..SpikeParams::default()
+    }
+}
+
+/// A wheel may turn this many times faster than its speed limit before an increment is a
+/// jump (encoder glitch, counter reset of a rebooted drive) rather than motion.
+pub const JUMP_SPEED_FACTOR: f64 = 2.0;
+/// Allowance added to the jump bound, rad (quantisation, a stamp a little off).
+pub const JUMP_MARGIN_RAD: f64 = 0.05;
+/// Longest run of samples with a faulted wheel whose motion is caught up afterwards; after
+/// a longer fault the positions start afresh (the drives were stopped by can-driver).
+pub const MAX_DEFERRED_SAMPLES: u32 = 10;
+
+/// What [`WheelIncrements::step`] made of one odometry sample.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct WheelIncrement {
+    /// Wheel angle increments to predict with, rad (zero unless `integrated`).
+    pub dphi: Wheels,
+    /// Time the increments cover, s (since the last integrated sample; 0 unless
+    /// `integrated`).
+    pub dt_s: f64,
+    /// The increments are motion to integrate; false for the first sample, a sample with a
+    /// faulted wheel, and a jump.
+    pub integrated: bool,
+    /// This sample set the reference positions (the first, or after a jump or a long fault).
+    pub rebaselined: bool,
+}
+
+/// Counters of [`WheelIncrements`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct WheelCounters {
+    /// Samples seen.
+    pub samples: u64,
+    /// Samples whose increments were integrated.
+    pub integrated: u64,
+    /// Samples in which a wheel was flagged faulty (or its position not finite), per wheel
+    /// (right, left): their motion was deferred, not integrated.
+    pub faulted: [u64; 2],
+    /// Increments refused as jumps, per wheel (right, left).
+    pub jumps: [u64; 2],
+    /// Times the reference positions were set afresh (the first sample included).
+    pub rebaselines: u64,
+}
+
+/// Wheel angle increments from the absolute wheel positions of consecutive `WheelOdometry`
+/// samples.
+///
+/// The increment of a wheel is its position minus its position at the last *integrated*
+/// sample. The first sample only sets those reference positions. A sample in which either
+/// wheel is flagged faulty (drive fault, heartbeat lost, TPDO missed) or not finite is not
+/// integrated: its motion is *deferred*, and the next sample with both wheels healthy
+/// integrates everything since the last integrated sample in one step (a missed TPDO loses
+/// no motion, and the two wheels never get out of step, which a zero increment for one wheel
+/// would turn into a phantom rotation). After more than [`MAX_DEFERRED_SAMPLES`] faulted
+/// samples, or when an increment is larger than the wheel could turn in the time it covers
+/// (`JUMP_SPEED_FACTOR` x the speed limit x dt + [`JUMP_MARGIN_RAD`]: an encoder glitch, the
+/// counter of a rebooted drive), nothing is integrated and the positions start afresh. Every
+/// such case is counted ([`WheelCounters`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WheelIncrements {
+    max_wheel_speed_rad_s: f64,
+    /// Positions (right, left) and time of the last integrated sample.
+    base: Option<([f64; 2], f64)>,
+    deferred: u32,
+    counters: WheelCounters,
+}
+
+impl WheelIncrements {
+    /// Tracks the wheels of a vehicle whose wheels turn at most `max_wheel_speed_rad_s`.
+    pub fn new(max_wheel_speed_rad_s: f64) -> Self {
+        Self {
+            max_wheel_speed_rad_s: max_wheel_speed_rad_s.abs(),
+            base: None,
+            deferred: 0,
+            counters: WheelCounters::default(),
+        }
+    }
+
+    /// The counters so far.
+    pub fn counters(&self) -> &WheelCounters {
+        &self.counters
+    }
+
+    /// One sample: wheel positions (right, left) in rad, their fault flags, and the sample's
+    /// time in s.
+    pub fn step(&mut self, position_rad: [f64; 2], fault: [bool; 2], t_s: f64) -> WheelIncrement {
+        self.counters.samples += 1;
+        let mut healthy = true;
+        for i in 0..2 {
+            if fault[i] || !position_rad[i].is_finite() {
+                self.counters.faulted[i] += 1;
+                healthy = false;
+            }
+        }
+        if !healthy {
+            self.deferred = self.deferred.saturating_add(1);
+            if self.deferred > MAX_DEFERRED_SAMPLES {
+                self.base = None;
+            }
+            return WheelIncrement::default();
+        }
+        self.deferred = 0;
+        let rebaseline = |me: &mut Self| {
+            me.base = Some((position_rad, t_s));
+            me.counters.rebaselines += 1;
+            WheelIncrement {
+                rebaselined: true,
+                ..WheelIncrement::default()
+            }
+        };
+        let Some((base, base_t)) = self.base else {
+            return rebaseline(self);
+        };
+        let dt = t_s - base_t;
+        let dt_bound = if dt.is_finite() { dt.max(0.0) } else { 0.0 };
+        let bound = JUMP_SPEED_FACTOR * self.max_wheel_speed_rad_s * dt_bound + JUMP_MARGIN_RAD;
+        let d = [position_rad[0] - base[0], position_rad[1] - base[1]];
+        let mut jump = false;
+        for (i, di) in d.iter().enumerate() {
+            if di.is_nan() || di.abs() > bound {
+                self.counters.jumps[i] += 1;
+                jump = true;
+            }
+        }
+        if jump {
+            return rebaseline(self);
+        }
+        self.base = Some((position_rad, t_s));
+        self.counters.integrated += 1;
+        WheelIncrement {
+            dphi: Wheels {
+                right: d[0],
+                left: d[1],
+            },
+            dt_s: dt_bound,
+            integrated: true,
+            rebaselined: false,
+        }
+    }
+}
+
+#[cfg(test)]
+mod adapter_test {
+    use super::*;
+
+    #[test]
+    fn configuration_reaches_the_parameters() {
+        let mut c = agv_config::Config::default();
+        c.vehicle.wheel_radius_m = 0.1;
+        c.vehicle.laser_offset_m = 0.4;
+        c.estimator.kr = 0.001;
+        c.estimator.max_landmarks = 50;
+        c.estimator.spike_threshold_m = 0.3;
+        c.estimator.fuse_nav200 = true;
+        let p = params_from_config(&c);
+        assert_eq!((p.wheel_radius, p.half_track, p.kr), (0.1, 0.3, 0.001));
+        assert_eq!(p.max_landmarks, 50);
+        assert!(p.fuse_absolute_pose);
+        assert_eq!(p.validate(), Ok(()));
+        let s = spike_params_from_config(&c);
+        assert_eq!(
+            (s.jump_threshold_m, s.sensor_offset_m, s.max_range_m),
+            (0.3, 0.4, 10.0)
+        );
+        assert_eq!(
+            params_from_config(&agv_config::Config::default()).validate(),
+            Ok(())
+        );
+    }
+
+    #[test]
+    fn increments_are_position_differences_after_the_first_sample() {
+        let mut w = WheelIncrements::new(8.0);
+        let first = w.step([10.0, -3.0], [false; 2], 0.0);
+        assert!(!first.integrated && first.rebaselined);
+        let s = w.step([10.05, -2.96], [false; 2], 0.01);
+        assert!(s.integrated);
+        assert!((s.dphi.right - 0.05).abs() < 1e-12 && (s.dphi.left - 0.04).abs() < 1e-12);
+        assert!((s.dt_s - 0.01).abs() < 1e-12);
+        assert_eq!(w.counters().integrated, 1);
+    }
+
+    #[test]
+    fn a_faulted_wheel_defers_both_and_the_motion_is_caught_up() {
+        let mut w = WheelIncrements::new(8.0);
+        w.step([0.0, 0.0], [false; 2], 0.0);
+        // The left TPDO is missed: its position is stale, the right one moved.
+        let s = w.step([0.05, 0.0], [false, true], 0.01);
+        assert!(!s.integrated && s.dphi == Wheels::default());
+        // Back: both wheels' motion since t = 0 in one step.
+        let s = w.step([0.1, 0.1], [false; 2], 0.02);
+        assert!(s.integrated);
+        assert!((s.dphi.right - 0.1).abs() < 1e-12 && (s.dphi.left - 0.1).abs() < 1e-12);
+        assert!((s.dt_s - 0.02).abs() < 1e-12);
+        assert_eq!(w.counters().faulted, [0, 1]);
+    }
+
+    #[test]
+    fn a_long_fault_or_a_jump_starts_afresh() {
+        let mut w = WheelIncrements::new(8.0);
+        w.step([5.0, 5.0], [false; 2], 0.0);
+        for k in 1..=MAX_DEFERRED_SAMPLES + 1 {
+            w.step([5.0, f64::NAN], [false, true], f64::from(k) * 0.01);
+        }
+        // The rebooted drive counts from 0: not motion.
+        let s = w.step([5.0, 0.0], [false; 2], 0.2);
+        assert!(!s.integrated && s.rebaselined);
+        assert_eq!(w.counters().jumps, [0, 0]);
+        let s = w.step([5.01, 0.01], [false; 2], 0.21);
+        assert!(s.integrated);
+        // 3 rad in 10 ms is far beyond 8 rad/s: a jump, not integrated.
+        let s = w.step([8.01, 0.02], [false; 2], 0.22);
+        assert!(!s.integrated && s.rebaselined);
+        assert_eq!(w.counters().jumps, [1, 0]);
+        assert_eq!(w.counters().rebaselines, 3);
+    }
+}
