@@ -1,7 +1,12 @@
-//! The `agv` binary as a user runs it.
+//! The `agv` binary as a user runs it: one test binary, one module per subcommand family.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+
+mod decode_can;
+mod decode_lms;
+mod plan;
+mod replay;
 
 fn agv(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_agv"))
@@ -14,12 +19,44 @@ fn shipped_config() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/config/vehicle.toml")
 }
 
-fn write_tmp(name: &str, text: &str) -> PathBuf {
+fn tmp_dir() -> PathBuf {
     let dir = std::env::temp_dir().join(format!("agv-cli-test-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
-    let path = dir.join(name);
-    std::fs::write(&path, text).expect("write temp file");
+    dir
+}
+
+fn write_tmp(name: &str, text: &str) -> PathBuf {
+    write_tmp_bytes(name, text.as_bytes())
+}
+
+fn write_tmp_bytes(name: &str, bytes: &[u8]) -> PathBuf {
+    let path = tmp_dir().join(name);
+    std::fs::write(&path, bytes).expect("write temp file");
     path
+}
+
+fn stdout(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// The JSON lines of stdout.
+fn json_lines(out: &Output) -> Vec<serde_json::Value> {
+    stdout(out)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("not JSON ({e}): {l}")))
+        .collect()
+}
+
+/// A bad-input run: exit code 2 and exactly one stderr line containing `expected`.
+fn assert_one_line_error(out: &Output, expected: &str) {
+    assert_eq!(out.status.code(), Some(2), "{out:?}");
+    let err = stderr(out);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains(expected), "want {expected:?} in: {err}");
 }
 
 #[test]
@@ -103,6 +140,34 @@ fn every_subcommand_has_help() {
             "{args:?}"
         );
     }
+}
+
+#[test]
+fn every_new_subcommand_has_help() {
+    for args in [
+        &["decode", "--help"][..],
+        &["decode", "lms", "--help"],
+        &["decode", "can", "--help"],
+        &["replay", "--help"],
+        &["replay", "ekf", "--help"],
+        &["replay", "mrclam-log", "--help"],
+        &["plan", "--help"],
+        &["plan", "movingai", "--help"],
+    ] {
+        let out = agv(args);
+        assert!(out.status.success(), "{args:?}: {out:?}");
+        assert!(stdout(&out).contains("Usage:"), "{args:?}");
+    }
+    // The exit codes are documented where they differ from the rule.
+    assert!(stdout(&agv(&["decode", "lms", "--help"])).contains("2 if some did not"));
+}
+
+#[test]
+fn a_usage_error_is_one_line_and_exit_2() {
+    let out = agv(&["replay", "ekf", "--log", "x", "--kr", "abc"]);
+    assert_one_line_error(&out, "invalid value 'abc' for '--kr <K>'");
+    let out = agv(&["replay", "ekf"]);
+    assert_one_line_error(&out, "--log <FILE>");
 }
 
 /// The benchmark machinery works end to end (it reports; nothing about speed is asserted).

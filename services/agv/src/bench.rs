@@ -1,0 +1,231 @@
+//! `agv bench`: latency benchmarks (they report figures, they assert nothing).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use agv_bench::ipc::{Options, Payload, PeerSpec, Transport};
+use clap::Subcommand;
+
+#[derive(Debug, Subcommand)]
+pub(crate) enum BenchCommand {
+    /// One-way latency of IPC transports between two OS processes, side by side with the
+    /// machine's floor (a shared cache line), on the real sample types.
+    Ipc(BenchIpcArgs),
+    /// The peer process of `agv bench ipc` (started by it; not for direct use).
+    #[command(hide = true)]
+    IpcPeer(BenchPeerArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub(crate) struct BenchIpcArgs {
+    /// Recorded exchanges per transport and payload (each gives two one-way samples).
+    #[arg(long, default_value_t = 20_000)]
+    iterations: u64,
+    /// Exchanges before recording starts.
+    #[arg(long, default_value_t = 2_000)]
+    warmup: u64,
+    /// Transports, comma-separated: floor, iceoryx2-poll, iceoryx2-event, uds, tcp,
+    /// crossbeam.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "floor,iceoryx2-poll,iceoryx2-event,uds,tcp,crossbeam"
+    )]
+    transport: Vec<String>,
+    /// Payload types, comma-separated: WheelOdometry, LaserScan, Path.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "WheelOdometry,LaserScan,Path"
+    )]
+    payload: Vec<String>,
+    /// Pin the two sides to these CPUs, `A,B` (for example `0,1`).
+    #[arg(long, value_delimiter = ',', num_args = 2)]
+    pin: Option<Vec<usize>>,
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    json: bool,
+    /// Write an HDR-style latency-by-percentile plot (SVG), one per payload: FILE gets the
+    /// payload name inserted before its extension.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+}
+
+#[derive(Debug, clap::Args)]
+pub(crate) struct BenchPeerArgs {
+    #[arg(long)]
+    transport: String,
+    #[arg(long)]
+    payload: String,
+    #[arg(long)]
+    iterations: u64,
+    #[arg(long)]
+    warmup: u64,
+    #[arg(long)]
+    rendezvous: String,
+    #[arg(long)]
+    samples_out: PathBuf,
+    #[arg(long)]
+    cpu: Option<usize>,
+}
+
+/// Runs one `agv bench` subcommand.
+pub(crate) fn run(command: &BenchCommand) -> ExitCode {
+    match command {
+        BenchCommand::Ipc(args) => ipc(args),
+        BenchCommand::IpcPeer(args) => ipc_peer(args),
+    }
+}
+
+fn usage(msg: String) -> ExitCode {
+    eprintln!("agv bench: {msg}");
+    ExitCode::from(2)
+}
+
+fn ipc(args: &BenchIpcArgs) -> ExitCode {
+    let mut transports = Vec::new();
+    for t in &args.transport {
+        match Transport::from_name(t) {
+            Some(t) => transports.push(t),
+            None => return usage(format!("unknown transport {t:?}")),
+        }
+    }
+    let mut payloads = Vec::new();
+    for p in &args.payload {
+        match Payload::from_name(p) {
+            Some(p) => payloads.push(p),
+            None => return usage(format!("unknown payload {p:?}")),
+        }
+    }
+    if args.iterations == 0 {
+        return usage("--iterations must be > 0".into());
+    }
+    let (cpu_a, cpu_b) = match args.pin.as_deref() {
+        Some([a, b]) => (Some(*a), Some(*b)),
+        _ => (None, None),
+    };
+    let opts = Options {
+        transports,
+        payloads: payloads.clone(),
+        iterations: args.iterations,
+        warmup: args.warmup,
+        cpu_a,
+        cpu_b,
+    };
+    let exe = match std::env::current_exe() {
+        Ok(e) => e,
+        Err(e) => {
+            eprintln!("agv bench ipc: cannot find my own executable: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let spawn = |spec: &PeerSpec| {
+        let mut c = std::process::Command::new(&exe);
+        c.args(["bench", "ipc-peer"]).args(spec.to_args());
+        c
+    };
+    let results = match agv_bench::ipc::run(&opts, &spawn) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("agv bench ipc: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    if let Some(plot) = &args.plot {
+        for p in &payloads {
+            let curves: Vec<_> = results
+                .iter()
+                .filter(|m| m.payload == p.name())
+                .map(|m| agv_bench::stats::Curve {
+                    label: m.transport.to_string(),
+                    sorted: &m.sorted,
+                })
+                .collect();
+            let stem = plot
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .unwrap_or("latency");
+            let ext = plot.extension().and_then(|s| s.to_str()).unwrap_or("svg");
+            let path = plot.with_file_name(format!("{stem}-{}.{ext}", p.name()));
+            let title = format!("One-way latency, {} ({} B)", p.name(), p.bytes());
+            if let Err(e) = std::fs::write(&path, agv_bench::stats::hdr_svg(&title, &curves)) {
+                eprintln!("agv bench ipc: cannot write {}: {e}", path.display());
+                return ExitCode::from(1);
+            }
+            if !args.json {
+                println!("plot: {}", path.display());
+            }
+        }
+    }
+    if args.json {
+        println!("{}", serde_json::json!({ "results": results }));
+        return ExitCode::SUCCESS;
+    }
+    println!(
+        "{:<15} {:<14} {:>7} {:>8} {:>9} {:>9} {:>9} {:>9} {:>10} {:>9} {:>9}",
+        "transport",
+        "payload",
+        "bytes",
+        "samples",
+        "p50 us",
+        "p90 us",
+        "p99 us",
+        "p99.9 us",
+        "max us",
+        "p50/floor",
+        "p99/floor"
+    );
+    let us = |ns: u64| ns as f64 / 1000.0;
+    for m in &results {
+        let floor = results
+            .iter()
+            .find(|f| f.transport == "floor" && f.payload == m.payload);
+        let ratio = |pick: fn(&agv_bench::Percentiles) -> u64| match floor {
+            Some(f) if pick(&f.latency) > 0 => {
+                format!("{:.1}x", pick(&m.latency) as f64 / pick(&f.latency) as f64)
+            }
+            _ => "-".to_string(),
+        };
+        let l = &m.latency;
+        println!(
+            "{:<15} {:<14} {:>7} {:>8} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>10.2} {:>9} {:>9}",
+            m.transport,
+            m.payload,
+            m.bytes,
+            l.samples,
+            us(l.p50_ns),
+            us(l.p90_ns),
+            us(l.p99_ns),
+            us(l.p999_ns),
+            us(l.max_ns),
+            ratio(|p| p.p50_ns),
+            ratio(|p| p.p99_ns)
+        );
+    }
+    ExitCode::SUCCESS
+}
+
+fn ipc_peer(args: &BenchPeerArgs) -> ExitCode {
+    let (Some(transport), Some(payload)) = (
+        Transport::from_name(&args.transport),
+        Payload::from_name(&args.payload),
+    ) else {
+        return usage(format!("bad peer arguments {args:?}"));
+    };
+    let spec = PeerSpec {
+        transport,
+        payload,
+        iterations: args.iterations,
+        warmup: args.warmup,
+        rendezvous: args.rendezvous.clone(),
+        samples_out: args.samples_out.clone(),
+        cpu: args.cpu,
+    };
+    match agv_bench::ipc::run_peer(&spec) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("agv bench ipc-peer: {e}");
+            ExitCode::from(1)
+        }
+    }
+}

@@ -1,0 +1,101 @@
+//! `agv demo`: the paper's experiment against the simulator, judged against the ground
+//! truth: report.json, plots (SVG), a recording (MCAP, opens in Foxglove), a summary.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Args;
+
+use crate::output::{EXIT_BAD_INPUT, EXIT_FAILURE};
+
+/// `agv demo`.
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Output directory.
+    #[arg(long, default_value = "demo-out")]
+    out: PathBuf,
+    /// The world.
+    #[arg(long, default_value = "tests/sim/worlds/paper-hall.toml")]
+    world: PathBuf,
+    /// The launch profile.
+    #[arg(long, default_value = "deploy/profiles/sim.toml")]
+    profile: PathBuf,
+    /// The simulator's vehicle configuration to start from.
+    #[arg(long, default_value = "deploy/config/sim.toml")]
+    config: PathBuf,
+    /// Seed of the simulator's noise (default: the world's).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Give up after this long without reaching the goal, s.
+    #[arg(long, default_value_t = 240.0)]
+    timeout: f64,
+    /// No progress line.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// Runs `agv demo`.
+pub fn run(args: &DemoArgs) -> ExitCode {
+    if !(args.timeout.is_finite() && args.timeout > 0.0) {
+        eprintln!("agv demo: --timeout must be > 0");
+        return ExitCode::from(EXIT_BAD_INPUT);
+    }
+    let opts = agv_demo::Options {
+        out: args.out.clone(),
+        world: args.world.clone(),
+        profile: args.profile.clone(),
+        config: args.config.clone(),
+        seed: args.seed,
+        timeout_s: args.timeout,
+        progress: !args.quiet,
+    };
+    let run = match agv_demo::run(&opts) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("agv demo: {e}");
+            return ExitCode::from(EXIT_FAILURE);
+        }
+    };
+    let params = agv_report::ReportParams {
+        wheel_radius_m: run.config.vehicle.wheel_radius_m,
+        half_track_m: run.config.vehicle.half_track_m,
+        start: None,
+        ..agv_report::ReportParams::default()
+    };
+    let report = agv_report::Report::compute(&run.recording, &run.world, &params);
+    let report_path = args.out.join("report.json");
+    let written = serde_json::to_string_pretty(&report)
+        .map_err(|e| e.to_string())
+        .and_then(|j| std::fs::write(&report_path, j + "\n").map_err(|e| e.to_string()));
+    if let Err(e) = written {
+        eprintln!("agv demo: cannot write {}: {e}", report_path.display());
+        return ExitCode::from(EXIT_FAILURE);
+    }
+    if let Err(e) = agv_report::write_plots(&args.out, &run.recording, &run.world, &report) {
+        eprintln!("agv demo: cannot write the plots: {e}");
+    }
+    let mcap_opts = agv_report::mcap::McapOptions {
+        laser_offset_m: run.config.vehicle.laser_offset_m,
+        ..agv_report::mcap::McapOptions::default()
+    };
+    let mcap_path = args.out.join("recording.mcap");
+    if let Err(e) = agv_report::mcap::write_recording_file(&mcap_path, &run.recording, &mcap_opts) {
+        eprintln!("agv demo: cannot write {}: {e}", mcap_path.display());
+    }
+    println!("{}", report.summary_text());
+    println!(
+        "agv demo: {} ({}); written to {}: report.json, map.svg, tracking.svg, positioning.svg, recording.mcap, processes.log",
+        if run.goal_reached {
+            "goal reached"
+        } else {
+            "goal NOT reached"
+        },
+        run.ended,
+        args.out.display()
+    );
+    if run.goal_reached {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(EXIT_FAILURE)
+    }
+}

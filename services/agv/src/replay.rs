@@ -1,0 +1,330 @@
+//! `agv replay`: recorded logs through the estimator (`agv-estimator`'s replay), and the
+//! converter from the UTIAS MRCLAM dataset to that log format.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use agv_estimator::ekf::PredictError;
+use agv_estimator::mrclam::{ConvertOptions, MrclamError, MrclamFile, MrclamFiles};
+use agv_estimator::replay::{ReplayError, ReplayParams, RunError};
+use agv_estimator::{UpdateError, mrclam};
+use clap::Subcommand;
+use serde_json::{Value, json};
+
+use crate::output::{Failure, Out, finish};
+
+/// The log format, for `agv replay ekf --help` (the estimator's `replay` module is the
+/// reference).
+const LOG_FORMAT: &str = "\
+Log format, one record per line (`#` starts a comment; SI units, radians, REP-103):
+  init X Y THETA               initial pose (default 0 0 0)
+  odom T V OMEGA               body velocity (m/s, rad/s), held until the next record
+  wheels T DPHI_R DPHI_L       wheel angle increments since the previous one (rad)
+  obs T RANGE BEARING [ID]     landmark observation from the vehicle centre
+  truth T X Y THETA            ground truth, only for the error figures
+Consecutive obs lines with the same T are one update; times must not decrease.";
+
+#[derive(Debug, Subcommand)]
+pub(crate) enum ReplayCommand {
+    /// Run EKF-SLAM over a text log and print one JSON summary: final pose and covariance,
+    /// the map, the estimate after every motion record, the filter's counters and, when the
+    /// log has `truth` records, the error figures of the estimate and of dead reckoning (the
+    /// same motion input with no landmark update).
+    ///
+    /// Parameters come from the vehicle configuration (vehicle.wheel_radius_m,
+    /// vehicle.half_track_m, estimator.kr, kl, sigma_rho_rho, sigma_alpha_alpha, gate_chi2,
+    /// new_landmark_chi2, confirm_sightings, tentative_timeout_s, max_landmarks,
+    /// fuse_nav200); the flags override them. The effective parameters are in the summary
+    /// (`params`).
+    ///
+    /// Exit code: 0 on success; 2 for an unreadable or malformed log (the line is named), a
+    /// bad configuration or flag value; 1 on other failures (the filter diverged, an output
+    /// file cannot be written).
+    #[command(after_long_help = LOG_FORMAT)]
+    Ekf(EkfArgs),
+    /// Convert one robot of the UTIAS MRCLAM dataset to the log format of `agv replay ekf`.
+    ///
+    /// Reads Robot1_Odometry.dat, Robot1_Measurement.dat, Robot1_Groundtruth.dat and
+    /// Barcodes.dat from DIR (and Landmark_Groundtruth.dat if present, copied into the log as
+    /// `# landmark SUBJECT X Y` comments). Writes `init` (the first ground-truth pose), then
+    /// `odom`, `obs` and `truth` records in time order, times relative to the first record;
+    /// observations carry the landmark's subject number as ID unless --no-ids. Detections of
+    /// robots and of unknown barcodes are dropped (counted). Prints one JSON line of counts.
+    ///
+    /// Exit code: 0 on success; 2 for a missing or malformed input file (file and line are
+    /// named); 1 if the output cannot be written.
+    #[command(
+        after_help = "Example (the estimator's validation on MRCLAM dataset 7, robot 1, an iRobot Create):\n  agv replay mrclam-log --data /work/shared/data/mrclam7 --out /tmp/m.log\n  agv replay ekf --log /tmp/m.log --wheel-radius 0.036 --half-track 0.13 --kr 0.015 --kl 0.015 \\\n      --range-sigma 0.15 --bearing-sigma 0.05"
+    )]
+    MrclamLog(MrclamArgs),
+}
+
+/// Arguments of `agv replay ekf`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct EkfArgs {
+    /// The log to replay.
+    #[arg(long, value_name = "FILE")]
+    log: PathBuf,
+    /// The vehicle configuration the parameters come from (the default is relative to the
+    /// current directory, as for the other processes: run from the repository's root).
+    #[arg(
+        long,
+        value_name = "FILE",
+        default_value = "deploy/config/vehicle.toml"
+    )]
+    config: PathBuf,
+    /// Also write the estimate after every motion record, one `T X Y THETA` line each.
+    #[arg(long, value_name = "FILE")]
+    poses_out: Option<PathBuf>,
+    /// Wheel radius r, m (overrides vehicle.wheel_radius_m).
+    #[arg(long, value_name = "M", allow_negative_numbers = true)]
+    wheel_radius: Option<f64>,
+    /// Half track b, centre to each wheel, m (overrides vehicle.half_track_m).
+    #[arg(long, value_name = "M", allow_negative_numbers = true)]
+    half_track: Option<f64>,
+    /// k_r of eq. (18), variance of the right wheel's increment per rad turned, rad
+    /// (overrides estimator.kr).
+    #[arg(long, value_name = "K", allow_negative_numbers = true)]
+    kr: Option<f64>,
+    /// k_l of eq. (18), the same for the left wheel (overrides estimator.kl).
+    #[arg(long, value_name = "K", allow_negative_numbers = true)]
+    kl: Option<f64>,
+    /// Standard deviation of a range observation, m; its square replaces
+    /// estimator.sigma_rho_rho (a variance).
+    #[arg(long, value_name = "M", allow_negative_numbers = true)]
+    range_sigma: Option<f64>,
+    /// Standard deviation of a bearing observation, rad; its square replaces
+    /// estimator.sigma_alpha_alpha (a variance).
+    #[arg(long, value_name = "RAD", allow_negative_numbers = true)]
+    bearing_sigma: Option<f64>,
+    /// Chi-square gate (2 DOF) for associating an observation without identity (overrides
+    /// estimator.gate_chi2; must stay <= estimator.new_landmark_chi2).
+    #[arg(long, value_name = "CHI2", allow_negative_numbers = true)]
+    gate: Option<f64>,
+}
+
+/// Arguments of `agv replay mrclam-log`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct MrclamArgs {
+    /// The folder holding the dataset's files.
+    #[arg(long, value_name = "DIR")]
+    data: PathBuf,
+    /// Leave the landmark identities out of the `obs` records (the filter must associate).
+    #[arg(long)]
+    no_ids: bool,
+    /// Keep only the first this many seconds of data.
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    max_duration: Option<f64>,
+    /// The log to write.
+    #[arg(long, value_name = "FILE")]
+    out: PathBuf,
+}
+
+/// Runs one `agv replay` subcommand.
+pub(crate) fn run(command: &ReplayCommand) -> ExitCode {
+    match command {
+        ReplayCommand::Ekf(args) => finish("agv replay ekf", ekf(args)),
+        ReplayCommand::MrclamLog(args) => finish("agv replay mrclam-log", mrclam_log(args)),
+    }
+}
+
+/// A flag's value, checked: finite and > 0 (or >= 0 when `zero_ok`).
+fn flag(name: &str, value: Option<f64>, zero_ok: bool) -> Result<Option<f64>, Failure> {
+    match value {
+        Some(v) if !v.is_finite() || v < 0.0 || (v == 0.0 && !zero_ok) => {
+            let want = if zero_ok { ">= 0" } else { "> 0" };
+            Err(Failure::bad_input(format!(
+                "--{name}: must be finite and {want} (got {v})"
+            )))
+        }
+        other => Ok(other),
+    }
+}
+
+fn ekf(args: &EkfArgs) -> Result<ExitCode, Failure> {
+    let config = agv_config::load(&args.config)
+        .map_err(|e| Failure::bad_input(format!("configuration error: {e}")))?;
+    // One home for the mapping (what it leaves out: the spike extraction's threshold and
+    // range and the scanner offset, which a log of observations made from the vehicle
+    // centre does not need).
+    let mut p = agv_estimator::params_from_config(&config);
+    if let Some(v) = flag("wheel-radius", args.wheel_radius, false)? {
+        p.wheel_radius = v;
+    }
+    if let Some(v) = flag("half-track", args.half_track, false)? {
+        p.half_track = v;
+    }
+    if let Some(v) = flag("kr", args.kr, true)? {
+        p.kr = v;
+    }
+    if let Some(v) = flag("kl", args.kl, true)? {
+        p.kl = v;
+    }
+    if let Some(v) = flag("range-sigma", args.range_sigma, false)? {
+        p.sigma_rho_rho = v * v;
+    }
+    if let Some(v) = flag("bearing-sigma", args.bearing_sigma, false)? {
+        p.sigma_alpha_alpha = v * v;
+    }
+    if let Some(v) = flag("gate", args.gate, false)? {
+        p.gate_chi2 = v;
+    }
+    let params = ReplayParams {
+        ekf: p,
+        ..ReplayParams::default()
+    };
+    // Parameters first, so a bad one is named as such and not as a line of the log.
+    p.validate().map_err(|e| {
+        Failure::bad_input(format!(
+            "parameters (from {} and the flags): {e}",
+            args.config.display()
+        ))
+    })?;
+
+    let log = args.log.display();
+    let text = std::fs::read_to_string(&args.log)
+        .map_err(|e| Failure::bad_input(format!("{log}: cannot read: {e}")))?;
+    let summary = agv_estimator::replay(&text, &params).map_err(|e| match e {
+        ReplayError::Parse(e) => Failure::bad_input(format!("{log}: {e}")),
+        ReplayError::Run(RunError::Filter(e)) => Failure::bad_input(format!(
+            "parameters or init pose not accepted (from {} and the flags): {e}",
+            args.config.display()
+        )),
+        ReplayError::Run(RunError::Predict { line, error }) => {
+            let message = format!("{log}: line {line}: {error}");
+            match error {
+                PredictError::Diverged => Failure::other(message),
+                _ => Failure::bad_input(message),
+            }
+        }
+        ReplayError::Run(RunError::Update { line, error }) => {
+            let message = format!("{log}: line {line}: {error}");
+            match error {
+                UpdateError::Diverged => Failure::other(message),
+                _ => Failure::bad_input(message),
+            }
+        }
+    })?;
+
+    if let Some(path) = &args.poses_out {
+        let mut text = String::with_capacity(summary.poses.len() * 48);
+        for p in &summary.poses {
+            let _ = writeln!(text, "{} {} {} {}", p.t, p.x, p.y, p.theta);
+        }
+        std::fs::write(path, text)
+            .map_err(|e| Failure::other(format!("{}: cannot write: {e}", path.display())))?;
+    }
+
+    let mut out = serde_json::Map::new();
+    out.insert("log".into(), args.log.display().to_string().into());
+    out.insert("config".into(), args.config.display().to_string().into());
+    out.insert("params".into(), to_value(&params)?);
+    if let Some(m) = &summary.ekf_error {
+        out.insert("ate_rmse_m".into(), json!(m.ate_rmse_m));
+        out.insert("ate_max_m".into(), json!(m.ate_max_m));
+        out.insert("heading_rmse_deg".into(), json!(m.heading_rmse_deg));
+    }
+    if let Some(m) = &summary.dead_reckoning_error {
+        out.insert("dead_reckoning_ate_rmse_m".into(), json!(m.ate_rmse_m));
+    }
+    match to_value(&summary)? {
+        Value::Object(fields) => out.extend(fields),
+        other => {
+            out.insert("summary".into(), other);
+        }
+    }
+    let mut stdout = Out::stdout();
+    stdout.json(&Value::Object(out))?;
+    stdout.flush()?;
+    Ok(ExitCode::SUCCESS)
+}
+
+fn to_value(v: &impl serde::Serialize) -> Result<Value, Failure> {
+    serde_json::to_value(v).map_err(|e| Failure::other(format!("cannot build the summary: {e}")))
+}
+
+const ODOMETRY: &str = "Robot1_Odometry.dat";
+const MEASUREMENT: &str = "Robot1_Measurement.dat";
+const GROUNDTRUTH: &str = "Robot1_Groundtruth.dat";
+const BARCODES: &str = "Barcodes.dat";
+const LANDMARKS: &str = "Landmark_Groundtruth.dat";
+
+fn mrclam_log(args: &MrclamArgs) -> Result<ExitCode, Failure> {
+    let dir = &args.data;
+    let read = |name: &str| {
+        let path = dir.join(name);
+        std::fs::read_to_string(&path)
+            .map_err(|e| Failure::bad_input(format!("{}: cannot read: {e}", path.display())))
+    };
+    let max_duration_s = flag("max-duration", args.max_duration, false)?;
+    let (odometry, measurement, groundtruth, barcodes) = (
+        read(ODOMETRY)?,
+        read(MEASUREMENT)?,
+        read(GROUNDTRUTH)?,
+        read(BARCODES)?,
+    );
+    let landmarks_path = dir.join(LANDMARKS);
+    let landmarks = if landmarks_path.exists() {
+        let text = read(LANDMARKS)?;
+        Some(mrclam::parse_landmarks(&text).map_err(|e| mrclam_failure(dir, &e))?)
+    } else {
+        None
+    };
+    let files = MrclamFiles {
+        odometry: &odometry,
+        measurement: &measurement,
+        groundtruth: &groundtruth,
+        barcodes: &barcodes,
+    };
+    let options = ConvertOptions {
+        identities: !args.no_ids,
+        max_duration_s,
+    };
+    let converted = mrclam::to_log(&files, &options).map_err(|e| mrclam_failure(dir, &e))?;
+
+    let mut text = String::with_capacity(converted.log.len() + 2048);
+    if let Some(landmarks) = &landmarks {
+        let _ = writeln!(
+            text,
+            "# landmark ground truth ({LANDMARKS}): landmark SUBJECT X Y"
+        );
+        for (subject, x, y) in landmarks {
+            let _ = writeln!(text, "# landmark {subject} {x} {y}");
+        }
+    }
+    text.push_str(&converted.log);
+    std::fs::write(&args.out, text)
+        .map_err(|e| Failure::other(format!("{}: cannot write: {e}", args.out.display())))?;
+
+    let mut out = Out::stdout();
+    out.json(&json!({
+        "out": args.out.display().to_string(),
+        "identities": !args.no_ids,
+        "t0": converted.t0,
+        "odometry": converted.odometry,
+        "observations": converted.observations,
+        "truth": converted.truth,
+        "robot_detections_dropped": converted.robot_detections,
+        "unknown_barcodes_dropped": converted.unknown_barcodes,
+        "landmarks": landmarks.as_ref().map(Vec::len),
+    }))?;
+    out.flush()?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The converter's error with the path of the file it is about.
+fn mrclam_failure(dir: &Path, e: &MrclamError) -> Failure {
+    let file = match e {
+        MrclamError::MissingColumn { file, .. } | MrclamError::BadNumber { file, .. } => *file,
+        MrclamError::NoGroundTruth => MrclamFile::Groundtruth,
+    };
+    let name = match file {
+        MrclamFile::Odometry => ODOMETRY,
+        MrclamFile::Measurement => MEASUREMENT,
+        MrclamFile::Groundtruth => GROUNDTRUTH,
+        MrclamFile::Barcodes => BARCODES,
+        MrclamFile::Landmarks => LANDMARKS,
+    };
+    Failure::bad_input(format!("{}: {e}", dir.join(name).display()))
+}

@@ -1,0 +1,382 @@
+//! `agv demo`: the paper's experiment, end to end, judged against the ground truth.
+//!
+//! 1. Prepares the run directory: the given map of the world (known objects only) and the
+//!    vehicle configuration for the simulator, pointing at it.
+//! 2. Starts the `sim` profile (agv-sim and the six processes of the vehicle) in a private
+//!    IPC domain, each process ready before the next starts.
+//! 3. Records every topic, the ground truth included (the recorder is the evaluation: it is
+//!    the only reader of the ground truth).
+//! 4. Sends the world's goal, prints a progress line every second, and waits until the
+//!    controller reports the goal reached (or the timeout, or a process failing).
+//! 5. Stops everything in reverse order, and leaves nothing in shared memory.
+//!
+//! The caller then computes the report, the plots and the recording from the returned
+//! [`Run`] (see `agv_report`).
+
+#![deny(missing_docs)]
+
+use std::collections::BTreeMap;
+use std::fmt;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use agv_ipc_types::clock::monotonic_ns;
+use agv_ipc_types::ipc::{Bus, DOMAIN_ENV, Subscriber, Topic, shutdown_requested};
+use agv_ipc_types::*;
+use agv_launcher::{Launcher, LogLine, Profile};
+use agv_report::Recording;
+use agv_sim::World;
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// Output directory.
+    pub out: PathBuf,
+    /// The world file.
+    pub world: PathBuf,
+    /// The launch profile (`deploy/profiles/sim.toml`).
+    pub profile: PathBuf,
+    /// The simulator's vehicle configuration to start from (`deploy/config/sim.toml`).
+    pub config: PathBuf,
+    /// Seed of the simulator's noise (default: the world's).
+    pub seed: Option<u64>,
+    /// Give up after this long without reaching the goal, s.
+    pub timeout_s: f64,
+    /// Print the progress line.
+    pub progress: bool,
+}
+
+/// A run that was carried out.
+#[derive(Debug)]
+pub struct Run {
+    /// Everything recorded.
+    pub recording: Recording,
+    /// The world (with the seed used).
+    pub world: World,
+    /// The vehicle configuration the processes ran with.
+    pub config: agv_config::Config,
+    /// The controller reported the goal reached.
+    pub goal_reached: bool,
+    /// Why the run ended.
+    pub ended: String,
+    /// Wall-clock duration from the goal to the end, s.
+    pub wall_s: f64,
+    /// The processes' output.
+    pub log_path: PathBuf,
+}
+
+/// A demo that could not run.
+#[derive(Debug)]
+pub struct DemoError(pub String);
+
+impl fmt::Display for DemoError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for DemoError {}
+
+fn err(e: impl fmt::Display) -> DemoError {
+    DemoError(e.to_string())
+}
+
+/// Subscribers of every topic, draining into the recording.
+struct Recorder {
+    truth: Subscriber<GroundTruth>,
+    odom: Subscriber<WheelOdometry>,
+    pose: Subscriber<PoseEstimate>,
+    nav: Subscriber<NavPose>,
+    scan: Subscriber<LaserScan>,
+    map: Subscriber<LandmarkMap>,
+    path: Subscriber<agv_ipc_types::Path>,
+    goal: Subscriber<Goal>,
+    cmd: Subscriber<WheelCommand>,
+    status: Subscriber<DriveStatus>,
+    grid: Subscriber<OccupancyGrid>,
+    receipt: Subscriber<CommandReceipt>,
+    last_truth: Option<GroundTruth>,
+    last_cmd: Option<WheelCommand>,
+    last_path: Option<(u32, u32, u8)>,
+    poses: u64,
+    lost: BTreeMap<&'static str, u64>,
+}
+
+fn drain<T: Topic>(sub: &Subscriber<T>, mut f: impl FnMut(&T)) {
+    while let Ok(Some(s)) = sub.try_recv() {
+        f(&s);
+    }
+}
+
+impl Recorder {
+    fn new(bus: &Bus) -> Result<Self, DemoError> {
+        Ok(Self {
+            truth: bus.subscriber().map_err(err)?,
+            odom: bus.subscriber().map_err(err)?,
+            pose: bus.subscriber().map_err(err)?,
+            nav: bus.subscriber().map_err(err)?,
+            scan: bus.subscriber().map_err(err)?,
+            map: bus.subscriber().map_err(err)?,
+            path: bus.subscriber().map_err(err)?,
+            goal: bus.subscriber().map_err(err)?,
+            cmd: bus.subscriber().map_err(err)?,
+            status: bus.subscriber().map_err(err)?,
+            grid: bus.subscriber().map_err(err)?,
+            receipt: bus.subscriber().map_err(err)?,
+            last_truth: None,
+            last_cmd: None,
+            last_path: None,
+            poses: 0,
+            lost: BTreeMap::new(),
+        })
+    }
+
+    fn poll(&mut self, rec: &mut Recording) {
+        let now = monotonic_ns;
+        drain(&self.truth, |s| {
+            rec.push_ground_truth(now(), s);
+            self.last_truth = Some(*s);
+        });
+        drain(&self.odom, |s| rec.push_wheel_odometry(now(), s));
+        drain(&self.pose, |s| {
+            rec.push_pose_estimate(now(), s);
+            self.poses += 1;
+        });
+        drain(&self.nav, |s| rec.push_nav_pose(now(), s));
+        drain(&self.scan, |s| rec.push_laser_scan(now(), s));
+        drain(&self.map, |s| rec.push_landmark_map(now(), s));
+        drain(&self.path, |s| {
+            rec.push_path(now(), s);
+            self.last_path = Some((s.plan_id, s.goal_id, s.status));
+        });
+        drain(&self.goal, |s| rec.push_goal(now(), s));
+        drain(&self.cmd, |s| {
+            rec.push_wheel_command(now(), s);
+            self.last_cmd = Some(*s);
+        });
+        drain(&self.status, |s| rec.push_drive_status(now(), s));
+        drain(&self.grid, |s| rec.push_occupancy_grid(now(), s));
+        drain(&self.receipt, |s| {
+            rec.push_command_receipt(s.header.origin_ns, s.received_ns)
+        });
+        for (name, lost) in [
+            (GroundTruth::SERVICE, self.truth.lost()),
+            (WheelOdometry::SERVICE, self.odom.lost()),
+            (PoseEstimate::SERVICE, self.pose.lost()),
+            (LaserScan::SERVICE, self.scan.lost()),
+            (WheelCommand::SERVICE, self.cmd.lost()),
+            (CommandReceipt::SERVICE, self.receipt.lost()),
+        ] {
+            if lost > 0 {
+                self.lost.insert(name, lost);
+            }
+        }
+    }
+}
+
+/// The vehicle configuration of the run: the simulator's, with the map exported from the
+/// world into the run directory and the NAV200 link there too.
+fn prepare(opts: &Options, world: &World) -> Result<(agv_config::Config, PathBuf), DemoError> {
+    std::fs::create_dir_all(&opts.out)
+        .map_err(|e| DemoError(format!("cannot create {}: {e}", opts.out.display())))?;
+    let (yaml, _pgm) = agv_sim::export_map(world, 0.1, &opts.out, "map").map_err(err)?;
+    let mut config = agv_config::load(&opts.config).map_err(err)?;
+    config.planner.map = yaml.display().to_string();
+    config.devices.nav200.port = opts.out.join("nav200.pty").display().to_string();
+    config.start = agv_config::Pose {
+        x: world.start.x,
+        y: world.start.y,
+        theta: world.start.theta,
+    };
+    let path = opts.out.join("vehicle.toml");
+    let text = toml::to_string(&config).map_err(err)?;
+    std::fs::write(
+        &path,
+        format!("# Written by agv demo for this run.\n{text}"),
+    )
+    .map_err(|e| DemoError(format!("cannot write {}: {e}", path.display())))?;
+    // Check it the way every process will.
+    agv_config::load(&path).map_err(err)?;
+    Ok((config, path))
+}
+
+/// Runs the experiment; see the module documentation.
+pub fn run(opts: &Options) -> Result<Run, DemoError> {
+    let mut world = World::load(&opts.world).map_err(err)?;
+    if let Some(seed) = opts.seed {
+        world.seed = seed;
+    }
+    let (config, config_path) = prepare(opts, &world)?;
+    let profile = Profile::load(&opts.profile).map_err(err)?;
+    let domain = format!("demo{}", std::process::id());
+    let bus = Bus::open_in("agv-demo", Some(&domain)).map_err(err)?;
+    let mut recorder = Recorder::new(&bus)?;
+    let goal_pub = bus.publisher::<Goal>().map_err(err)?;
+    let mut rec = Recording::new();
+
+    let log_path = opts.out.join("processes.log");
+    let mut log = std::fs::File::create(&log_path)
+        .map_err(|e| DemoError(format!("cannot write {}: {e}", log_path.display())))?;
+    let mut vars = BTreeMap::new();
+    vars.insert("config".to_string(), config_path.display().to_string());
+    vars.insert("world".to_string(), opts.world.display().to_string());
+    let mut env = BTreeMap::new();
+    env.insert(DOMAIN_ENV.to_string(), domain.clone());
+    if let Some(seed) = opts.seed {
+        env.insert("AGV_SIM_SEED".to_string(), seed.to_string());
+    }
+    let log_clone = log.try_clone().map_err(err)?;
+    let sink = {
+        let mut log = log_clone;
+        Box::new(move |l: &LogLine| {
+            let _ = writeln!(log, "[{}] {}", l.process, l.line);
+        })
+    };
+    if opts.progress {
+        eprintln!(
+            "agv demo: starting the sim profile (domain {domain}); logs in {}",
+            log_path.display()
+        );
+    }
+    let mut launcher = Launcher::start(&profile, vars, env, sink, &shutdown_requested)
+        .map_err(|e| DemoError(format!("{e} (see {})", log_path.display())))?;
+    let result = drive(
+        opts,
+        &world,
+        &config,
+        &mut launcher,
+        &mut recorder,
+        &goal_pub,
+        &mut rec,
+    );
+    if opts.progress {
+        eprintln!("agv demo: stopping the process set");
+    }
+    launcher.stop();
+    recorder.poll(&mut rec);
+    let _ = log.flush();
+    drop(launcher);
+    drop(recorder);
+    drop(goal_pub);
+    drop(bus);
+    let _ = agv_ipc_types::ipc::cleanup_domain(Some(&domain));
+    let (goal_reached, ended, wall_s) = result?;
+    Ok(Run {
+        recording: rec,
+        world,
+        config,
+        goal_reached,
+        ended,
+        wall_s,
+        log_path,
+    })
+}
+
+fn drive(
+    opts: &Options,
+    world: &World,
+    config: &agv_config::Config,
+    launcher: &mut Launcher,
+    recorder: &mut Recorder,
+    goal_pub: &agv_ipc_types::ipc::Publisher<Goal>,
+    rec: &mut Recording,
+) -> Result<(bool, String, f64), DemoError> {
+    // Ready: poses flow (the estimator runs on the drives' odometry).
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while recorder.poses == 0 {
+        launcher.poll();
+        recorder.poll(rec);
+        if !launcher.healthy() {
+            return Err(DemoError(format!(
+                "a process failed during start-up: {:?}",
+                launcher.status()
+            )));
+        }
+        if Instant::now() > deadline {
+            return Err(DemoError("no PoseEstimate within 60 s of the start".into()));
+        }
+        if shutdown_requested() {
+            return Ok((false, "interrupted".into(), 0.0));
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let goal = Goal {
+        x: world.goal.x,
+        y: world.goal.y,
+        theta: world.goal.theta,
+        position_tolerance_m: config.controller.goal_position_tolerance_m,
+        heading_tolerance_rad: config.controller.goal_heading_tolerance_rad,
+        goal_id: 1,
+        ..Goal::default()
+    };
+    let start = Instant::now();
+    let mut last_goal = Instant::now() - Duration::from_secs(10);
+    let mut last_progress = Instant::now();
+    let mut reached_at: Option<Instant> = None;
+    loop {
+        launcher.poll();
+        recorder.poll(rec);
+        // (Re)send the goal until a path for it exists.
+        if recorder.last_path.is_none_or(|(_, g, _)| g != goal.goal_id)
+            && last_goal.elapsed() > Duration::from_secs(1)
+        {
+            goal_pub.publish(&goal).map_err(err)?;
+            last_goal = Instant::now();
+        }
+        let tracking = recorder.last_cmd.and_then(|c| c.tracking());
+        if tracking == Some(TrackingState::GoalReached) && reached_at.is_none() {
+            reached_at = Some(Instant::now());
+        }
+        let elapsed = start.elapsed().as_secs_f64();
+        if opts.progress && last_progress.elapsed() >= Duration::from_secs(1) {
+            last_progress = Instant::now();
+            let dist = recorder
+                .last_truth
+                .map(|t| ((t.x - goal.x).powi(2) + (t.y - goal.y).powi(2)).sqrt());
+            let plan = recorder.last_path.map_or(0, |p| p.0);
+            eprintln!(
+                "agv demo: t = {elapsed:5.1} s  distance to goal {}  state {}  plan {plan}",
+                dist.map_or("?".into(), |d| format!("{d:5.2} m")),
+                tracking.map_or("waiting".into(), |t| format!("{t:?}")),
+            );
+        }
+        // One more second of recording after the goal, then stop.
+        if let Some(t) = reached_at
+            && t.elapsed() > Duration::from_secs(1)
+        {
+            return Ok((true, "goal reached".into(), elapsed));
+        }
+        if elapsed > opts.timeout_s {
+            return Ok((
+                false,
+                format!("timeout after {:.0} s", opts.timeout_s),
+                elapsed,
+            ));
+        }
+        if !launcher.healthy() {
+            return Ok((
+                false,
+                format!("a process failed: {:?}", launcher.status()),
+                elapsed,
+            ));
+        }
+        if shutdown_requested() {
+            return Ok((false, "interrupted".into(), elapsed));
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// The default paths, relative to the repository root.
+pub fn default_options(out: &Path) -> Options {
+    Options {
+        out: out.to_path_buf(),
+        world: PathBuf::from("tests/sim/worlds/paper-hall.toml"),
+        profile: PathBuf::from("deploy/profiles/sim.toml"),
+        config: PathBuf::from("deploy/config/sim.toml"),
+        seed: None,
+        timeout_s: 180.0,
+        progress: true,
+    }
+}

@@ -1,0 +1,1115 @@
+//! A minimal MCAP writer (<https://mcap.dev/spec>, major version 0), and the recording as an
+//! MCAP file for Foxglove.
+//!
+//! # The file
+//!
+//! ```text
+//! <magic> Header  Schema* Channel* Message*  DataEnd          (data section)
+//!         Schema* Channel* Statistics                          (summary section)
+//!         SummaryOffset(0x03) SummaryOffset(0x04) SummaryOffset(0x0B)
+//!         Footer <magic>
+//! ```
+//!
+//! Schemas and channels are written to the data section when they are added, before any
+//! message refers to them, and again in the summary. No chunks, no compression, no message
+//! indexes: a reader reads the file from start to end (every reader does when there are no
+//! chunk indexes). Both CRCs are written: the data section's (magic through the last record
+//! before DataEnd) in DataEnd, the summary's (summary start through the footer's
+//! `summary_offset_start`) in the Footer. Integers are little-endian, strings and byte
+//! fields `u32`-length-prefixed, as the specification says.
+//!
+//! # The recording's channels ([`write_recording`])
+//!
+//! One plain channel per topic, named by its service name (`agv/v1/pose_estimate`, ...),
+//! schema encoding `jsonschema` (named `agv.v1.PoseEstimate`, derived from the JSON the
+//! channel carries, see [`crate::json`]), message encoding `json`; `log_time` is the
+//! recorder's receive time and `publish_time` the sample's `header.stamp_ns`; `sequence` is
+//! the low 32 bits of `header.seq`. The ground truth is included. can-driver's command
+//! receipts go on `agv-report/command_latency` (`origin_ns`, `received_ns`, `latency_us`),
+//! logged at `received_ns`. Messages are written in `log_time` order (ties: receive order),
+//! which for a recorder reading one monotonic clock is its receive order.
+//!
+//! Occupancy grids are decimated ([`McapOptions::dedupe_grids`],
+//! [`McapOptions::grid_min_interval_s`]): a grid is written when its cells differ from the
+//! last grid written and at least the interval (1 s by default) has passed since it; the
+//! recording's last grid is always written when it differs. The planner may publish a grid on
+//! every scan, and a 256 x 256 grid is 200 kB of JSON (plus 90 kB for `/grid`): written at
+//! 25 Hz, a 3-minute run would make a 1.5 GB file.
+//!
+//! With [`McapOptions::foxglove`], the same data also goes on channels with Foxglove's own
+//! JSON schemas, so that its 3-D panel shows them without a plug-in (field names as in
+//! Foxglove's published `jsonschema` files for `foxglove.LaserScan`, `foxglove.PoseInFrame`,
+//! `foxglove.PosesInFrame`, `foxglove.FrameTransform` and `foxglove.Grid`):
+//!
+//! | topic | schema | from | frame |
+//! |---|---|---|---|
+//! | `/tf` | `foxglove.FrameTransform` | map -> base_link from each PoseEstimate; base_link -> laser (offset D along x) with each scan | |
+//! | `/scan` | `foxglove.LaserScan` | each LaserScan (no-echo beams stay 0 m) | `laser` |
+//! | `/pose/truth`, `/pose/slam`, `/pose/nav200` | `foxglove.PoseInFrame` | ground truth, PoseEstimate, NavPose with `valid` = 1 | `map` |
+//! | `/path` | `foxglove.PosesInFrame` | each Path, headings along its segments | `map` |
+//! | `/grid` | `foxglove.Grid` | each grid written (one `uint8` field `occupancy`: 0 free, 100 occupied, 255 unknown) | `map` |
+//!
+//! Foxglove's `timestamp` is the sample's sensor time, `header.origin_ns` (the truth's
+//! `stamp_ns`), so the transform looked up for a scan is the SLAM pose of that time.
+
+use std::io::{self, Write};
+
+use agv_ipc_types::service::*;
+use agv_ipc_types::{
+    DriveStatus, Goal, GroundTruth, LandmarkMap, LaserScan, NavPose, OccupancyGrid, Path,
+    PoseEstimate, WheelCommand, WheelOdometry,
+};
+use serde_json::{Value, json};
+
+use crate::json::{ToJson, f64_value, schema_of};
+use crate::recording::Recording;
+
+/// The magic bytes at both ends of an MCAP file (major version `0`).
+pub const MAGIC: [u8; 8] = [0x89, b'M', b'C', b'A', b'P', b'0', b'\r', b'\n'];
+
+/// Record opcodes of the MCAP specification.
+pub mod op {
+    /// Header.
+    pub const HEADER: u8 = 0x01;
+    /// Footer.
+    pub const FOOTER: u8 = 0x02;
+    /// Schema.
+    pub const SCHEMA: u8 = 0x03;
+    /// Channel.
+    pub const CHANNEL: u8 = 0x04;
+    /// Message.
+    pub const MESSAGE: u8 = 0x05;
+    /// Chunk (not written here).
+    pub const CHUNK: u8 = 0x06;
+    /// Message index (not written here).
+    pub const MESSAGE_INDEX: u8 = 0x07;
+    /// Chunk index (not written here).
+    pub const CHUNK_INDEX: u8 = 0x08;
+    /// Attachment (not written here).
+    pub const ATTACHMENT: u8 = 0x09;
+    /// Attachment index (not written here).
+    pub const ATTACHMENT_INDEX: u8 = 0x0A;
+    /// Statistics.
+    pub const STATISTICS: u8 = 0x0B;
+    /// Metadata (not written here).
+    pub const METADATA: u8 = 0x0C;
+    /// Metadata index (not written here).
+    pub const METADATA_INDEX: u8 = 0x0D;
+    /// Summary offset.
+    pub const SUMMARY_OFFSET: u8 = 0x0E;
+    /// Data end.
+    pub const DATA_END: u8 = 0x0F;
+}
+
+/// Why an MCAP file could not be written.
+#[derive(Debug)]
+pub enum McapError {
+    /// Writing to the output failed.
+    Io(io::Error),
+    /// More than 65535 schemas (ids are `u16`, 0 is reserved).
+    TooManySchemas,
+    /// More than 65536 channels (ids are `u16`).
+    TooManyChannels,
+    /// A channel named a schema id that was not added.
+    UnknownSchema(u16),
+    /// A message named a channel id that was not added.
+    UnknownChannel(u16),
+    /// A string or byte field is longer than the format's `u32` length prefix allows.
+    TooLong {
+        /// What was too long.
+        what: &'static str,
+        /// Its length in bytes.
+        len: usize,
+    },
+}
+
+impl std::fmt::Display for McapError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            McapError::Io(e) => write!(f, "MCAP: write failed: {e}"),
+            McapError::TooManySchemas => write!(f, "MCAP: more than 65535 schemas"),
+            McapError::TooManyChannels => write!(f, "MCAP: more than 65536 channels"),
+            McapError::UnknownSchema(id) => {
+                write!(
+                    f,
+                    "MCAP: channel refers to schema {id}, which was not added"
+                )
+            }
+            McapError::UnknownChannel(id) => {
+                write!(
+                    f,
+                    "MCAP: message refers to channel {id}, which was not added"
+                )
+            }
+            McapError::TooLong { what, len } => {
+                write!(
+                    f,
+                    "MCAP: {what} is {len} bytes, more than a u32 length allows"
+                )
+            }
+        }
+    }
+}
+
+impl std::error::Error for McapError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            McapError::Io(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
+impl From<io::Error> for McapError {
+    fn from(e: io::Error) -> Self {
+        McapError::Io(e)
+    }
+}
+
+/// CRC-32 (IEEE 802.3, reflected, polynomial 0xEDB88320), as MCAP uses; incremental.
+#[derive(Debug, Clone, Copy)]
+pub struct Crc32 {
+    state: u32,
+}
+
+const CRC_TABLE: [u32; 256] = {
+    let mut table = [0u32; 256];
+    let mut i = 0;
+    while i < 256 {
+        let mut c = i as u32;
+        let mut k = 0;
+        while k < 8 {
+            c = if c & 1 != 0 {
+                0xEDB8_8320 ^ (c >> 1)
+            } else {
+                c >> 1
+            };
+            k += 1;
+        }
+        table[i] = c;
+        i += 1;
+    }
+    table
+};
+
+impl Default for Crc32 {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Crc32 {
+    /// A CRC over no bytes yet.
+    pub const fn new() -> Self {
+        Crc32 { state: 0xFFFF_FFFF }
+    }
+
+    /// Adds `bytes`.
+    pub fn update(&mut self, bytes: &[u8]) {
+        let mut c = self.state;
+        for &b in bytes {
+            c = CRC_TABLE[((c ^ u32::from(b)) & 0xFF) as usize] ^ (c >> 8);
+        }
+        self.state = c;
+    }
+
+    /// The CRC of the bytes added so far.
+    pub const fn finish(&self) -> u32 {
+        self.state ^ 0xFFFF_FFFF
+    }
+
+    /// The CRC of `bytes`.
+    pub fn of(bytes: &[u8]) -> u32 {
+        let mut c = Crc32::new();
+        c.update(bytes);
+        c.finish()
+    }
+}
+
+/// What [`McapWriter::finish`] wrote.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct McapStats {
+    /// Bytes in the file.
+    pub bytes: u64,
+    /// Message records.
+    pub messages: u64,
+    /// Schemas.
+    pub schemas: u16,
+    /// Channels.
+    pub channels: u32,
+    /// Earliest message `log_time` (0 with no message).
+    pub message_start_time: u64,
+    /// Latest message `log_time` (0 with no message).
+    pub message_end_time: u64,
+}
+
+/// Serialises a record's content.
+#[derive(Default)]
+struct Content(Vec<u8>);
+
+impl Content {
+    fn u8(&mut self, v: u8) -> &mut Self {
+        self.0.push(v);
+        self
+    }
+    fn u16(&mut self, v: u16) -> &mut Self {
+        self.0.extend_from_slice(&v.to_le_bytes());
+        self
+    }
+    fn u32(&mut self, v: u32) -> &mut Self {
+        self.0.extend_from_slice(&v.to_le_bytes());
+        self
+    }
+    fn u64(&mut self, v: u64) -> &mut Self {
+        self.0.extend_from_slice(&v.to_le_bytes());
+        self
+    }
+    fn bytes32(&mut self, what: &'static str, b: &[u8]) -> Result<&mut Self, McapError> {
+        let len = u32::try_from(b.len()).map_err(|_| McapError::TooLong { what, len: b.len() })?;
+        self.u32(len);
+        self.0.extend_from_slice(b);
+        Ok(self)
+    }
+    fn string(&mut self, what: &'static str, s: &str) -> Result<&mut Self, McapError> {
+        self.bytes32(what, s.as_bytes())
+    }
+    fn map_str(&mut self, pairs: &[(String, String)]) -> Result<&mut Self, McapError> {
+        let mut inner = Content::default();
+        for (k, v) in pairs {
+            inner.string("channel metadata key", k)?;
+            inner.string("channel metadata value", v)?;
+        }
+        self.bytes32("channel metadata", &inner.0)
+    }
+}
+
+struct SchemaRec {
+    id: u16,
+    name: String,
+    encoding: String,
+    data: Vec<u8>,
+}
+
+struct ChannelRec {
+    id: u16,
+    schema_id: u16,
+    topic: String,
+    message_encoding: String,
+    metadata: Vec<(String, String)>,
+    messages: u64,
+}
+
+/// Writes an MCAP file record by record. See the [module documentation](self).
+///
+/// ```
+/// use agv_report::mcap::{McapWriter, MAGIC};
+///
+/// let mut w = McapWriter::new(Vec::new(), "", "example").unwrap();
+/// let schema = w.add_schema("demo.Value", "jsonschema", br#"{"type":"object"}"#).unwrap();
+/// let channel = w.add_channel(schema, "demo", "json", &[]).unwrap();
+/// w.write_message(channel, 0, 1_000, 1_000, br#"{"value":1}"#).unwrap();
+/// let (bytes, stats) = w.finish().unwrap();
+/// assert_eq!(&bytes[..8], &MAGIC);
+/// assert_eq!(&bytes[bytes.len() - 8..], &MAGIC);
+/// assert_eq!(stats.messages, 1);
+/// ```
+pub struct McapWriter<W: Write> {
+    out: W,
+    pos: u64,
+    crc: Crc32,
+    schemas: Vec<SchemaRec>,
+    channels: Vec<ChannelRec>,
+    messages: u64,
+    start: u64,
+    end: u64,
+}
+
+impl<W: Write> McapWriter<W> {
+    /// Writes the leading magic and the Header record (`profile` may be empty; `library`
+    /// names the writer).
+    pub fn new(out: W, profile: &str, library: &str) -> Result<Self, McapError> {
+        let mut w = McapWriter {
+            out,
+            pos: 0,
+            crc: Crc32::new(),
+            schemas: Vec::new(),
+            channels: Vec::new(),
+            messages: 0,
+            start: u64::MAX,
+            end: 0,
+        };
+        w.raw(&MAGIC, true)?;
+        let mut c = Content::default();
+        c.string("profile", profile)?.string("library", library)?;
+        w.record(op::HEADER, &c.0, true)?;
+        Ok(w)
+    }
+
+    fn raw(&mut self, bytes: &[u8], data_crc: bool) -> Result<(), McapError> {
+        self.out.write_all(bytes)?;
+        if data_crc {
+            self.crc.update(bytes);
+        }
+        self.pos += bytes.len() as u64;
+        Ok(())
+    }
+
+    fn record(&mut self, opcode: u8, content: &[u8], data_crc: bool) -> Result<(), McapError> {
+        let mut head = [0u8; 9];
+        head[0] = opcode;
+        head[1..].copy_from_slice(&(content.len() as u64).to_le_bytes());
+        self.raw(&head, data_crc)?;
+        self.raw(content, data_crc)
+    }
+
+    fn schema_content(s: &SchemaRec) -> Result<Vec<u8>, McapError> {
+        let mut c = Content::default();
+        c.u16(s.id)
+            .string("schema name", &s.name)?
+            .string("schema encoding", &s.encoding)?
+            .bytes32("schema data", &s.data)?;
+        Ok(c.0)
+    }
+
+    fn channel_content(ch: &ChannelRec) -> Result<Vec<u8>, McapError> {
+        let mut c = Content::default();
+        c.u16(ch.id)
+            .u16(ch.schema_id)
+            .string("topic", &ch.topic)?
+            .string("message encoding", &ch.message_encoding)?
+            .map_str(&ch.metadata)?;
+        Ok(c.0)
+    }
+
+    /// Adds a schema (`encoding` e.g. `jsonschema`) and returns its id (1, 2, ...).
+    pub fn add_schema(
+        &mut self,
+        name: &str,
+        encoding: &str,
+        data: &[u8],
+    ) -> Result<u16, McapError> {
+        let id = u16::try_from(self.schemas.len() + 1).map_err(|_| McapError::TooManySchemas)?;
+        let rec = SchemaRec {
+            id,
+            name: name.to_string(),
+            encoding: encoding.to_string(),
+            data: data.to_vec(),
+        };
+        let content = Self::schema_content(&rec)?;
+        self.record(op::SCHEMA, &content, true)?;
+        self.schemas.push(rec);
+        Ok(id)
+    }
+
+    /// Adds a channel on `topic` whose messages follow schema `schema_id` (0: none) in
+    /// `message_encoding` (e.g. `json`), and returns its id (0, 1, ...).
+    pub fn add_channel(
+        &mut self,
+        schema_id: u16,
+        topic: &str,
+        message_encoding: &str,
+        metadata: &[(&str, &str)],
+    ) -> Result<u16, McapError> {
+        if schema_id != 0 && !self.schemas.iter().any(|s| s.id == schema_id) {
+            return Err(McapError::UnknownSchema(schema_id));
+        }
+        let id = u16::try_from(self.channels.len()).map_err(|_| McapError::TooManyChannels)?;
+        let rec = ChannelRec {
+            id,
+            schema_id,
+            topic: topic.to_string(),
+            message_encoding: message_encoding.to_string(),
+            metadata: metadata
+                .iter()
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .collect(),
+            messages: 0,
+        };
+        let content = Self::channel_content(&rec)?;
+        self.record(op::CHANNEL, &content, true)?;
+        self.channels.push(rec);
+        Ok(id)
+    }
+
+    /// Writes one Message record on `channel`.
+    pub fn write_message(
+        &mut self,
+        channel: u16,
+        sequence: u32,
+        log_time: u64,
+        publish_time: u64,
+        data: &[u8],
+    ) -> Result<(), McapError> {
+        let ch = self
+            .channels
+            .get_mut(usize::from(channel))
+            .ok_or(McapError::UnknownChannel(channel))?;
+        ch.messages += 1;
+        let mut head = Content::default();
+        head.u16(channel)
+            .u32(sequence)
+            .u64(log_time)
+            .u64(publish_time);
+        let len = head.0.len() as u64 + data.len() as u64;
+        let mut rec = Vec::with_capacity(9 + head.0.len());
+        rec.push(op::MESSAGE);
+        rec.extend_from_slice(&len.to_le_bytes());
+        rec.extend_from_slice(&head.0);
+        self.raw(&rec, true)?;
+        self.raw(data, true)?;
+        self.messages += 1;
+        self.start = self.start.min(log_time);
+        self.end = self.end.max(log_time);
+        Ok(())
+    }
+
+    /// Writes DataEnd, the summary section, the summary offsets, the Footer and the trailing
+    /// magic; returns the output and what was written.
+    pub fn finish(mut self) -> Result<(W, McapStats), McapError> {
+        let mut c = Content::default();
+        c.u32(self.crc.finish());
+        self.record(op::DATA_END, &c.0, false)?;
+
+        let summary_start = self.pos;
+        let mut summary = Vec::new();
+        let mut groups: Vec<(u8, u64, u64)> = Vec::new();
+        let mut group = |opcode: u8, records: Vec<Vec<u8>>, summary: &mut Vec<u8>| {
+            if records.is_empty() {
+                return;
+            }
+            let start = summary_start + summary.len() as u64;
+            for r in records {
+                summary.push(opcode);
+                summary.extend_from_slice(&(r.len() as u64).to_le_bytes());
+                summary.extend_from_slice(&r);
+            }
+            groups.push((opcode, start, summary_start + summary.len() as u64 - start));
+        };
+        let schemas = self
+            .schemas
+            .iter()
+            .map(Self::schema_content)
+            .collect::<Result<Vec<_>, _>>()?;
+        group(op::SCHEMA, schemas, &mut summary);
+        let channels = self
+            .channels
+            .iter()
+            .map(Self::channel_content)
+            .collect::<Result<Vec<_>, _>>()?;
+        group(op::CHANNEL, channels, &mut summary);
+        let (start, end) = if self.messages == 0 {
+            (0, 0)
+        } else {
+            (self.start, self.end)
+        };
+        let mut stats = Content::default();
+        stats
+            .u64(self.messages)
+            .u16(self.schemas.len() as u16)
+            .u32(self.channels.len() as u32)
+            .u32(0) // attachments
+            .u32(0) // metadata
+            .u32(0) // chunks
+            .u64(start)
+            .u64(end);
+        let mut counts = Content::default();
+        for ch in &self.channels {
+            counts.u16(ch.id).u64(ch.messages);
+        }
+        stats.bytes32("channel message counts", &counts.0)?;
+        group(op::STATISTICS, vec![stats.0], &mut summary);
+
+        let summary_offset_start = summary_start + summary.len() as u64;
+        for (opcode, start, len) in &groups {
+            let mut so = Content::default();
+            so.u8(*opcode).u64(*start).u64(*len);
+            summary.push(op::SUMMARY_OFFSET);
+            summary.extend_from_slice(&(so.0.len() as u64).to_le_bytes());
+            summary.extend_from_slice(&so.0);
+        }
+        self.raw(&summary, false)?;
+
+        // Footer: the summary CRC covers the summary, the summary offsets, and the footer's
+        // opcode, length, summary_start and summary_offset_start.
+        let mut footer = Content::default();
+        footer
+            .u8(op::FOOTER)
+            .u64(20)
+            .u64(summary_start)
+            .u64(summary_offset_start);
+        let mut crc = Crc32::new();
+        crc.update(&summary);
+        crc.update(&footer.0);
+        footer.u32(crc.finish());
+        self.raw(&footer.0, false)?;
+        self.raw(&MAGIC, false)?;
+        self.out.flush()?;
+        let stats = McapStats {
+            bytes: self.pos,
+            messages: self.messages,
+            schemas: self.schemas.len() as u16,
+            channels: self.channels.len() as u32,
+            message_start_time: start,
+            message_end_time: end,
+        };
+        Ok((self.out, stats))
+    }
+}
+
+/// What [`write_recording`] writes besides the plain channels.
+#[derive(Debug, Clone, PartialEq)]
+pub struct McapOptions {
+    /// Also write the channels with Foxglove's schemas (see the [module documentation](self)).
+    pub foxglove: bool,
+    /// Write an occupancy grid only when its cells differ from the previous one written.
+    pub dedupe_grids: bool,
+    /// Least time between two grids written, s (by their receive times; 0: no limit). The
+    /// recording's last grid is written regardless when it differs from the one before.
+    pub grid_min_interval_s: f64,
+    /// Distance D of the laser scanner forward of base_link, m (the base_link -> laser
+    /// transform). The paper's vehicle: 0.35 m.
+    pub laser_offset_m: f64,
+}
+
+impl Default for McapOptions {
+    fn default() -> Self {
+        McapOptions {
+            foxglove: true,
+            dedupe_grids: true,
+            grid_min_interval_s: 1.0,
+            laser_offset_m: 0.35,
+        }
+    }
+}
+
+/// A message to write: the recording's samples, merged back into receive order.
+enum Item<'a> {
+    Truth(&'a GroundTruth),
+    Odom(&'a WheelOdometry),
+    Pose(&'a PoseEstimate),
+    Nav(&'a NavPose),
+    Scan(&'a crate::recording::ScanRecord),
+    Map(&'a crate::recording::MapRecord),
+    Path(&'a crate::recording::PathRecord),
+    Goal(&'a Goal),
+    Cmd(&'a WheelCommand),
+    Drive(&'a DriveStatus),
+    Grid(&'a crate::recording::GridRecord),
+    Receipt(u64, u64),
+}
+
+/// Foxglove `time` from ns.
+fn fox_time(ns: u64) -> Value {
+    json!({ "sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000 })
+}
+
+/// Foxglove `Pose` of a planar pose.
+fn fox_pose(x: f64, y: f64, theta: f64) -> Value {
+    let (s, c) = (theta / 2.0).sin_cos();
+    json!({
+        "position": { "x": f64_value(x), "y": f64_value(y), "z": 0.0 },
+        "orientation": { "x": 0.0, "y": 0.0, "z": f64_value(s), "w": f64_value(c) },
+    })
+}
+
+fn fox_transform(ns: u64, parent: &str, child: &str, x: f64, y: f64, theta: f64) -> Value {
+    let (s, c) = (theta / 2.0).sin_cos();
+    json!({
+        "timestamp": fox_time(ns),
+        "parent_frame_id": parent,
+        "child_frame_id": child,
+        "translation": { "x": f64_value(x), "y": f64_value(y), "z": 0.0 },
+        "rotation": { "x": 0.0, "y": 0.0, "z": f64_value(s), "w": f64_value(c) },
+    })
+}
+
+/// Base64 (RFC 4648, with padding), for `foxglove.Grid`'s `data` in JSON.
+pub fn base64(bytes: &[u8]) -> String {
+    const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
+    for chunk in bytes.chunks(3) {
+        let b = [
+            chunk[0],
+            chunk.get(1).copied().unwrap_or(0),
+            chunk.get(2).copied().unwrap_or(0),
+        ];
+        let n = (u32::from(b[0]) << 16) | (u32::from(b[1]) << 8) | u32::from(b[2]);
+        for (i, shift) in [18u32, 12, 6, 0].into_iter().enumerate() {
+            if i <= chunk.len() {
+                out.push(ALPHABET[((n >> shift) & 63) as usize] as char);
+            } else {
+                out.push('=');
+            }
+        }
+    }
+    out
+}
+
+const FOX_TIME: &str = r#"{"type":"object","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0,"maximum":999999999}}}"#;
+const FOX_VEC3: &str = r#"{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}}"#;
+const FOX_QUAT: &str = r#"{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}"#;
+
+fn fox_pose_schema() -> Value {
+    json!({
+        "title": "foxglove.Pose",
+        "type": "object",
+        "properties": {
+            "position": serde_json::from_str::<Value>(FOX_VEC3).unwrap_or(Value::Null),
+            "orientation": serde_json::from_str::<Value>(FOX_QUAT).unwrap_or(Value::Null),
+        }
+    })
+}
+
+/// The JSON Schemas of the Foxglove message types written here (the subset of fields this
+/// writer fills, named as in Foxglove's published schemas).
+fn foxglove_schema(name: &str) -> Value {
+    let time: Value = serde_json::from_str(FOX_TIME).unwrap_or(Value::Null);
+    let vec3: Value = serde_json::from_str(FOX_VEC3).unwrap_or(Value::Null);
+    let quat: Value = serde_json::from_str(FOX_QUAT).unwrap_or(Value::Null);
+    let numbers = json!({ "type": "array", "items": { "type": "number" } });
+    let props = match name {
+        "foxglove.FrameTransform" => json!({
+            "timestamp": time, "parent_frame_id": { "type": "string" },
+            "child_frame_id": { "type": "string" }, "translation": vec3, "rotation": quat,
+        }),
+        "foxglove.LaserScan" => json!({
+            "timestamp": time, "frame_id": { "type": "string" }, "pose": fox_pose_schema(),
+            "start_angle": { "type": "number" }, "end_angle": { "type": "number" },
+            "ranges": numbers.clone(), "intensities": numbers,
+        }),
+        "foxglove.PoseInFrame" => json!({
+            "timestamp": time, "frame_id": { "type": "string" }, "pose": fox_pose_schema(),
+        }),
+        "foxglove.PosesInFrame" => json!({
+            "timestamp": time, "frame_id": { "type": "string" },
+            "poses": { "type": "array", "items": fox_pose_schema() },
+        }),
+        _ => json!({
+            "timestamp": time, "frame_id": { "type": "string" }, "pose": fox_pose_schema(),
+            "column_count": { "type": "integer", "minimum": 0 },
+            "cell_size": { "type": "object", "properties": {
+                "x": { "type": "number" }, "y": { "type": "number" } } },
+            "row_stride": { "type": "integer", "minimum": 0 },
+            "cell_stride": { "type": "integer", "minimum": 0 },
+            "fields": { "type": "array", "items": { "type": "object", "properties": {
+                "name": { "type": "string" }, "offset": { "type": "integer", "minimum": 0 },
+                "type": { "type": "integer" } } } },
+            "data": { "type": "string", "contentEncoding": "base64" },
+        }),
+    };
+    json!({ "title": name, "type": "object", "properties": props })
+}
+
+/// Channel ids of the recording's file.
+struct Channels {
+    plain: [u16; 11],
+    latency: u16,
+    fox: Option<FoxChannels>,
+}
+
+struct FoxChannels {
+    tf: u16,
+    scan: u16,
+    truth: u16,
+    slam: u16,
+    nav: u16,
+    path: u16,
+    grid: u16,
+}
+
+const PLAIN: [(&str, &str); 11] = [
+    (GROUND_TRUTH, "agv.v1.GroundTruth"),
+    (WHEEL_ODOMETRY, "agv.v1.WheelOdometry"),
+    (POSE_ESTIMATE, "agv.v1.PoseEstimate"),
+    (NAV_POSE, "agv.v1.NavPose"),
+    (LASER_SCAN, "agv.v1.LaserScan"),
+    (LANDMARK_MAP, "agv.v1.LandmarkMap"),
+    (PATH, "agv.v1.Path"),
+    (GOAL, "agv.v1.Goal"),
+    (WHEEL_COMMAND, "agv.v1.WheelCommand"),
+    (DRIVE_STATUS, "agv.v1.DriveStatus"),
+    (OCCUPANCY_GRID, "agv.v1.OccupancyGrid"),
+];
+
+/// Examples (arrays of one element) from which each plain channel's schema is derived.
+fn plain_examples() -> [Value; 11] {
+    let scan = LaserScan {
+        count: 1,
+        ..LaserScan::default()
+    };
+    let map = LandmarkMap {
+        count: 1,
+        ..LandmarkMap::default()
+    };
+    let path = Path {
+        count: 1,
+        ..Path::default()
+    };
+    let mut grid = Box::<OccupancyGrid>::default();
+    grid.width = 1;
+    grid.height = 1;
+    [
+        GroundTruth::default().to_json(),
+        WheelOdometry::default().to_json(),
+        PoseEstimate::default().to_json(),
+        NavPose::default().to_json(),
+        scan.to_json(),
+        map.to_json(),
+        path.to_json(),
+        Goal::default().to_json(),
+        WheelCommand::default().to_json(),
+        DriveStatus::default().to_json(),
+        grid.to_json(),
+    ]
+}
+
+fn json_bytes(v: &Value) -> Vec<u8> {
+    // Serialising a Value cannot fail (its map keys are strings).
+    serde_json::to_vec(v).unwrap_or_default()
+}
+
+fn add_channels<W: Write>(
+    w: &mut McapWriter<W>,
+    opts: &McapOptions,
+) -> Result<Channels, McapError> {
+    let examples = plain_examples();
+    let mut plain = [0u16; 11];
+    for (i, ((topic, name), example)) in PLAIN.iter().zip(examples.iter()).enumerate() {
+        let schema = w.add_schema(name, "jsonschema", &json_bytes(&schema_of(name, example)))?;
+        plain[i] = w.add_channel(schema, topic, "json", &[])?;
+    }
+    let latency_example = json!({ "origin_ns": 0u64, "received_ns": 0u64, "latency_us": 0.0 });
+    let schema = w.add_schema(
+        "agv_report.CommandLatency",
+        "jsonschema",
+        &json_bytes(&schema_of("agv_report.CommandLatency", &latency_example)),
+    )?;
+    let latency = w.add_channel(schema, "agv-report/command_latency", "json", &[])?;
+    let fox = if opts.foxglove {
+        let mut schema = |name: &str| -> Result<u16, McapError> {
+            w.add_schema(name, "jsonschema", &json_bytes(&foxglove_schema(name)))
+        };
+        let tf_s = schema("foxglove.FrameTransform")?;
+        let scan_s = schema("foxglove.LaserScan")?;
+        let pose_s = schema("foxglove.PoseInFrame")?;
+        let poses_s = schema("foxglove.PosesInFrame")?;
+        let grid_s = schema("foxglove.Grid")?;
+        Some(FoxChannels {
+            tf: w.add_channel(tf_s, "/tf", "json", &[])?,
+            scan: w.add_channel(scan_s, "/scan", "json", &[])?,
+            truth: w.add_channel(pose_s, "/pose/truth", "json", &[])?,
+            slam: w.add_channel(pose_s, "/pose/slam", "json", &[])?,
+            nav: w.add_channel(pose_s, "/pose/nav200", "json", &[])?,
+            path: w.add_channel(poses_s, "/path", "json", &[])?,
+            grid: w.add_channel(grid_s, "/grid", "json", &[])?,
+        })
+    } else {
+        None
+    };
+    Ok(Channels {
+        plain,
+        latency,
+        fox,
+    })
+}
+
+/// Writes `rec` as an MCAP file to `out` (see the [module documentation](self)); returns the
+/// output and what was written.
+pub fn write_recording<W: Write>(
+    out: W,
+    rec: &Recording,
+    opts: &McapOptions,
+) -> Result<(W, McapStats), McapError> {
+    let mut w = McapWriter::new(out, "", concat!("agv-report ", env!("CARGO_PKG_VERSION")))?;
+    let ch = add_channels(&mut w, opts)?;
+
+    // Merge the topics back into one stream, by log time (ties: receive order).
+    let mut items: Vec<(u64, u64, Item<'_>)> = Vec::with_capacity(rec.len());
+    macro_rules! take {
+        ($field:ident, $variant:ident) => {
+            for s in &rec.$field {
+                items.push((s.order, s.recv_ns, Item::$variant(&s.sample)));
+            }
+        };
+    }
+    take!(ground_truth, Truth);
+    take!(wheel_odometry, Odom);
+    take!(pose_estimate, Pose);
+    take!(nav_pose, Nav);
+    take!(laser_scan, Scan);
+    take!(landmark_map, Map);
+    take!(path, Path);
+    take!(goal, Goal);
+    take!(wheel_command, Cmd);
+    take!(drive_status, Drive);
+    take!(occupancy_grid, Grid);
+    for r in &rec.command_receipts {
+        items.push((
+            r.order,
+            r.received_ns,
+            Item::Receipt(r.origin_ns, r.received_ns),
+        ));
+    }
+    items.sort_unstable_by_key(|(order, log_time, _)| (*log_time, *order));
+
+    let mut last_grid: Option<(&crate::recording::GridRecord, u64)> = None;
+    let grid_interval_ns = if opts.grid_min_interval_s.is_finite() {
+        opts.grid_min_interval_s.max(0.0) * 1e9
+    } else {
+        0.0
+    };
+    let mut receipt_seq = 0u32;
+    for (_, recv, item) in items {
+        let seq = |h: &agv_ipc_types::Header| h.seq as u32;
+        match item {
+            Item::Truth(s) => {
+                w.write_message(
+                    ch.plain[0],
+                    seq(&s.header),
+                    recv,
+                    s.header.stamp_ns,
+                    &json_bytes(&s.to_json()),
+                )?;
+                if let Some(f) = &ch.fox {
+                    let m = json!({ "timestamp": fox_time(s.header.stamp_ns), "frame_id": "map",
+                        "pose": fox_pose(s.x, s.y, s.theta) });
+                    w.write_message(
+                        f.truth,
+                        seq(&s.header),
+                        recv,
+                        s.header.stamp_ns,
+                        &json_bytes(&m),
+                    )?;
+                }
+            }
+            Item::Odom(s) => {
+                w.write_message(
+                    ch.plain[1],
+                    seq(&s.header),
+                    recv,
+                    s.header.stamp_ns,
+                    &json_bytes(&s.to_json()),
+                )?;
+            }
+            Item::Pose(s) => {
+                w.write_message(
+                    ch.plain[2],
+                    seq(&s.header),
+                    recv,
+                    s.header.stamp_ns,
+                    &json_bytes(&s.to_json()),
+                )?;
+                if let Some(f) = &ch.fox {
+                    let t = s.header.origin_ns;
+                    let m = json!({ "timestamp": fox_time(t), "frame_id": "map",
+                        "pose": fox_pose(s.x, s.y, s.theta) });
+                    w.write_message(
+                        f.slam,
+                        seq(&s.header),
+                        recv,
+                        s.header.stamp_ns,
+                        &json_bytes(&m),
+                    )?;
+                    let tf = fox_transform(t, "map", "base_link", s.x, s.y, s.theta);
+                    w.write_message(
+                        f.tf,
+                        seq(&s.header),
+                        recv,
+                        s.header.stamp_ns,
+                        &json_bytes(&tf),
+                    )?;
+                }
+            }
+            Item::Nav(s) => {
+                w.write_message(
+                    ch.plain[3],
+                    seq(&s.header),
+                    recv,
+                    s.header.stamp_ns,
+                    &json_bytes(&s.to_json()),
+                )?;
+                if let (Some(f), 1) = (&ch.fox, s.valid) {
+                    let m = json!({ "timestamp": fox_time(s.header.origin_ns), "frame_id": "map",
+                        "pose": fox_pose(s.x, s.y, s.theta) });
+                    w.write_message(
+                        f.nav,
+                        seq(&s.header),
+                        recv,
+                        s.header.stamp_ns,
+                        &json_bytes(&m),
+                    )?;
+                }
+            }
+            Item::Scan(s) => {
+                let full = s.expand();
+                w.write_message(
+                    ch.plain[4],
+                    seq(&s.header),
+                    recv,
+                    s.header.stamp_ns,
+                    &json_bytes(&full.to_json()),
+                )?;
+                if let Some(f) = &ch.fox {
+                    let t = s.header.origin_ns;
+                    let tf = fox_transform(t, "base_link", "laser", opts.laser_offset_m, 0.0, 0.0);
+                    w.write_message(
+                        f.tf,
+                        seq(&s.header),
+                        recv,
+                        s.header.stamp_ns,
+                        &json_bytes(&tf),
+                    )?;
+                    if s.beams_kept {
+                        let n = s.ranges.len();
+                        let end = s.start_angle_rad + n.saturating_sub(1) as f64 * s.angle_step_rad;
+                        let m = json!({
+                            "timestamp": fox_time(t), "frame_id": "laser",
+                            "pose": fox_pose(0.0, 0.0, 0.0),
+                            "start_angle": f64_value(s.start_angle_rad), "end_angle": f64_value(end),
+                            "ranges": Value::Array(s.ranges.iter().map(|&r| crate::json::f32_value(r)).collect()),
+                            "intensities": Value::Array(s.intensities.iter().map(|&i| i.into()).collect()),
+                        });
+                        w.write_message(
+                            f.scan,
+                            seq(&s.header),
+                            recv,
+                            s.header.stamp_ns,
+                            &json_bytes(&m),
+                        )?;
+                    }
+                }
+            }
+            Item::Map(s) => {
+                w.write_message(
+                    ch.plain[5],
+                    seq(&s.header),
+                    recv,
+                    s.header.stamp_ns,
+                    &json_bytes(&s.expand().to_json()),
+                )?;
+            }
+            Item::Path(s) => {
+                w.write_message(
+                    ch.plain[6],
+                    seq(&s.header),
+                    recv,
+                    s.header.stamp_ns,
+                    &json_bytes(&s.expand().to_json()),
+                )?;
+                if let Some(f) = &ch.fox {
+                    let pts = &s.points;
+                    let poses: Vec<Value> = pts
+                        .iter()
+                        .enumerate()
+                        .map(|(i, p)| {
+                            let theta = match pts.get(i + 1) {
+                                Some(n) => (n.y - p.y).atan2(n.x - p.x),
+                                None => s.goal_theta,
+                            };
+                            fox_pose(p.x, p.y, theta)
+                        })
+                        .collect();
+                    let m = json!({ "timestamp": fox_time(s.header.stamp_ns), "frame_id": "map",
+                        "poses": poses });
+                    w.write_message(
+                        f.path,
+                        seq(&s.header),
+                        recv,
+                        s.header.stamp_ns,
+                        &json_bytes(&m),
+                    )?;
+                }
+            }
+            Item::Goal(s) => {
+                w.write_message(
+                    ch.plain[7],
+                    seq(&s.header),
+                    recv,
+                    s.header.stamp_ns,
+                    &json_bytes(&s.to_json()),
+                )?;
+            }
+            Item::Cmd(s) => {
+                w.write_message(
+                    ch.plain[8],
+                    seq(&s.header),
+                    recv,
+                    s.header.stamp_ns,
+                    &json_bytes(&s.to_json()),
+                )?;
+            }
+            Item::Drive(s) => {
+                w.write_message(
+                    ch.plain[9],
+                    seq(&s.header),
+                    recv,
+                    s.header.stamp_ns,
+                    &json_bytes(&s.to_json()),
+                )?;
+            }
+            Item::Grid(s) => {
+                if opts.dedupe_grids && last_grid.is_some_and(|(g, _)| g.same_cells(s)) {
+                    continue;
+                }
+                let is_last = rec
+                    .occupancy_grid
+                    .last()
+                    .is_some_and(|g| std::ptr::eq(&g.sample, s));
+                let too_soon = last_grid
+                    .is_some_and(|(_, t)| (recv.saturating_sub(t) as f64) < grid_interval_ns);
+                if too_soon && !is_last {
+                    continue;
+                }
+                last_grid = Some((s, recv));
+                let full = s.expand();
+                w.write_message(
+                    ch.plain[10],
+                    seq(&s.header),
+                    recv,
+                    s.header.stamp_ns,
+                    &json_bytes(&full.to_json()),
+                )?;
+                if let Some(f) = &ch.fox {
+                    let m = json!({
+                        "timestamp": fox_time(s.header.stamp_ns), "frame_id": "map",
+                        "pose": fox_pose(s.origin_x, s.origin_y, 0.0),
+                        "column_count": s.width,
+                        "cell_size": { "x": f64_value(s.resolution_m), "y": f64_value(s.resolution_m) },
+                        "row_stride": s.width, "cell_stride": 1,
+                        "fields": [{ "name": "occupancy", "offset": 0, "type": 1 }],
+                        "data": base64(full.cells()),
+                    });
+                    w.write_message(
+                        f.grid,
+                        seq(&s.header),
+                        recv,
+                        s.header.stamp_ns,
+                        &json_bytes(&m),
+                    )?;
+                }
+            }
+            Item::Receipt(origin, received) => {
+                let latency_us = if received >= origin {
+                    Value::from((received - origin) as f64 / 1e3)
+                } else {
+                    Value::Null
+                };
+                let m = json!({ "origin_ns": origin, "received_ns": received, "latency_us": latency_us });
+                w.write_message(ch.latency, receipt_seq, received, received, &json_bytes(&m))?;
+                receipt_seq = receipt_seq.wrapping_add(1);
+            }
+        }
+    }
+    w.finish()
+}
+
+/// Writes `rec` as an MCAP file at `path` (created or truncated).
+pub fn write_recording_file(
+    path: &std::path::Path,
+    rec: &Recording,
+    opts: &McapOptions,
+) -> Result<McapStats, McapError> {
+    let file = std::fs::File::create(path)?;
+    let (_, stats) = write_recording(io::BufWriter::new(file), rec, opts)?;
+    Ok(stats)
+}

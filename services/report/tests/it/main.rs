@@ -1,0 +1,8 @@
+//! Integration tests of agv-report: one binary, topic modules.
+
+mod empty;
+mod figures;
+mod mcap_file;
+mod plots;
+mod sim_run;
+mod synthetic;
