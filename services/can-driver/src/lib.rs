@@ -477,8 +477,18 @@ impl Core {
     }
 
     /// A wheel command arrived: the RPDOs go out at once (when the drives are enabled).
-    pub fn on_command(&mut self, now_s: f64, cmd: &WheelCommand, out: &mut Vec<Frame>) {
-        self.command = Some((*cmd, now_s));
+    ///
+    /// `age_s` is how old the command's information is: now minus its `header.origin_ns`
+    /// (the odometry sample at the head of the chain). The command counts as made at
+    /// `now_s - age_s`, so a command that arrives late (a starved estimator or controller)
+    /// is as stale as it is old and never moves the wheels past the command timeout.
+    pub fn on_command(&mut self, now_s: f64, age_s: f64, cmd: &WheelCommand, out: &mut Vec<Frame>) {
+        let age_s = if age_s.is_finite() {
+            age_s.max(0.0)
+        } else {
+            f64::INFINITY
+        };
+        self.command = Some((*cmd, now_s - age_s));
         if self.drives.iter().all(|d| d.phase == Phase::Running) {
             for i in 0..2 {
                 let cw = self.drives[i].master.last_controlword().unwrap_or(0);
@@ -495,7 +505,7 @@ impl Core {
         let Some((cmd, at)) = self.command else {
             return 0;
         };
-        let fresh = now_s - at <= self.params.command_timeout_s && now_s >= at - 1.0;
+        let fresh = now_s - at <= self.params.command_timeout_s;
         let run = cmd.mode() == Some(CommandMode::Run);
         if !(fresh && run && self.drives.iter().all(DriveCtx::healthy)) {
             return 0;

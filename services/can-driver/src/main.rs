@@ -217,7 +217,12 @@ fn run(
                 Wake::Data(id) if id == cmd_id => {
                     while let Ok(Some(c)) = commands.try_recv() {
                         let received_ns = monotonic_ns();
-                        core.on_command(now_s, &c, &mut out);
+                        let age_s = if c.header.origin_ns == 0 {
+                            0.0
+                        } else {
+                            received_ns.saturating_sub(c.header.origin_ns) as f64 / 1e9
+                        };
+                        core.on_command(now_s, age_s, &c, &mut out);
                         let mut r = CommandReceipt {
                             command_seq: c.header.seq,
                             command_stamp_ns: c.header.stamp_ns,

@@ -135,7 +135,7 @@ impl Rig {
             ..WheelCommand::default()
         };
         let mut out = Vec::new();
-        self.core.on_command(self.t, &cmd, &mut out);
+        self.core.on_command(self.t, 0.002, &cmd, &mut out);
         self.deliver(out);
     }
 
@@ -328,4 +328,26 @@ fn drives_booted_before_the_master_are_still_watched() {
         "{:?}",
         rig.status
     );
+}
+
+/// Regression (a demo on an overloaded machine drove into an obstacle): a command that
+/// arrives late, computed from old odometry, must not move the wheels.
+#[test]
+fn a_command_computed_from_old_odometry_does_not_move_the_wheels() {
+    let mut rig = Rig::new();
+    rig.run(1.0);
+    let cmd = WheelCommand {
+        wheel_speed_rad_s: [3.0, 3.0],
+        mode: CommandMode::Run.code(),
+        ..WheelCommand::default()
+    };
+    let mut out = Vec::new();
+    rig.core.on_command(rig.t, 0.5, &cmd, &mut out);
+    rig.deliver(out);
+    rig.run(0.02);
+    assert_eq!(rig.drives[RIGHT].motor(rig.t).target_velocity, 0);
+    let mut out = Vec::new();
+    rig.core.on_command(rig.t, 0.003, &cmd, &mut out);
+    rig.deliver(out);
+    assert!(rig.drives[RIGHT].motor(rig.t).target_velocity > 0);
 }
