@@ -194,6 +194,9 @@ pub struct Estimator {
     pub max_landmarks: u32,
     /// Range jump between neighbouring beams that marks a spike landmark, m (section 4.1).
     pub spike_threshold_m: f64,
+    /// Radius of the landmark poles, m: the laser measures the range to a pole's surface,
+    /// the landmark is its centre (0: landmarks at the surface).
+    pub pole_radius_m: f64,
     /// Landmarks are only extracted within this range, m.
     pub max_landmark_range_m: f64,
     /// Fuse NAV200 poses as absolute measurements (otherwise they are only a reference).
@@ -213,6 +216,7 @@ impl Default for Estimator {
             tentative_timeout_s: 2.0,
             max_landmarks: 200,
             spike_threshold_m: 0.5,
+            pole_radius_m: 0.05,
             max_landmark_range_m: 10.0,
             fuse_nav200: false,
         }
@@ -735,6 +739,7 @@ fn validate(c: &Config) -> Result<(), Invalid> {
         },
     )?;
     positive(e.spike_threshold_m, "estimator.spike_threshold_m")?;
+    within(e.pole_radius_m, 0.0, 1.0, "estimator.pole_radius_m")?;
     positive(e.max_landmark_range_m, "estimator.max_landmark_range_m")?;
 
     let p = &c.planner;

@@ -104,6 +104,7 @@ pub fn spike_params_from_config(c: &agv_config::Config) -> SpikeParams {
         jump_threshold_m: c.estimator.spike_threshold_m,
         max_range_m: c.estimator.max_landmark_range_m,
         sensor_offset_m: c.vehicle.laser_offset_m,
+        pole_radius_m: c.estimator.pole_radius_m,
         ..SpikeParams::default()
     }
 }
