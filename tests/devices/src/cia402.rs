@@ -712,6 +712,32 @@ mod test {
     }
 
     #[test]
+    fn sdo_to_a_missing_object_or_read_only_gets_the_device_abort() {
+        let mut d = Drive::new(node(1), DriveDeviceConfig::default());
+        let mut out = Vec::new();
+        d.power_on(0.0);
+        d.poll(0.06, &mut out);
+        out.clear();
+        let abort_of = |d: &mut Drive, req: Frame| {
+            let mut out = Vec::new();
+            d.on_frame(0.1, &req, &mut out);
+            assert_eq!(out.len(), 1);
+            match agv_canopen::SdoResponse::parse(&out[0]).unwrap().kind {
+                SdoResponseKind::Abort(code) => code,
+                other => panic!("{other:?}"),
+            }
+        };
+        let missing = SdoRequest::upload(node(1), 0x2345, 0).emit();
+        assert_eq!(abort_of(&mut d, missing), AbortCode::NO_OBJECT);
+        let bad_sub = SdoRequest::upload(node(1), 0x6041, 7).emit();
+        assert_eq!(abort_of(&mut d, bad_sub), AbortCode::NO_SUBINDEX);
+        let read_only = SdoRequest::download(node(1), 0x6041, 0, SdoData::from_u16(1)).emit();
+        assert_eq!(abort_of(&mut d, read_only), AbortCode::READ_ONLY);
+        let wrong_len = SdoRequest::download(node(1), 0x6060, 0, SdoData::from_u32(3)).emit();
+        assert_eq!(abort_of(&mut d, wrong_len), AbortCode::LENGTH_MISMATCH);
+    }
+
+    #[test]
     fn heartbeats_follow_0x1017_written_after_boot() {
         let mut d = Drive::new(node(1), DriveDeviceConfig::default());
         let mut out = Vec::new();
