@@ -147,6 +147,9 @@ fn ipc(args: &BenchIpcArgs) -> ExitCode {
                 .unwrap_or("latency");
             let ext = plot.extension().and_then(|s| s.to_str()).unwrap_or("svg");
             let path = plot.with_file_name(format!("{stem}-{}.{ext}", p.name()));
+            if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                let _ = std::fs::create_dir_all(dir);
+            }
             let title = format!("One-way latency, {} ({} B)", p.name(), p.bytes());
             if let Err(e) = std::fs::write(&path, agv_bench::stats::hdr_svg(&title, &curves)) {
                 eprintln!("agv bench ipc: cannot write {}: {e}", path.display());
