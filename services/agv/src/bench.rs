@@ -11,6 +11,10 @@ pub(crate) enum BenchCommand {
     /// One-way latency of IPC transports between two OS processes, side by side with the
     /// machine's floor (a shared cache line), on the real sample types.
     Ipc(BenchIpcArgs),
+    /// Latency of the running control loop, from the stamps every sample carries: each hop,
+    /// the whole chain, SYNC jitter, the laser path. Starts the sim profile in a private
+    /// domain (or attaches to a running set with --attach).
+    Loop(BenchLoopArgs),
     /// The peer process of `agv bench ipc` (started by it; not for direct use).
     #[command(hide = true)]
     IpcPeer(BenchPeerArgs),
@@ -70,9 +74,152 @@ pub(crate) struct BenchPeerArgs {
 }
 
 /// Runs one `agv bench` subcommand.
+/// `agv bench loop`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct BenchLoopArgs {
+    /// Seconds to measure.
+    #[arg(long, default_value_t = 20.0)]
+    duration: f64,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+    /// Add a CPU and memory stressor on every CPU while measuring.
+    #[arg(long)]
+    load: bool,
+    /// Measure a process set that is already running (its domain: AGV_IPC_DOMAIN) instead of
+    /// starting the sim profile.
+    #[arg(long)]
+    attach: bool,
+    /// The world of the sim profile (its goal is sent so that the vehicle drives).
+    #[arg(long, default_value = "tests/sim/worlds/paper-hall.toml")]
+    world: std::path::PathBuf,
+    /// The launch profile.
+    #[arg(long, default_value = "deploy/profiles/sim.toml")]
+    profile: std::path::PathBuf,
+    /// The vehicle configuration of the sim profile.
+    #[arg(long, default_value = "deploy/config/sim.toml")]
+    config: std::path::PathBuf,
+}
+
+fn bench_loop(args: &BenchLoopArgs) -> ExitCode {
+    use agv_ipc_types::ipc::Bus;
+    if !(args.duration.is_finite() && args.duration > 0.0) {
+        eprintln!("agv bench loop: --duration must be > 0");
+        return ExitCode::from(2);
+    }
+    let config = match agv_config::load(&args.config) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("agv bench loop: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let domain = if args.attach {
+        std::env::var(agv_ipc_types::ipc::DOMAIN_ENV).ok()
+    } else {
+        Some(format!("bench{}", std::process::id()))
+    };
+    let bus = match Bus::open_in("agv-bench-loop", domain.as_deref()) {
+        Ok(b) => b,
+        Err(e) => {
+            eprintln!("agv bench loop: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let probes = match agv_bench::loop_bench::Probes::new(&bus) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("agv bench loop: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let mut launcher = None;
+    if !args.attach {
+        let profile = match agv_launcher::Profile::load(&args.profile) {
+            Ok(p) => p,
+            Err(e) => {
+                eprintln!("agv bench loop: {e}");
+                return ExitCode::from(2);
+            }
+        };
+        let world = match agv_sim::World::load(&args.world) {
+            Ok(w) => w,
+            Err(e) => {
+                eprintln!("agv bench loop: {e}");
+                return ExitCode::from(2);
+            }
+        };
+        let mut vars = std::collections::BTreeMap::new();
+        vars.insert("world".to_string(), args.world.display().to_string());
+        vars.insert("config".to_string(), args.config.display().to_string());
+        let mut env = std::collections::BTreeMap::new();
+        if let Some(d) = &domain {
+            env.insert(agv_ipc_types::ipc::DOMAIN_ENV.to_string(), d.clone());
+        }
+        eprintln!(
+            "agv bench loop: starting the sim profile in domain {}",
+            domain.as_deref().unwrap_or("default")
+        );
+        match agv_launcher::Launcher::start(
+            &profile,
+            vars,
+            env,
+            Box::new(|_| {}),
+            &agv_ipc_types::ipc::shutdown_requested,
+        ) {
+            Ok(l) => launcher = Some(l),
+            Err(e) => {
+                eprintln!("agv bench loop: {e}");
+                return ExitCode::from(1);
+            }
+        }
+        // Let the vehicle drive: the laser path (replans) needs a goal.
+        if let Ok(goals) = bus.publisher::<agv_ipc_types::Goal>() {
+            let _ = goals.publish(&agv_ipc_types::Goal {
+                x: world.goal.x,
+                y: world.goal.y,
+                theta: world.goal.theta,
+                position_tolerance_m: config.controller.goal_position_tolerance_m,
+                heading_tolerance_rad: config.controller.goal_heading_tolerance_rad,
+                goal_id: 1,
+                ..agv_ipc_types::Goal::default()
+            });
+        }
+        std::thread::sleep(std::time::Duration::from_secs(1));
+    }
+    let load = args.load.then(agv_bench::loop_bench::Load::start);
+    let report = agv_bench::loop_bench::measure(
+        &probes,
+        std::time::Duration::from_secs_f64(args.duration),
+        config.control.period_s,
+        load.is_some(),
+    );
+    drop(load);
+    if let Some(mut l) = launcher {
+        l.stop();
+        drop(l);
+        drop(probes);
+        drop(bus);
+        let _ = agv_ipc_types::ipc::cleanup_domain(domain.as_deref());
+    }
+    if args.json {
+        match serde_json::to_string(&report) {
+            Ok(j) => println!("{j}"),
+            Err(e) => {
+                eprintln!("agv bench loop: {e}");
+                return ExitCode::from(1);
+            }
+        }
+    } else {
+        print!("{}", agv_bench::loop_bench::format(&report));
+    }
+    ExitCode::SUCCESS
+}
+
 pub(crate) fn run(command: &BenchCommand) -> ExitCode {
     match command {
         BenchCommand::Ipc(args) => ipc(args),
+        BenchCommand::Loop(args) => bench_loop(args),
         BenchCommand::IpcPeer(args) => ipc_peer(args),
     }
 }

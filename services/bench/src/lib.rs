@@ -13,6 +13,7 @@
 #![deny(missing_docs)]
 
 pub mod ipc;
+pub mod loop_bench;
 pub mod stats;
 
 pub use stats::{Percentiles, percentiles};
