@@ -44,7 +44,7 @@ pub(crate) struct BenchIpcArgs {
     )]
     payload: Vec<String>,
     /// Pin the two sides to these CPUs, `A,B` (for example `0,1`).
-    #[arg(long, value_delimiter = ',', num_args = 2)]
+    #[arg(long, value_delimiter = ',')]
     pin: Option<Vec<usize>>,
     /// Print one JSON object instead of the table.
     #[arg(long)]
@@ -134,6 +134,7 @@ fn bench_loop(args: &BenchLoopArgs) -> ExitCode {
         }
     };
     let mut launcher = None;
+    let mut goal = None;
     if !args.attach {
         let profile = match agv_launcher::Profile::load(&args.profile) {
             Ok(p) => p,
@@ -173,26 +174,31 @@ fn bench_loop(args: &BenchLoopArgs) -> ExitCode {
                 return ExitCode::from(1);
             }
         }
-        // Let the vehicle drive: the laser path (replans) needs a goal.
-        if let Ok(goals) = bus.publisher::<agv_ipc_types::Goal>() {
-            let _ = goals.publish(&agv_ipc_types::Goal {
-                x: world.goal.x,
-                y: world.goal.y,
-                theta: world.goal.theta,
-                position_tolerance_m: config.controller.goal_position_tolerance_m,
-                heading_tolerance_rad: config.controller.goal_heading_tolerance_rad,
-                goal_id: 1,
-                ..agv_ipc_types::Goal::default()
-            });
-        }
+        goal = Some(agv_ipc_types::Goal {
+            x: world.goal.x,
+            y: world.goal.y,
+            theta: world.goal.theta,
+            position_tolerance_m: config.controller.goal_position_tolerance_m,
+            heading_tolerance_rad: config.controller.goal_heading_tolerance_rad,
+            goal_id: 1,
+            ..agv_ipc_types::Goal::default()
+        });
+        // The estimator needs a moment for its first poses before the goal means anything.
         std::thread::sleep(std::time::Duration::from_secs(1));
     }
     let load = args.load.then(agv_bench::loop_bench::Load::start);
+    // Let the vehicle drive (the laser path's replans need a goal), inside the window.
+    let goals = bus.publisher::<agv_ipc_types::Goal>().ok();
     let report = agv_bench::loop_bench::measure(
         &probes,
         std::time::Duration::from_secs_f64(args.duration),
         config.control.period_s,
         load.is_some(),
+        || {
+            if let (Some(g), Some(p)) = (goal, goals.as_ref()) {
+                let _ = p.publish(&g);
+            }
+        },
     );
     drop(load);
     if let Some(mut l) = launcher {
@@ -249,6 +255,9 @@ fn ipc(args: &BenchIpcArgs) -> ExitCode {
     }
     let (cpu_a, cpu_b) = match args.pin.as_deref() {
         Some([a, b]) => (Some(*a), Some(*b)),
+        Some(other) => {
+            return usage(format!("--pin takes two CPUs, A,B (got {} values)", other.len()));
+        }
         _ => (None, None),
     };
     let opts = Options {

@@ -139,10 +139,19 @@ fn hop(name: &str, mut v: Vec<u64>) -> Hop {
 }
 
 /// Measures for `duration` while the process set runs (the caller started it), with the
-/// control period `period_s`.
-pub fn measure(probes: &Probes, duration: Duration, period_s: f64, load: bool) -> LoopReport {
+/// control period `period_s`. `started` runs once the measurement runs (the caller sends
+/// its goal there, so that the replans it causes fall inside the window).
+pub fn measure(
+    probes: &Probes,
+    duration: Duration,
+    period_s: f64,
+    load: bool,
+    started: impl FnOnce(),
+) -> LoopReport {
     let mut c = Collected::default();
     let start = Instant::now();
+    probes.poll(&mut c);
+    started();
     while start.elapsed() < duration && !shutdown_requested() {
         probes.poll(&mut c);
         std::thread::sleep(Duration::from_millis(1));
