@@ -256,7 +256,10 @@ fn ipc(args: &BenchIpcArgs) -> ExitCode {
     let (cpu_a, cpu_b) = match args.pin.as_deref() {
         Some([a, b]) => (Some(*a), Some(*b)),
         Some(other) => {
-            return usage(format!("--pin takes two CPUs, A,B (got {} values)", other.len()));
+            return usage(format!(
+                "--pin takes two CPUs, A,B (got {} values)",
+                other.len()
+            ));
         }
         _ => (None, None),
     };
