@@ -254,6 +254,28 @@ fn scenario(iface: &str, tag: &str) {
         },
     );
 
+    // Quick stop: both drives go to Quick Stop Active and their wheels stop.
+    let quick_stop = WheelCommand {
+        mode: CommandMode::QuickStop.code(),
+        ..WheelCommand::default()
+    };
+    wait_until("both drives in quick stop", || {
+        commands.publish(&quick_stop).unwrap();
+        std::thread::sleep(Duration::from_millis(10));
+        while let Some(o) = odom.try_recv().unwrap() {
+            last_odom = *o;
+        }
+        last_odom.wheels.iter().all(|w| {
+            w.state() == Some(agv_ipc_types::Cia402State::QuickStopActive)
+                && w.velocity_rad_s.abs() < 1e-9
+        })
+    });
+    // And back to moving on Run.
+    wait_until("turning again after the quick stop", || {
+        pump(&mut last_odom, &mut last_status);
+        moving(&last_odom)
+    });
+
     if !iface.starts_with("user:") {
         // A bus-off reported by the kernel (injected as the controller would report it).
         let ok = Command::new("cansend")
