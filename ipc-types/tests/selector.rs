@@ -12,18 +12,6 @@ fn domain(tag: &str) -> String {
     format!("s{tag}{}", std::process::id())
 }
 
-fn remove_domain_counter(domain: &str) {
-    let prefix = agv_ipc_types::ipc::domain_prefix(Some(domain));
-    if let Ok(dir) = std::fs::read_dir("/dev/shm") {
-        for e in dir.filter_map(Result::ok) {
-            let name = e.file_name().to_string_lossy().into_owned();
-            if name.starts_with(&prefix) && name.ends_with(".global_mgmt") {
-                let _ = std::fs::remove_file(e.path());
-            }
-        }
-    }
-}
-
 fn routes_data_and_deadlines(strategy: WaitStrategy, tag: &str) {
     let d = domain(tag);
     let bus = Bus::open_in("selector-test", Some(&d)).unwrap();
@@ -82,7 +70,7 @@ fn routes_data_and_deadlines(strategy: WaitStrategy, tag: &str) {
     assert!(matches!(outcome, WaitOutcome::TimedOut | WaitOutcome::Woke));
     drop(sel);
     drop((odom, pose, truth, odom_pub, pose_pub, bus));
-    remove_domain_counter(&d);
+    let _ = agv_ipc_types::ipc::cleanup_domain(Some(&d));
 }
 
 #[test]
@@ -192,7 +180,7 @@ fn sigterm_ends_a_blocking_wait_with_shutdown() {
         left.is_empty(),
         "the stopped process left shared memory: {left:?}"
     );
-    remove_domain_counter(&d);
+    let _ = agv_ipc_types::ipc::cleanup_domain(Some(&d));
 }
 
 #[test]

@@ -8,21 +8,6 @@ fn domain(tag: &str) -> String {
     format!("c{tag}{}", std::process::id())
 }
 
-/// Removes the test domain's iceoryx2 node counter (the only file a clean stop leaves).
-fn remove_domain_counter(domain: &str) {
-    let prefix = agv_ipc_types::ipc::domain_prefix(Some(domain));
-    for e in std::fs::read_dir("/dev/shm")
-        .into_iter()
-        .flatten()
-        .flatten()
-    {
-        let name = e.file_name().to_string_lossy().into_owned();
-        if name.starts_with(&prefix) && name.ends_with(".global_mgmt") {
-            let _ = std::fs::remove_file(e.path());
-        }
-    }
-}
-
 fn recv_frame(t: &dyn CanTransport) -> CanEvent {
     t.recv(Duration::from_secs(10))
         .expect("receive")
@@ -68,7 +53,7 @@ fn user_bus_delivers_to_others_in_order_and_not_to_the_sender() {
     assert_eq!(b.stats().rx_frames, 200);
     assert_eq!(b.stats().rx_lost, 0);
     drop((a, b, c));
-    remove_domain_counter(&d);
+    let _ = agv_ipc_types::ipc::cleanup_domain(Some(&d));
 }
 
 #[test]
@@ -84,7 +69,7 @@ fn user_bus_carries_error_frames_as_bus_errors() {
     }
     assert_eq!(driver.stats().rx_errors, 1);
     drop((injector, driver));
-    remove_domain_counter(&d);
+    let _ = agv_ipc_types::ipc::cleanup_domain(Some(&d));
 }
 
 #[test]

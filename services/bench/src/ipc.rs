@@ -617,7 +617,7 @@ fn two_process(
             let mine = ping_pong(link.as_mut(), counts, true);
             let theirs = finish_peer(peer, &spec);
             drop((link, bus));
-            remove_domain_counter(&tag);
+            let _ = agv_ipc_types::ipc::cleanup_domain(Some(&tag));
             (mine?, theirs?)
         }
         Transport::Iox2Event => {
@@ -638,7 +638,7 @@ fn two_process(
                 .ok_or_else(|| err("the peer process was not started"))??;
             let theirs = finish_peer(peer, &spec);
             drop(bus);
-            remove_domain_counter(&tag);
+            let _ = agv_ipc_types::ipc::cleanup_domain(Some(&tag));
             (mine, theirs?)
         }
         Transport::Uds => {
@@ -671,20 +671,6 @@ fn two_process(
 
 fn remove_shm(name: &str) {
     let _ = std::fs::remove_file(Path::new("/dev/shm").join(name));
-}
-
-fn remove_domain_counter(domain: &str) {
-    let prefix = agv_ipc_types::ipc::domain_prefix(Some(domain));
-    for e in std::fs::read_dir("/dev/shm")
-        .into_iter()
-        .flatten()
-        .flatten()
-    {
-        let name = e.file_name().to_string_lossy().into_owned();
-        if name.starts_with(&prefix) && name.ends_with(".global_mgmt") {
-            let _ = std::fs::remove_file(e.path());
-        }
-    }
 }
 
 /// The peer side: sets up its end of `spec`'s transport, prints `READY`, answers every

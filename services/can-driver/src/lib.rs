@@ -187,7 +187,7 @@ impl DriveCtx {
             && self.master.state() == CoState::OperationEnabled
     }
 
-    fn restart(&mut self, now_s: f64, events: &mut Vec<Event>) {
+    fn restart(&mut self, events: &mut Vec<Event>) {
         self.phase = Phase::Configuring;
         self.sdo.restart();
         self.master.reset();
@@ -195,7 +195,6 @@ impl DriveCtx {
         self.feedback = DriveFeedback::default();
         self.enabled_reported = false;
         self.running_since_s = None;
-        let _ = now_s;
         events.push(Event::Configuring(self.params.node));
     }
 }
@@ -411,7 +410,7 @@ impl Core {
         }
         let rebooted = state == CoNmt::BootUp;
         if rebooted || lost {
-            self.drives[i].restart(now_s, &mut self.events);
+            self.drives[i].restart(&mut self.events);
             self.advance_startup(i, now_s, out);
         } else if self.drives[i].phase == Phase::Running && state != CoNmt::Operational {
             // Someone else changed its NMT state: start it again.
@@ -572,7 +571,7 @@ impl Core {
             // Start-up.
             match self.drives[i].phase {
                 Phase::RetryAt(t) if now_s >= t => {
-                    self.drives[i].restart(now_s, &mut self.events);
+                    self.drives[i].restart(&mut self.events);
                     self.advance_startup(i, now_s, out);
                 }
                 Phase::Configuring => self.advance_startup(i, now_s, out),

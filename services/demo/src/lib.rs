@@ -18,7 +18,7 @@
 use std::collections::BTreeMap;
 use std::fmt;
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use agv_ipc_types::clock::monotonic_ns;
@@ -365,18 +365,5 @@ fn drive(
             return Ok((false, "interrupted".into(), elapsed));
         }
         std::thread::sleep(Duration::from_millis(5));
-    }
-}
-
-/// The default paths, relative to the repository root.
-pub fn default_options(out: &Path) -> Options {
-    Options {
-        out: out.to_path_buf(),
-        world: PathBuf::from("tests/sim/worlds/paper-hall.toml"),
-        profile: PathBuf::from("deploy/profiles/sim.toml"),
-        config: PathBuf::from("deploy/config/sim.toml"),
-        seed: None,
-        timeout_s: 180.0,
-        progress: true,
     }
 }
