@@ -31,6 +31,7 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher as RawPublisher;
 use iceoryx2::port::subscriber::Subscriber as RawSubscriber;
+use iceoryx2::port::update_connections::UpdateConnections as _;
 use iceoryx2::prelude::*;
 use iceoryx2::sample::Sample;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
@@ -379,8 +380,8 @@ impl Bus {
     }
 
     fn publisher_impl<T: Topic>(&self, instance: Option<&str>) -> Result<Publisher<T>, IpcError> {
-        let publisher = self
-            .pubsub::<T>(instance)?
+        let service = self.pubsub::<T>(instance)?;
+        let publisher = service
             .publisher_builder()
             .create()
             .map_err(|e| IpcError::new(IpcErrorKind::CreatePort, T::SERVICE, e))?;
@@ -389,10 +390,13 @@ impl Bus {
             .notifier_builder()
             .create()
             .map_err(|e| IpcError::new(IpcErrorKind::CreatePort, T::SERVICE, e))?;
+        let subscribers = service.dynamic_config().number_of_subscribers();
         Ok(Publisher {
             publisher,
             notifier,
+            service,
             seq: core::cell::Cell::new(0),
+            subscribers: core::cell::Cell::new(subscribers),
         })
     }
 
@@ -430,7 +434,10 @@ impl Bus {
 pub struct Publisher<T: Topic> {
     publisher: RawPublisher<ipc::Service, T, ()>,
     notifier: Notifier<ipc::Service>,
+    service: PubSubFactory<ipc::Service, T, ()>,
     seq: core::cell::Cell<u64>,
+    /// Subscribers of the topic at the last [`Publisher::update_connections`].
+    subscribers: core::cell::Cell<usize>,
 }
 
 impl<T: Topic> fmt::Debug for Publisher<T> {
@@ -486,6 +493,29 @@ impl<T: Topic> Publisher<T> {
     /// Sequence number the next sample will carry.
     pub fn next_seq(&self) -> u64 {
         self.seq.get()
+    }
+
+    /// Delivers the topic's history (its last `T::HISTORY` samples) to the subscribers that
+    /// connected since this publisher last sent, and, if there are new ones, notifies the
+    /// topic's event so that they wake and take it.
+    ///
+    /// iceoryx2 hands the history over only on the publisher's side, when it sends or is told
+    /// to update its connections: without this call a subscriber started after the last
+    /// sample of a rarely published topic (the planner's path, a goal) never sees it, and a
+    /// restarted controller would wait for a path forever. Publishers of such topics call it
+    /// on every wake of their loop; it is cheap when nothing changed.
+    pub fn update_connections(&self) -> Result<(), IpcError> {
+        self.publisher
+            .update_connections()
+            .map_err(|e| IpcError::new(IpcErrorKind::Send, T::SERVICE, e))?;
+        let now = self.service.dynamic_config().number_of_subscribers();
+        let before = self.subscribers.replace(now);
+        if now > before && T::HISTORY > 0 && self.seq.get() > 0 {
+            self.notifier
+                .notify()
+                .map_err(|e| IpcError::new(IpcErrorKind::Notify, T::SERVICE, e))?;
+        }
+        Ok(())
     }
 }
 

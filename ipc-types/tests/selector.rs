@@ -216,3 +216,57 @@ fn file_descriptors_and_ticks_wake_the_selector() {
     assert!(ticks >= 3, "{ticks} ticks");
     assert_eq!(bytes, b"x");
 }
+
+/// A subscriber that starts after the last sample of a topic with history (a controller
+/// restarted after the planner published its path) gets that sample, and is woken for it,
+/// once the publisher updates its connections; before that it has nothing (iceoryx2 hands
+/// the history over on the publisher's side only).
+#[test]
+fn a_late_subscriber_is_woken_with_the_history_when_the_publisher_updates_its_connections() {
+    use agv_ipc_types::Path;
+    let d = domain("late");
+    let bus = Bus::open_in("selector-test", Some(&d)).unwrap();
+    let path_pub = bus.publisher::<Path>().unwrap();
+    path_pub
+        .publish_with(|p| {
+            p.plan_id = 42;
+        })
+        .unwrap();
+    // Nothing is sent after this subscriber connects.
+    let late = bus.subscriber::<Path>().unwrap();
+    let ws = WaitSet::new().unwrap();
+    let mut sel = ws.selector(WaitStrategy::Block);
+    let id = sel.attach(&late, None).unwrap();
+    assert!(
+        late.try_recv().unwrap().is_none(),
+        "history before the publisher updated its connections"
+    );
+    let mut woken = 0;
+    let _ = sel.wait(Duration::from_millis(50), |wake| {
+        if wake == Wake::Data(id) {
+            woken += 1;
+        }
+    });
+    assert_eq!(woken, 0, "woken without a sample");
+
+    path_pub.update_connections().unwrap();
+    let mut got = Vec::new();
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while got.is_empty() && Instant::now() < deadline {
+        sel.wait(Duration::from_secs(1), |wake| {
+            if wake == Wake::Data(id) {
+                while let Some(p) = late.try_recv().unwrap() {
+                    got.push(p.plan_id);
+                }
+            }
+        })
+        .unwrap();
+    }
+    assert_eq!(got, vec![42], "the history, once, through the WaitSet");
+    // A second update with no new subscriber neither resends nor wakes.
+    path_pub.update_connections().unwrap();
+    assert!(late.try_recv().unwrap().is_none());
+    drop(sel);
+    drop((late, path_pub, bus));
+    let _ = agv_ipc_types::ipc::cleanup_domain(Some(&d));
+}

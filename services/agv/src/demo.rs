@@ -32,6 +32,10 @@ pub struct DemoArgs {
     /// No progress line.
     #[arg(long)]
     quiet: bool,
+    /// The drives' CAN interface (default: the configuration's, the user-space bus
+    /// `user:sim`); e.g. `vcan0` for the kernel's SocketCAN (`ip link add dev vcan0 type vcan`).
+    #[arg(long, value_name = "IFACE")]
+    can: Option<String>,
 }
 
 /// Runs `agv demo`.
@@ -48,6 +52,7 @@ pub fn run(args: &DemoArgs) -> ExitCode {
         seed: args.seed,
         timeout_s: args.timeout,
         progress: !args.quiet,
+        can: args.can.clone(),
     };
     let run = match agv_demo::run(&opts) {
         Ok(r) => r,
@@ -64,7 +69,18 @@ pub fn run(args: &DemoArgs) -> ExitCode {
     };
     let report = agv_report::Report::compute(&run.recording, &run.world, &params);
     let report_path = args.out.join("report.json");
-    let written = serde_json::to_string_pretty(&report)
+    // The report, plus what the run ran on (the drives' interface).
+    let written = serde_json::to_value(&report)
+        .map(|mut v| {
+            if let Some(m) = v.as_object_mut() {
+                m.insert(
+                    "can_interface".into(),
+                    run.config.devices.can.interface.clone().into(),
+                );
+            }
+            v
+        })
+        .and_then(|v| serde_json::to_string_pretty(&v))
         .map_err(|e| e.to_string())
         .and_then(|j| std::fs::write(&report_path, j + "\n").map_err(|e| e.to_string()));
     if let Err(e) = written {
@@ -84,13 +100,14 @@ pub fn run(args: &DemoArgs) -> ExitCode {
     }
     println!("{}", report.summary_text());
     println!(
-        "agv demo: {} ({}); written to {}: report.json, map.svg, tracking.svg, positioning.svg, recording.mcap, processes.log",
+        "agv demo: {} ({}, drives on {}); written to {}: report.json, map.svg, tracking.svg, positioning.svg, recording.mcap, processes.log",
         if run.goal_reached {
             "goal reached"
         } else {
             "goal NOT reached"
         },
         run.ended,
+        run.config.devices.can.interface,
         args.out.display()
     );
     if run.goal_reached {

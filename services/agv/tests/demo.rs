@@ -2,8 +2,11 @@
 //! against the bounds of the issue: goal reached within 5 cm, no collision, at least one
 //! replan caused by the laser (the unknown obstacle), SLAM within 2 cm / 1 deg RMS and
 //! clearly better than the encoders. A functional test: the latency is reported, not asserted.
+//!
+//! The same scenario runs once more in the HIL suite (`tests/hil/run`), with the drives on a
+//! vcan interface through the kernel's SocketCAN instead of the user-space bus.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn repo() -> PathBuf {
@@ -12,14 +15,37 @@ fn repo() -> PathBuf {
 
 #[test]
 fn the_demo_reaches_the_goal_around_the_unknown_obstacle_with_slam_within_bounds() {
-    let out = std::env::temp_dir().join(format!("agv-demo-test-{}", std::process::id()));
+    demo(Path::new(env!("CARGO_BIN_EXE_agv")), None);
+}
+
+/// The demo with the drives on the HIL suite's vcan interface (`AGV_HIL_CAN`). In the HIL VM
+/// the guest CPU is emulated (several times slower than the host), so the suite runs the
+/// release binaries (`AGV_HIL_BIN_DIR`, set by tests/hil/run) when they were built.
+#[test]
+#[ignore = "needs a vcan interface: run through tests/hil/run"]
+fn vcan_the_demo_reaches_the_goal_with_the_drives_on_socketcan() {
+    let iface = std::env::var("AGV_HIL_CAN").expect("AGV_HIL_CAN names the vcan interface");
+    let agv = match std::env::var_os("AGV_HIL_BIN_DIR") {
+        Some(dir) => PathBuf::from(dir).join("agv"),
+        None => PathBuf::from(env!("CARGO_BIN_EXE_agv")),
+    };
+    println!("running {} demo --can {iface}", agv.display());
+    demo(&agv, Some(&iface));
+}
+
+/// Runs `agv demo` (with `--can IFACE` if given) and checks its report.
+fn demo(agv: &Path, can: Option<&str>) {
+    let tag = can.map_or("user".to_string(), |c| c.to_string());
+    let out = std::env::temp_dir().join(format!("agv-demo-test-{tag}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
-    let run = Command::new(env!("CARGO_BIN_EXE_agv"))
-        .args(["demo", "--quiet", "--timeout", "240", "--out"])
+    let mut cmd = Command::new(agv);
+    cmd.args(["demo", "--quiet", "--timeout", "240", "--out"])
         .arg(&out)
-        .current_dir(repo())
-        .output()
-        .expect("run agv demo");
+        .current_dir(repo());
+    if let Some(iface) = can {
+        cmd.args(["--can", iface]);
+    }
+    let run = cmd.output().expect("run agv demo");
     let stdout = String::from_utf8_lossy(&run.stdout);
     let stderr = String::from_utf8_lossy(&run.stderr);
     println!("{stdout}");
@@ -43,6 +69,12 @@ fn the_demo_reaches_the_goal_around_the_unknown_obstacle_with_slam_within_bounds
             .unwrap_or_else(|| panic!("{path:?} missing in {report}"))
     };
     assert_eq!(report["goal_reached"], true, "{stdout}\n{stderr}");
+    if let Some(iface) = can {
+        assert_eq!(
+            report["can_interface"], iface,
+            "the drives ran on another bus"
+        );
+    }
     assert!(run.status.success(), "{stderr}");
     assert!(
         num(&["goal_error_m"]) <= 0.05,

@@ -5,7 +5,7 @@
 //!
 //! On the user-space CAN bus in the ordinary run; on a real SocketCAN vcan interface in the
 //! HIL suite (tests/hil/run sets `AGV_HIL_CAN`), where `candump -L` (can-utils) records the
-//! traffic meanwhile, the recording is decoded back with our candump reader, and an error
+//! traffic meanwhile, the recording is decoded back by `agv decode can --json`, and an error
 //! frame injected with `cansend` is reported as bus-off in DriveStatus.
 
 use std::io::Write;
@@ -128,38 +128,47 @@ fn vcan_drives_killed_and_restarted_mid_stream_recorded_by_candump() {
     std::thread::sleep(Duration::from_millis(200));
     scenario(&iface, "v");
     drop(candump);
-    // The kernel tool's recording, read back by our code: every line parses, and it holds the
-    // start-up SDOs, NMT start, SYNCs, PDOs and heartbeats of both drives.
-    let text = std::fs::read_to_string(&log).unwrap();
-    let mut kinds = std::collections::BTreeMap::<&str, usize>::new();
+    // The kernel tool's recording, read back by our code: `agv decode can --json` decodes
+    // every line, and the recording holds the start-up SDOs, NMT start, SYNCs, PDOs and
+    // heartbeats of both drives.
+    let agv = agv_binary();
+    let decoded = Command::new(&agv)
+        .args(["decode", "can", "--json"])
+        .arg(&log)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run {}: {e}", agv.display()));
+    let stderr = String::from_utf8_lossy(&decoded.stderr);
+    assert!(
+        decoded.status.success(),
+        "agv decode can failed ({}): {stderr}",
+        decoded.status
+    );
+    let recorded = std::fs::read_to_string(&log).unwrap().lines().count();
+    let mut kinds = std::collections::BTreeMap::<String, usize>::new();
+    let mut nodes = std::collections::BTreeSet::<u64>::new();
     let mut lines = 0;
-    for record in agv_canopen::candump::Reader::new(text.as_bytes()) {
-        let record = record.expect("candump -L line");
+    for line in String::from_utf8_lossy(&decoded.stdout).lines() {
+        let v: serde_json::Value = serde_json::from_str(line)
+            .unwrap_or_else(|e| panic!("agv decode can printed a non-JSON line ({e}): {line}"));
+        assert!(v.get("error").is_none(), "not decoded: {line}");
         lines += 1;
-        let raw = agv_can::CanFrame::from_raw(record.frame.can_id(), record.frame.data()).ok();
-        let Some(frame) = raw.as_ref().and_then(to_canopen) else {
-            continue;
-        };
-        let kind = match agv_canopen::Message::parse(&frame) {
-            Ok(agv_canopen::Message::Nmt(_)) => "nmt",
-            Ok(agv_canopen::Message::Sync(_)) => "sync",
-            Ok(agv_canopen::Message::Tpdo { .. }) => "tpdo",
-            Ok(agv_canopen::Message::Rpdo { .. }) => "rpdo",
-            Ok(agv_canopen::Message::SdoRequest(_)) => "sdo-request",
-            Ok(agv_canopen::Message::SdoResponse(_)) => "sdo-response",
-            Ok(agv_canopen::Message::Heartbeat(_)) => "heartbeat",
-            _ => "other",
-        };
-        *kinds.entry(kind).or_default() += 1;
+        let service = v["service"].as_str().unwrap_or("?").to_string();
+        if service == "heartbeat"
+            && let Some(n) = v["node"].as_u64()
+        {
+            nodes.insert(n);
+        }
+        *kinds.entry(service).or_default() += 1;
     }
-    println!("candump recorded {lines} frames: {kinds:?}");
+    println!("candump recorded {recorded} frames, agv decode can decoded {lines}: {kinds:?}");
+    assert_eq!(lines, recorded, "agv decode can skipped frames");
     for k in [
         "nmt",
         "sync",
         "tpdo",
         "rpdo",
-        "sdo-request",
-        "sdo-response",
+        "sdo_request",
+        "sdo_response",
         "heartbeat",
     ] {
         assert!(
@@ -167,10 +176,32 @@ fn vcan_drives_killed_and_restarted_mid_stream_recorded_by_candump() {
             "no {k} frame in {kinds:?}"
         );
     }
+    assert!(
+        nodes.contains(&1) && nodes.contains(&2),
+        "heartbeats of both drives expected, from nodes {nodes:?}"
+    );
     let _ = std::fs::remove_file(&log);
 }
 
 /// The scenario on interface `iface` (`user:NAME` or a SocketCAN name).
+/// The `agv` binary: from `AGV_HIL_BIN_DIR` (tests/hil/run sets it), else next to this test
+/// binary's directory (`target/<profile>/agv`, built by `cargo build -p agv`).
+fn agv_binary() -> std::path::PathBuf {
+    let path = match std::env::var_os("AGV_HIL_BIN_DIR") {
+        Some(dir) => std::path::PathBuf::from(dir).join("agv"),
+        None => std::env::current_exe()
+            .ok()
+            .and_then(|exe| Some(exe.parent()?.parent()?.join("agv")))
+            .unwrap_or_else(|| "agv".into()),
+    };
+    assert!(
+        path.is_file(),
+        "{} not found: build it with `cargo build -p agv` (tests/hil/run does)",
+        path.display()
+    );
+    path
+}
+
 fn scenario(iface: &str, tag: &str) {
     let domain = format!("tcan{tag}{}", std::process::id());
     let bus_name = iface;

@@ -45,6 +45,9 @@ pub struct Options {
     pub timeout_s: f64,
     /// Print the progress line.
     pub progress: bool,
+    /// The CAN interface of the drives (default: the configuration's, the user-space bus
+    /// `user:sim`); `vcan0` runs the drives through the kernel's SocketCAN.
+    pub can: Option<String>,
 }
 
 /// A run that was carried out.
@@ -184,6 +187,9 @@ fn prepare(opts: &Options, world: &World) -> Result<(agv_config::Config, PathBuf
     let mut config = agv_config::load(&opts.config).map_err(err)?;
     config.planner.map = yaml.display().to_string();
     config.devices.nav200.port = opts.out.join("nav200.pty").display().to_string();
+    if let Some(can) = &opts.can {
+        config.devices.can.interface = can.clone();
+    }
     config.start = agv_config::Pose {
         x: world.start.x,
         y: world.start.y,
@@ -324,6 +330,7 @@ fn drive(
             goal_pub.publish(&goal).map_err(err)?;
             last_goal = Instant::now();
         }
+        goal_pub.update_connections().map_err(err)?;
         let tracking = recorder.last_cmd.and_then(|c| c.tracking());
         if tracking == Some(TrackingState::GoalReached) && reached_at.is_none() {
             reached_at = Some(Instant::now());

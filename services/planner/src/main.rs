@@ -621,6 +621,14 @@ fn main() -> ExitCode {
                 return ExitCode::from(1);
             }
         }
+        // A controller (or viewer) that started after the last path or grid gets it now,
+        // not only with the next replan.
+        for r in [paths.update_connections(), grids.update_connections()] {
+            if let Err(e) = r {
+                node.stats.publish_errors += 1;
+                debug!(%e, "update of the connections failed");
+            }
+        }
         if last_summary.elapsed() >= SUMMARY_PERIOD {
             last_summary = Instant::now();
             info!(stats = ?node.stats, lost_scans = scans.lost(), "planner summary");

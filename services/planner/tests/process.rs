@@ -290,9 +290,15 @@ fn a_path_around_the_wall_then_around_an_unknown_obstacle() {
         cell(g, obstacle.0, obstacle.1) == CELL_OCCUPIED
     });
 
+    // A subscriber that starts now (a restarted controller) gets the current path without
+    // a replan: the planner hands the topic's history over to it.
+    let late = bus.subscriber::<Path>().unwrap();
+    let current = wait_for(&late, "the current path for a late subscriber", |_| true);
+    assert_eq!((current.plan_id, current.goal_id), (2, 7));
+
     let status = stop_with_sigterm(planner, "planner");
     assert!(status.success(), "{status}");
-    drop((pose_pub, goal_pub, scan_pub, paths, grids, bus));
+    drop((pose_pub, goal_pub, scan_pub, paths, late, grids, bus));
     remove_domain_files(&domain);
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -291,11 +291,20 @@ fn run(args: &RunArgs) -> ExitCode {
         d.power_on(0.0);
     }
     let mut sim = Sim::new((*world).clone());
-    let dt = 0.001;
-    let mut step = 0u64;
     let mut out: Vec<Frame> = Vec::with_capacity(32);
-    let sides = [Side::Right, Side::Left];
-    let mut collided_reported = false;
+    let mut physics = Physics {
+        step: 0,
+        sides: [Side::Right, Side::Left],
+        inverted,
+        scale,
+        collided_reported: false,
+    };
+    let mut receive_errors = 0u64;
+    // Event-driven real time: the loop sleeps until a frame arrives or the next ground-truth
+    // sample is due, then brings the physics up to the wall clock in fixed 1 ms steps (step
+    // k covers [k, k+1) ms) and answers the frames at once, at the physics time. A drive
+    // thus answers a SYNC within microseconds, as a real one does, instead of at the next
+    // millisecond tick, and the process wakes about 300 times a second instead of 1,000.
     loop {
         if shutdown_requested()
             || args
@@ -304,16 +313,25 @@ fn run(args: &RunArgs) -> ExitCode {
         {
             break;
         }
-        // Real time: step k runs at k ms.
-        let due = Duration::from_secs_f64(step as f64 * dt);
-        let now = clock.elapsed();
-        if due > now {
-            std::thread::sleep(due - now);
-        }
-        let t = step as f64 * dt;
-        step += 1;
-        // The bus.
-        while let Ok(Some(ev)) = transport.recv(Duration::ZERO) {
+        let next_truth = Duration::from_secs_f64(physics.next_truth_time_s());
+        let wait = next_truth.saturating_sub(clock.elapsed());
+        let first = match transport.recv(wait) {
+            Ok(ev) => ev,
+            Err(e) => {
+                receive_errors += 1;
+                if receive_errors.is_power_of_two() {
+                    warn!(%e, receive_errors, "CAN receive failed");
+                }
+                // Do not spin on a failing interface: keep the physics' pace.
+                std::thread::sleep(wait.max(Duration::from_millis(1)));
+                None
+            }
+        };
+        let now = clock.elapsed().as_secs_f64();
+        physics.catch_up(now, &mut sim, &mut drives, &truth, &shared, &mut out);
+        let t = physics.time_s();
+        let mut event = first;
+        while let Some(ev) = event {
             if let CanEvent::Frame(f) = ev
                 && !f.is_extended()
                 && let Ok(id) = u16::try_from(f.id())
@@ -323,60 +341,12 @@ fn run(args: &RunArgs) -> ExitCode {
                     d.on_frame(t, &frame, &mut out);
                 }
             }
-        }
-        // Drives -> motors.
-        for i in 0..2 {
-            drives[i].poll(t, &mut out);
-            let m = drives[i].motor(t);
-            let sign = if inverted[i] { -1.0 } else { 1.0 };
-            sim.vehicle.set_enabled(sides[i], m.enabled);
-            sim.vehicle
-                .command(sides[i], sign * scale.wheel_rad_s(m.target_velocity));
-        }
-        if let Err(e) = sim.step(dt) {
-            warn!(%e, "physics step refused");
-        }
-        // Encoders -> drives (the mirrored drive counts the other way).
-        let counts = sim.vehicle.encoder_counts();
-        for (i, c) in [counts.right, counts.left].into_iter().enumerate() {
-            let sign: i64 = if inverted[i] { -1 } else { 1 };
-            let raw = (i64::from(c) * sign) as i32;
-            let w = sim.vehicle.drive(sides[i]).velocity() * sign as f64;
-            drives[i].set_feedback(raw, scale.target_velocity(w));
+            event = transport.recv(Duration::ZERO).ok().flatten();
         }
         for f in out.drain(..) {
             if let Ok(cf) = agv_can::CanFrame::new(f.id(), f.data()) {
                 let _ = transport.send(&cf);
             }
-        }
-        // Snapshot and ground truth at 100 Hz.
-        if step.is_multiple_of(10) {
-            let pose = sim.pose();
-            let twist = sim.vehicle.twist();
-            if let Ok(mut s) = shared.lock() {
-                *s = Snapshot {
-                    time_s: t,
-                    pose,
-                    twist,
-                };
-            }
-            let wheels = sim.vehicle.wheel_angles();
-            let collision = sim.vehicle.in_collision();
-            if collision && !collided_reported {
-                warn!(x = pose.x, y = pose.y, "the vehicle touches an obstacle");
-            }
-            collided_reported = collision;
-            let _ = truth.publish(&GroundTruth {
-                sim_time_s: t,
-                x: pose.x,
-                y: pose.y,
-                theta: pose.theta,
-                v: twist.v,
-                omega: twist.omega,
-                wheel_angle_rad: [wheels.right, wheels.left],
-                collision: u8::from(collision),
-                ..GroundTruth::default()
-            });
         }
     }
     info!(
@@ -385,6 +355,110 @@ fn run(args: &RunArgs) -> ExitCode {
         "agv-sim stopped"
     );
     ExitCode::SUCCESS
+}
+
+/// The vehicle's physics in fixed 1 ms steps and the drives' side of it.
+struct Physics {
+    /// Steps done: the physics time is `step` ms.
+    step: u64,
+    sides: [Side; 2],
+    /// Per drive (right, left): mounted mirrored, counting the other way.
+    inverted: [bool; 2],
+    scale: WheelScale,
+    collided_reported: bool,
+}
+
+impl Physics {
+    const DT_S: f64 = 0.001;
+    /// Ground truth every this many steps (100 Hz).
+    const TRUTH_EVERY: u64 = 10;
+
+    /// The physics time, s.
+    fn time_s(&self) -> f64 {
+        self.step as f64 * Self::DT_S
+    }
+
+    /// When the next ground-truth sample is due, s.
+    fn next_truth_time_s(&self) -> f64 {
+        ((self.step / Self::TRUTH_EVERY) + 1) as f64 * Self::TRUTH_EVERY as f64 * Self::DT_S
+    }
+
+    /// Runs every step that ends at or before `now` (s): the drives' own timing (heartbeat,
+    /// command timeout) at each step's start, the motors, the encoders, the ground truth.
+    fn catch_up(
+        &mut self,
+        now: f64,
+        sim: &mut Sim,
+        drives: &mut [DriveDevice; 2],
+        truth: &agv_ipc_types::ipc::Publisher<GroundTruth>,
+        shared: &Mutex<Snapshot>,
+        out: &mut Vec<Frame>,
+    ) {
+        while (self.step + 1) as f64 * Self::DT_S <= now {
+            let t = self.time_s();
+            for (i, drive) in drives.iter_mut().enumerate() {
+                drive.poll(t, out);
+                let m = drive.motor(t);
+                let sign = if self.inverted[i] { -1.0 } else { 1.0 };
+                sim.vehicle.set_enabled(self.sides[i], m.enabled);
+                sim.vehicle.command(
+                    self.sides[i],
+                    sign * self.scale.wheel_rad_s(m.target_velocity),
+                );
+            }
+            if let Err(e) = sim.step(Self::DT_S) {
+                warn!(%e, "physics step refused");
+            }
+            self.step += 1;
+            // Encoders -> drives (the mirrored drive counts the other way).
+            let counts = sim.vehicle.encoder_counts();
+            for (i, c) in [counts.right, counts.left].into_iter().enumerate() {
+                let sign: i64 = if self.inverted[i] { -1 } else { 1 };
+                let raw = (i64::from(c) * sign) as i32;
+                let w = sim.vehicle.drive(self.sides[i]).velocity() * sign as f64;
+                drives[i].set_feedback(raw, self.scale.target_velocity(w));
+            }
+            if self.step.is_multiple_of(Self::TRUTH_EVERY) {
+                self.publish_truth(sim, truth, shared);
+            }
+        }
+    }
+
+    /// The ground truth on its topic, and the snapshot the device servers read.
+    fn publish_truth(
+        &mut self,
+        sim: &Sim,
+        truth: &agv_ipc_types::ipc::Publisher<GroundTruth>,
+        shared: &Mutex<Snapshot>,
+    ) {
+        let t = self.time_s();
+        let pose = sim.pose();
+        let twist = sim.vehicle.twist();
+        if let Ok(mut s) = shared.lock() {
+            *s = Snapshot {
+                time_s: t,
+                pose,
+                twist,
+            };
+        }
+        let wheels = sim.vehicle.wheel_angles();
+        let collision = sim.vehicle.in_collision();
+        if collision && !self.collided_reported {
+            warn!(x = pose.x, y = pose.y, "the vehicle touches an obstacle");
+        }
+        self.collided_reported = collision;
+        let _ = truth.publish(&GroundTruth {
+            sim_time_s: t,
+            x: pose.x,
+            y: pose.y,
+            theta: pose.theta,
+            v: twist.v,
+            omega: twist.omega,
+            wheel_angle_rad: [wheels.right, wheels.left],
+            collision: u8::from(collision),
+            ..GroundTruth::default()
+        });
+    }
 }
 
 /// A pty pair whose slave is linked at `link` (replacing an old link).
@@ -425,7 +499,7 @@ fn nav200_server(
     clock: Instant,
 ) {
     use serialport::SerialPort;
-    let _ = master.set_timeout(Duration::from_millis(5));
+
     let mut device = agv_devices::nav200::Nav200Device::new(order);
     let mut sensor = agv_sim::Nav200::new(world);
     let mut buf = [0u8; 512];
@@ -449,6 +523,9 @@ fn nav200_server(
             };
             device.set_pose(fix);
         }
+        // Block in the read until the host asks or the next measurement is due.
+        let wait = (next_measurement - clock.elapsed().as_secs_f64()).clamp(0.001, 0.1);
+        let _ = master.set_timeout(Duration::from_secs_f64(wait));
         match master.read(&mut buf) {
             Ok(0) => {}
             Ok(n) => {
@@ -487,10 +564,11 @@ fn laser_server(
                 serve_laser(stream, dialect, world, shared, clock);
                 info!(%peer, ?dialect, "LMS151 client left");
             }
+            // Nothing to accept: look again in 100 ms (a client connects once).
             Err(e) if e.kind() == ErrorKind::WouldBlock => {
-                std::thread::sleep(Duration::from_millis(20))
+                std::thread::sleep(Duration::from_millis(100))
             }
-            Err(_) => std::thread::sleep(Duration::from_millis(20)),
+            Err(_) => std::thread::sleep(Duration::from_millis(100)),
         }
     }
 }
@@ -520,6 +598,17 @@ fn serve_laser(
     let period = 1.0 / world.laser.scan_rate_hz.max(1.0);
     let mut next_scan = 0.0;
     while !shutdown_requested() {
+        // Block in the read until a request comes or the next scan is due (never longer
+        // than 50 ms, to notice a shutdown).
+        let wait = if device.streaming(clock.elapsed().as_secs_f64()) {
+            next_scan - clock.elapsed().as_secs_f64()
+        } else {
+            0.05
+        };
+        let wait = Duration::from_secs_f64(wait.clamp(0.0005, 0.05));
+        if stream.set_read_timeout(Some(wait)).is_err() {
+            return;
+        }
         match stream.read(&mut buf) {
             Ok(0) => return,
             Ok(n) => deframer.push(&buf[..n]),

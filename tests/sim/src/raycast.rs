@@ -54,9 +54,15 @@ pub fn cast_among<'a>(
     let mut best: Option<(f64, Body<'a>)> = None;
     for body in bodies {
         let limit = best.map_or(max_range, |(t, _)| t);
-        // Quick rejection: the object's bounding circle is beyond the best range so far.
+        // Quick rejection on the object's bounding circle (no square root): behind the
+        // origin, beside the ray, or beyond the best range so far.
         let bound = body.object.shape.bound();
-        if origin.dist(bound.center) - bound.radius > limit {
+        let to = bound.center - origin;
+        let along = to.dot(dir);
+        if along < -bound.radius
+            || along - bound.radius > limit
+            || dir.cross(to).abs() > bound.radius
+        {
             continue;
         }
         if let Some(t) = body.object.shape.ray(origin, dir)

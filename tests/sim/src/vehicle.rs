@@ -48,7 +48,12 @@
 //! Reflectors do not count (they are tape on a wall or a post). The vehicle is not stopped by
 //! a collision (there is no contact physics): [`Vehicle::in_collision`] and
 //! [`Vehicle::collided`] report it, and [`Vehicle::min_clearance`] keeps the smallest
-//! clearance seen after every fine step.
+//! clearance seen. The clearance is computed exactly after every fine step on which it can be
+//! below [`Vehicle::EXACT_CLEARANCE_M`]: after an exact value `c`, no point of the footprint
+//! can have moved more than `|dp| + R |dtheta|` per step (R the footprint's circumradius about
+//! the reference point), so while `c` minus that motion stays above the threshold the
+//! (expensive) test is skipped. Collisions are therefore never missed, and the minimum
+//! clearance is exact whenever it is below the threshold.
 
 use agv_model::{DiffDrive, Footprint, Pose2, Twist, Wheels, integrate_twist};
 
@@ -282,11 +287,20 @@ pub struct Vehicle {
     in_collision: bool,
     collided: bool,
     min_clearance: f64,
+    /// A lower bound of the clearance now: the last exact value minus the largest motion of
+    /// any footprint point since.
+    clearance_bound: f64,
+    /// Largest distance of a footprint corner from the reference point, m.
+    circumradius: f64,
 }
 
 impl Vehicle {
     /// Longest duration one [`Vehicle::step`] call integrates, s.
     pub const MAX_STEP_S: f64 = 60.0;
+
+    /// Below this clearance (m) it is computed exactly at every fine step; above, it is
+    /// computed when the motion since the last exact value could have brought it below.
+    pub const EXACT_CLEARANCE_M: f64 = 0.5;
 
     /// The vehicle of `world` at rest at the world's start pose, time 0.
     pub fn new(world: &World) -> Self {
@@ -296,6 +310,12 @@ impl Vehicle {
     /// The vehicle of `world` at rest at `pose`, time 0.
     pub fn at(world: &World, pose: Pose2) -> Self {
         let c = clearance(world, pose);
+        let footprint = world.vehicle.footprint();
+        let circumradius = footprint
+            .corners(Pose2::default())
+            .iter()
+            .map(|&(x, y)| x.hypot(y))
+            .fold(0.0, f64::max);
         Self {
             model: world.vehicle.diff_drive(),
             footprint: world.vehicle.footprint(),
@@ -313,6 +333,8 @@ impl Vehicle {
             in_collision: c <= 0.0,
             collided: c <= 0.0,
             min_clearance: c,
+            clearance_bound: c,
+            circumradius,
         }
     }
 
@@ -353,10 +375,21 @@ impl Vehicle {
         let pose = integrate_twist(self.pose, twist, h);
         if pose.x.is_finite() && pose.y.is_finite() && pose.theta.is_finite() {
             self.travelled += (twist.v * h).abs();
+            let moved = (pose.x - self.pose.x).hypot(pose.y - self.pose.y)
+                + self.circumradius * agv_model::wrap_angle(pose.theta - self.pose.theta).abs();
+            self.clearance_bound -= moved;
             self.pose = pose;
             self.twist = twist;
         }
+        if self.clearance_bound < Self::EXACT_CLEARANCE_M {
+            self.update_clearance(world);
+        }
+    }
+
+    /// The exact clearance at the current pose.
+    fn update_clearance(&mut self, world: &World) {
         let c = clearance(world, self.pose);
+        self.clearance_bound = c;
         self.in_collision = c <= 0.0;
         self.collided |= self.in_collision;
         self.min_clearance = self.min_clearance.min(c);
@@ -404,10 +437,7 @@ impl Vehicle {
     /// Moves the vehicle to `pose` without driving there (the drives keep their state).
     pub fn teleport(&mut self, world: &World, pose: Pose2) {
         self.pose = pose;
-        let c = clearance(world, pose);
-        self.in_collision = c <= 0.0;
-        self.collided |= self.in_collision;
-        self.min_clearance = self.min_clearance.min(c);
+        self.update_clearance(world);
     }
 
     /// One drive.
@@ -479,7 +509,9 @@ impl Vehicle {
         self.collided
     }
 
-    /// The smallest clearance seen so far, m (0 after a collision).
+    /// The smallest clearance seen so far, m (0 after a collision): exact when below
+    /// [`Vehicle::EXACT_CLEARANCE_M`], else a value at least that large (see the module
+    /// documentation).
     pub fn min_clearance(&self) -> f64 {
         self.min_clearance
     }
@@ -549,8 +581,19 @@ pub fn clearance(world: &World, pose: Pose2) -> f64 {
     let q = corners(world, pose);
     let center = Vec2::new((q[0].x + q[2].x) / 2.0, (q[0].y + q[2].y) / 2.0);
     let radius = q.iter().map(|v| v.dist(center)).fold(0.0, f64::max);
-    let mut best = f64::INFINITY;
+    // Cheap exact bounds first: the footprint's centre lies inside it, so its distance to a
+    // body, d_c, bounds the footprint's from above, and d_c - radius from below. Only the
+    // bodies whose lower bound beats the best upper bound get the exact quadrilateral test
+    // (the long walls' bounding circles alone would never prune them).
+    let mut upper = f64::INFINITY;
     for body in solid(world) {
+        upper = upper.min(body.object.shape.distance_to_point(center));
+    }
+    let mut best = upper;
+    for body in solid(world) {
+        if body.object.shape.distance_to_point(center) - radius >= best {
+            continue;
+        }
         let d = quad_distance(&q, center, radius, &body.object.shape, best);
         if d < best {
             best = d;
