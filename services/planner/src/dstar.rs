@@ -449,8 +449,32 @@ impl DStarLite {
         if self.rhs[self.start] == INF {
             return Err(PathError::NoPath { start, goal });
         }
-        let mut path = vec![start];
-        let mut s = self.start;
+        self.descend(self.start)
+    }
+
+    /// The path from `cell` (not the start) to the goal by the same descent as
+    /// [`path`](DStarLite::path), on the cost-to-goal values of the last search. Meaningful
+    /// where that search settled `cell`: every cell that can reach the goal when the start
+    /// cannot (the search then runs to exhaustion), which is how the planner leaves an
+    /// obstacle's inflation. [`PathError::NoPath`] if `cell` cannot reach the goal or lies
+    /// outside the grid.
+    pub fn path_from(&self, cell: Cell) -> Result<Vec<Cell>, PathError> {
+        if self.stale {
+            return Err(PathError::Stale);
+        }
+        let goal = self.topo.cell(self.goal);
+        let Some(from) = self.topo.vertex(cell) else {
+            return Err(PathError::NoPath { start: cell, goal });
+        };
+        if self.g[from] == INF {
+            return Err(PathError::NoPath { start: cell, goal });
+        }
+        self.descend(from)
+    }
+
+    fn descend(&self, from: usize) -> Result<Vec<Cell>, PathError> {
+        let mut path = vec![self.topo.cell(from)];
+        let mut s = from;
         let w = &self.w;
         while s != self.goal {
             let mut best = (INF, usize::MAX);

@@ -200,6 +200,13 @@ impl<'p> Node<'p> {
                     debug!(?reason, "replanned: the same path, not published");
                     return;
                 }
+                if wp.escape_cells > 0 {
+                    warn!(
+                        escape_cells = wp.escape_cells,
+                        start = %wp.cells[0],
+                        "the vehicle is within an obstacle's inflation: the path leaves it first"
+                    );
+                }
                 self.publish_path(origin_ns, &wp, reason);
                 self.cells.clone_from(&wp.cells);
                 self.progress = 0;

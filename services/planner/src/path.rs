@@ -53,6 +53,10 @@ pub struct WorldPath {
     pub cost_m: f64,
     /// Vertex expansions of the search that produced it.
     pub expansions: usize,
+    /// How many of the first cells lie within an obstacle's inflation: 0 normally; more when
+    /// the vehicle's own cell was inside one and the path first leaves it (see
+    /// [`Planner::plan`](crate::Planner::plan)).
+    pub escape_cells: usize,
 }
 
 #[cfg(test)]

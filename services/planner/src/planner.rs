@@ -124,7 +124,10 @@ impl Planner {
     }
 
     /// (Re)plans: D* Lite's `ComputeShortestPath` on what changed since the last plan, then
-    /// the path from the vehicle's cell to the goal's cell as world points.
+    /// the path from the vehicle's cell to the goal's cell as world points. When the
+    /// vehicle's cell lies within an obstacle's inflation (not on the obstacle), the path
+    /// first leaves the inflation by the shortest way ([`WorldPath::escape_cells`] > 0)
+    /// instead of there being no path.
     pub fn plan(&mut self) -> Result<WorldPath, PlanError> {
         let Some(d) = &mut self.dstar else {
             return Err(PlanError::NoGoal);
@@ -136,17 +139,145 @@ impl Planner {
                 cells,
                 cost_m: stats.cost * self.grid.geometry().resolution(),
                 expansions: stats.expansions,
+                escape_cells: 0,
             }),
-            Err(PathError::NoPath { start, goal }) => Err(PlanError::NoPath {
-                start,
-                goal,
-                start_blocked: self.grid.traversal(start) == Some(Traversal::Blocked),
-                goal_blocked: self.grid.traversal(goal) == Some(Traversal::Blocked),
-            }),
+            Err(PathError::NoPath { start, goal }) => {
+                let start_blocked = self.grid.traversal(start) == Some(Traversal::Blocked);
+                if start_blocked && let Some((cells, cost)) = escape(&self.grid, d, start) {
+                    let escape_cells = cells
+                        .iter()
+                        .take_while(|&&c| self.grid.traversal(c) == Some(Traversal::Blocked))
+                        .count();
+                    return Ok(WorldPath {
+                        points: world_path(self.grid.geometry(), &cells, self.style),
+                        cells,
+                        cost_m: cost * self.grid.geometry().resolution(),
+                        expansions: stats.expansions,
+                        escape_cells,
+                    });
+                }
+                Err(PlanError::NoPath {
+                    start,
+                    goal,
+                    start_blocked,
+                    goal_blocked: self.grid.traversal(goal) == Some(Traversal::Blocked),
+                })
+            }
             Err(PathError::Broken { at }) => Err(PlanError::Broken { at }),
             Err(PathError::Stale) => Err(PlanError::Broken { at: d.start() }),
         }
     }
+}
+
+/// The way out when the vehicle's own cell lies within an obstacle's inflation (pushed
+/// there by a wheel slip, a localisation jump, an obstacle that appeared beside it): D* Lite
+/// has no path from a blocked cell, and a vehicle that refuses to move is no help at 2 a.m.
+///
+/// The shortest way (straight 1, diagonal sqrt 2, no corner cut past an occupied cell)
+/// through cells that are blocked only by inflation, never through an occupied cell, to a
+/// cell outside every inflation from which the goal is reachable, chosen to minimise that
+/// way plus the cell's cost to the goal; then D* Lite's path from there. The search (which ran
+/// to exhaustion: the start could not be reached) settled every such cell. Bounded by the
+/// inflation radius plus one cell, so it never crosses an obstacle's inflation, only leaves
+/// it. `None` if there is no such way (the vehicle is on an occupied cell, or boxed in).
+/// Returns the cells, start to goal, and the cost in cells.
+fn escape(grid: &OccupancyGrid, d: &DStarLite, start: Cell) -> Option<(Vec<Cell>, f64)> {
+    let geometry = *grid.geometry();
+    if grid.state(start)? == CellState::Occupied {
+        return None;
+    }
+    let reach = (grid.inflation_radius() / geometry.resolution()).ceil() as usize + 1;
+    let side = 2 * reach + 1;
+    let (c0, r0) = (
+        start.col as isize - reach as isize,
+        start.row as isize - reach as isize,
+    );
+    // Dijkstra over the (2 reach + 1)^2 window around the start (at most a few hundred cells).
+    let local = |c: Cell| -> Option<usize> {
+        let (dc, dr) = (c.col as isize - c0, c.row as isize - r0);
+        (dc >= 0 && dr >= 0 && (dc as usize) < side && (dr as usize) < side)
+            .then(|| dr as usize * side + dc as usize)
+    };
+    let cell_of = |i: usize| -> Option<Cell> {
+        let col = c0 + (i % side) as isize;
+        let row = r0 + (i / side) as isize;
+        let cell = Cell::new(usize::try_from(col).ok()?, usize::try_from(row).ok()?);
+        geometry.index(cell).map(|_| cell)
+    };
+    let passable = |c: Cell| grid.state(c).is_some_and(|s| s != CellState::Occupied);
+    let mut dist = vec![f64::INFINITY; side * side];
+    let mut prev = vec![usize::MAX; side * side];
+    let mut done = vec![false; side * side];
+    dist[local(start)?] = 0.0;
+    let mut best: Option<(f64, usize)> = None;
+    while let Some((u, du)) = dist
+        .iter()
+        .enumerate()
+        .filter(|&(i, &x)| !done[i] && x.is_finite())
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .map(|(i, &x)| (i, x))
+    {
+        if best.is_some_and(|(b, _)| du >= b) {
+            break;
+        }
+        done[u] = true;
+        let cu = cell_of(u)?;
+        if grid.traversal(cu) != Some(Traversal::Blocked) {
+            // Out of every inflation: an exit, if the goal is reachable from it.
+            if let Some(g) = d.g(cu).filter(|g| g.is_finite())
+                && best.is_none_or(|(b, _)| du + g < b)
+            {
+                best = Some((du + g, u));
+            }
+            continue;
+        }
+        for (dc, dr) in [
+            (1, 0),
+            (-1, 0),
+            (0, 1),
+            (0, -1),
+            (1, 1),
+            (1, -1),
+            (-1, 1),
+            (-1, -1),
+        ] {
+            let (Some(col), Some(row)) =
+                (cu.col.checked_add_signed(dc), cu.row.checked_add_signed(dr))
+            else {
+                continue;
+            };
+            let cv = Cell::new(col, row);
+            let Some(v) = local(cv) else { continue };
+            if geometry.index(cv).is_none() || !passable(cv) {
+                continue;
+            }
+            let diagonal = dc != 0 && dr != 0;
+            if diagonal && !(passable(Cell::new(col, cu.row)) && passable(Cell::new(cu.col, row))) {
+                continue;
+            }
+            let dv = du
+                + if diagonal {
+                    core::f64::consts::SQRT_2
+                } else {
+                    1.0
+                };
+            if dv < dist[v] {
+                dist[v] = dv;
+                prev[v] = u;
+            }
+        }
+    }
+    let (total, exit) = best?;
+    let mut way = vec![cell_of(exit)?];
+    let mut i = exit;
+    while prev[i] != usize::MAX {
+        i = prev[i];
+        way.push(cell_of(i)?);
+    }
+    way.reverse();
+    let rest = d.path_from(cell_of(exit)?).ok()?;
+    way.extend_from_slice(&rest[1..]);
+    Some((way, total))
 }
 
 /// What is wrong with a vehicle pose given to the [`Planner`].
@@ -293,3 +424,93 @@ impl fmt::Display for PlanError {
 }
 
 impl std::error::Error for PlanError {}
+
+#[cfg(test)]
+mod test {
+    use super::*;
+    use crate::geometry::GridGeometry;
+    use crate::map::GridMap;
+    use crate::occupancy::GridConfig;
+
+    /// A 10 x 8 m hall at 0.4 m, walls all round, a post at (4.2, 0.2).
+    fn hall() -> Planner {
+        let g = GridGeometry::new(0.4, 0.0, -4.0, 25, 20).unwrap();
+        let mut map = GridMap::new(g, CellState::Free);
+        map.fill_rect(0.0, -4.0, 10.0, -3.6, CellState::Occupied);
+        map.fill_rect(0.0, 3.6, 10.0, 4.0, CellState::Occupied);
+        map.fill_rect(0.0, -4.0, 0.4, 4.0, CellState::Occupied);
+        map.fill_rect(9.6, -4.0, 10.0, 4.0, CellState::Occupied);
+        map.fill_rect(4.0, 0.0, 4.4, 0.4, CellState::Occupied);
+        let grid = OccupancyGrid::from_map(&map, GridConfig::default()).unwrap();
+        Planner::new(grid, PathStyle::CellCentres)
+    }
+
+    fn pose(x: f64, y: f64) -> Pose2 {
+        Pose2 { x, y, theta: 0.0 }
+    }
+
+    #[test]
+    fn a_vehicle_inside_an_inflation_gets_a_path_that_leaves_it_first() {
+        let mut p = hall();
+        // Beside the post, inside its inflation, not on it.
+        let start = pose(4.2 + 0.4, 0.2);
+        let cell = p.grid().geometry().cell_at(start.x, start.y).unwrap();
+        assert_eq!(p.grid().traversal(cell), Some(Traversal::Blocked));
+        assert_ne!(p.grid().state(cell), Some(CellState::Occupied));
+        p.set_goal(start, 8.0, 2.0).unwrap();
+        let path = p.plan().expect("a way out and on to the goal");
+        assert!(path.escape_cells >= 1, "{path:?}");
+        assert_eq!(path.cells[0], cell);
+        let goal = p.grid().geometry().cell_at(8.0, 2.0).unwrap();
+        assert_eq!(*path.cells.last().unwrap(), goal);
+        // The escape is the leading run of blocked cells; after it, no blocked cell, no
+        // occupied cell anywhere, every step to a neighbour.
+        for (i, c) in path.cells.iter().enumerate() {
+            assert_ne!(p.grid().state(*c), Some(CellState::Occupied), "{c}");
+            let blocked = p.grid().traversal(*c) == Some(Traversal::Blocked);
+            assert_eq!(blocked, i < path.escape_cells, "cell {i} {c}");
+        }
+        for w in path.cells.windows(2) {
+            let (dc, dr) = (w[0].col.abs_diff(w[1].col), w[0].row.abs_diff(w[1].row));
+            assert!(dc <= 1 && dr <= 1 && dc + dr > 0, "{} -> {}", w[0], w[1]);
+        }
+        // Once out, the vehicle plans normally again.
+        let out = path.cells[path.escape_cells];
+        let c = p.grid().geometry().cell_center(out);
+        p.set_pose(pose(c.0, c.1)).unwrap();
+        let again = p.plan().unwrap();
+        assert_eq!(again.escape_cells, 0);
+    }
+
+    #[test]
+    fn a_vehicle_on_an_obstacle_or_boxed_in_still_has_no_path() {
+        let mut p = hall();
+        // On the post itself.
+        let on = pose(4.2, 0.2);
+        p.set_goal(on, 8.0, 2.0).unwrap();
+        assert!(matches!(
+            p.plan(),
+            Err(PlanError::NoPath {
+                start_blocked: true,
+                ..
+            })
+        ));
+        // Boxed in: an obstacle ring seen by the laser all round, within the inflation.
+        let mut p = hall();
+        let start = pose(2.2, -2.2);
+        let c = p.grid().geometry().cell_at(start.x, start.y).unwrap();
+        for dc in -2isize..=2 {
+            for dr in -2isize..=2 {
+                if dc.abs() == 2 || dr.abs() == 2 {
+                    let cell = Cell::new(
+                        c.col.checked_add_signed(dc).unwrap(),
+                        c.row.checked_add_signed(dr).unwrap(),
+                    );
+                    p.set_known(cell, CellState::Occupied).unwrap();
+                }
+            }
+        }
+        p.set_goal(start, 8.0, 2.0).unwrap();
+        assert!(matches!(p.plan(), Err(PlanError::NoPath { .. })));
+    }
+}
