@@ -30,6 +30,12 @@ struct Args {
     /// sleep). Spinning saves the CPU's wake-up latency at the price of CPU time.
     #[arg(long, default_value_t = 0)]
     spin_us: u64,
+    /// Wake this many µs before each SYNC and spin until its time (0: sleep until it, with
+    /// nanosecond resolution). The SYNC period's jitter is then the spin's instead of the
+    /// CPU's wake-up latency, as long as the wake-up takes less than the lead; costs the lead
+    /// in CPU time every period.
+    #[arg(long, default_value_t = 0)]
+    sync_lead_us: u64,
 }
 
 fn main() -> ExitCode {
@@ -98,7 +104,10 @@ fn main() -> ExitCode {
         transport.as_ref(),
         &ports,
         params.period_s,
-        args.spin_us,
+        Timing {
+            spin_us: args.spin_us,
+            sync_lead_us: args.sync_lead_us,
+        },
     );
     let mut out = Vec::new();
     core.stop_all(&mut out);
@@ -147,13 +156,98 @@ struct Ports<'a> {
     receipts: &'a Publisher<CommandReceipt>,
 }
 
+/// What the loop's WaitSet callback works on: frames from the bus, commands.
+struct WakeCtx<'a> {
+    core: &'a mut Core,
+    transport: &'a dyn CanTransport,
+    odom: &'a Publisher<WheelOdometry>,
+    commands: &'a agv_ipc_types::ipc::Subscriber<WheelCommand>,
+    receipts: &'a Publisher<CommandReceipt>,
+    can_id: agv_ipc_types::ipc::TopicId,
+    cmd_id: agv_ipc_types::ipc::TopicId,
+    clock: Instant,
+    out: Vec<Frame>,
+    publish_failed: bool,
+}
+
+impl WakeCtx<'_> {
+    fn on_wake(&mut self, wake: Wake) {
+        self.out.clear();
+        let now_s = self.clock.elapsed().as_secs_f64();
+        match wake {
+            Wake::Data(id) if id == self.can_id => loop {
+                match self.transport.recv(Duration::ZERO) {
+                    Ok(Some(CanEvent::Frame(f))) => {
+                        let Some(f) = to_canopen(&f) else { continue };
+                        let now_s = self.clock.elapsed().as_secs_f64();
+                        if let Some(o) = self.core.on_frame(now_s, &f, &mut self.out) {
+                            self.publish_failed |= self.odom.publish(&o).is_err();
+                        }
+                    }
+                    Ok(Some(CanEvent::Error(e))) => self.core.on_bus_error(&e),
+                    Ok(None) => break,
+                    Err(_) => break,
+                }
+            },
+            Wake::Data(id) if id == self.cmd_id => {
+                while let Ok(Some(c)) = self.commands.try_recv() {
+                    let received_ns = monotonic_ns();
+                    let age_s = if c.header.origin_ns == 0 {
+                        0.0
+                    } else {
+                        received_ns.saturating_sub(c.header.origin_ns) as f64 / 1e9
+                    };
+                    self.core.on_command(now_s, age_s, &c, &mut self.out);
+                    let mut r = CommandReceipt {
+                        command_seq: c.header.seq,
+                        command_stamp_ns: c.header.stamp_ns,
+                        received_ns,
+                        ..CommandReceipt::default()
+                    };
+                    r.header.origin_ns = c.header.origin_ns;
+                    self.publish_failed |= self.receipts.publish(&r).is_err();
+                }
+            }
+            _ => {}
+        }
+        if !self.out.is_empty() {
+            send_all(self.transport, self.core, &self.out);
+        }
+    }
+}
+
+/// How the loop waits.
+#[derive(Debug, Clone, Copy)]
+struct Timing {
+    /// Busy-poll for frames and commands this long before sleeping, µs.
+    spin_us: u64,
+    /// Wake this long before a SYNC and spin to its time, µs.
+    sync_lead_us: u64,
+}
+
+/// The next SYNC time after one at `due`: one period later, on the grid. If the loop fell
+/// behind (a stalled machine), the latest grid time not after `now`: that SYNC goes out at
+/// once, late, and the ones before it are skipped rather than sent in a burst.
+fn next_sync_after(due: Instant, period: Duration, now: Instant) -> Instant {
+    let next = due + period;
+    if now <= next {
+        return next;
+    }
+    let behind = now.duration_since(next).as_nanos() / period.as_nanos().max(1);
+    next + period * u32::try_from(behind).unwrap_or(u32::MAX)
+}
+
 fn run(
     core: &mut Core,
     transport: &dyn CanTransport,
     ports: &Ports<'_>,
     period_s: f64,
-    spin_us: u64,
+    timing: Timing,
 ) -> ExitCode {
+    let Timing {
+        spin_us,
+        sync_lead_us,
+    } = timing;
     let Ports {
         odom,
         status,
@@ -176,69 +270,46 @@ fn run(
     let ids = (
         sel.attach(transport.waitable(), None),
         sel.attach(commands, None),
-        sel.attach_interval(Duration::from_secs_f64(period_s)),
     );
-    let (Ok(can_id), Ok(cmd_id), Ok(tick_id)) = ids else {
+    let (Ok(can_id), Ok(cmd_id)) = ids else {
         eprintln!("can-driver: cannot attach to the WaitSet");
         return ExitCode::from(1);
     };
+    // The SYNC clock: absolute times on a grid of the period (no drift). The WaitSet (which
+    // also wakes for frames and commands) times out in whole milliseconds, rounded up
+    // (epoll), so it is used until FINE before the SYNC; the rest is a precise sleep, then
+    // `lead` spun, then whatever arrived meanwhile is taken, then the cycle.
+    const FINE: Duration = Duration::from_millis(2);
+    let period = Duration::from_secs_f64(period_s);
+    let lead = Duration::from_micros(sync_lead_us).min(period / 2);
     let clock = Instant::now();
-    let mut out: Vec<Frame> = Vec::with_capacity(64);
-    let mut publish_failed = false;
+    let mut next_sync = clock + period;
+    let mut ctx = WakeCtx {
+        core,
+        transport,
+        odom,
+        commands,
+        receipts,
+        can_id,
+        cmd_id,
+        clock,
+        out: Vec::with_capacity(64),
+        publish_failed: false,
+    };
     loop {
-        let outcome = sel.wait(Duration::from_millis(500), |wake| {
-            out.clear();
-            let now_s = clock.elapsed().as_secs_f64();
-            match wake {
-                Wake::Tick(id) if id == tick_id => {
-                    let t = core.on_tick(now_s, monotonic_ns(), &mut out);
-                    send_all(transport, core, &out);
-                    if let Some(o) = t.odometry {
-                        publish_failed |= odom.publish(&o).is_err();
-                    }
-                    if let Some(s) = t.status {
-                        publish_failed |= status.publish(&s).is_err();
-                    }
-                }
-                Wake::Data(id) if id == can_id => loop {
-                    match transport.recv(Duration::ZERO) {
-                        Ok(Some(CanEvent::Frame(f))) => {
-                            let Some(f) = to_canopen(&f) else { continue };
-                            let now_s = clock.elapsed().as_secs_f64();
-                            if let Some(o) = core.on_frame(now_s, &f, &mut out) {
-                                publish_failed |= odom.publish(&o).is_err();
-                            }
-                        }
-                        Ok(Some(CanEvent::Error(e))) => core.on_bus_error(&e),
-                        Ok(None) => break,
-                        Err(_) => break,
-                    }
-                },
-                Wake::Data(id) if id == cmd_id => {
-                    while let Ok(Some(c)) = commands.try_recv() {
-                        let received_ns = monotonic_ns();
-                        let age_s = if c.header.origin_ns == 0 {
-                            0.0
-                        } else {
-                            received_ns.saturating_sub(c.header.origin_ns) as f64 / 1e9
-                        };
-                        core.on_command(now_s, age_s, &c, &mut out);
-                        let mut r = CommandReceipt {
-                            command_seq: c.header.seq,
-                            command_stamp_ns: c.header.stamp_ns,
-                            received_ns,
-                            ..CommandReceipt::default()
-                        };
-                        r.header.origin_ns = c.header.origin_ns;
-                        publish_failed |= receipts.publish(&r).is_err();
-                    }
-                }
-                _ => {}
+        let until_sync = next_sync.saturating_duration_since(Instant::now());
+        let timeout = if until_sync > FINE {
+            (until_sync - FINE).min(Duration::from_millis(500))
+        } else {
+            if until_sync > lead {
+                std::thread::sleep(until_sync - lead);
             }
-            if !out.is_empty() && !matches!(wake, Wake::Tick(_)) {
-                send_all(transport, core, &out);
+            while Instant::now() < next_sync {
+                std::hint::spin_loop();
             }
-        });
+            Duration::ZERO
+        };
+        let outcome = sel.wait(timeout, |wake| ctx.on_wake(wake));
         match outcome {
             Ok(WaitOutcome::Shutdown) => break,
             Ok(_) => {}
@@ -247,13 +318,47 @@ fn run(
                 return ExitCode::from(1);
             }
         }
-        if std::mem::take(&mut publish_failed) {
+        if Instant::now() >= next_sync {
+            let out = &mut ctx.out;
+            out.clear();
+            let now_s = clock.elapsed().as_secs_f64();
+            let t = ctx.core.on_tick(now_s, monotonic_ns(), out);
+            send_all(transport, ctx.core, out);
+            if let Some(o) = t.odometry {
+                ctx.publish_failed |= odom.publish(&o).is_err();
+            }
+            if let Some(s) = t.status {
+                ctx.publish_failed |= status.publish(&s).is_err();
+            }
+            next_sync = next_sync_after(next_sync, period, Instant::now());
+        }
+        if std::mem::take(&mut ctx.publish_failed) {
             warn!("a sample could not be published");
         }
-        log_events(core);
+        log_events(ctx.core);
         if shutdown_requested() {
             break;
         }
     }
     ExitCode::SUCCESS
+}
+
+#[cfg(test)]
+mod test {
+    use super::*;
+
+    #[test]
+    fn the_sync_grid_does_not_drift_and_skips_what_a_stall_missed() {
+        let t0 = Instant::now();
+        let p = Duration::from_millis(10);
+        let ms = Duration::from_millis;
+        // On time or a little late: the next grid time, whatever the lateness.
+        assert_eq!(next_sync_after(t0, p, t0 + ms(1)), t0 + ms(10));
+        assert_eq!(next_sync_after(t0, p, t0 + ms(10)), t0 + ms(10));
+        // Late by less than a period: that SYNC at once (its time is past), none skipped.
+        assert_eq!(next_sync_after(t0, p, t0 + ms(15)), t0 + ms(10));
+        // Stalled for 35 ms: the SYNCs at 10 and 20 ms are skipped, 30 ms goes at once.
+        assert_eq!(next_sync_after(t0, p, t0 + ms(35)), t0 + ms(30));
+        assert_eq!(next_sync_after(t0 + ms(30), p, t0 + ms(36)), t0 + ms(40));
+    }
 }
