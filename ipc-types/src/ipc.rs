@@ -390,7 +390,7 @@ impl Bus {
             .notifier_builder()
             .create()
             .map_err(|e| IpcError::new(IpcErrorKind::CreatePort, T::SERVICE, e))?;
-        let subscribers = service.dynamic_config().number_of_subscribers();
+        let subscribers = subscriber_fingerprint(&service);
         Ok(Publisher {
             publisher,
             notifier,
@@ -436,8 +436,9 @@ pub struct Publisher<T: Topic> {
     notifier: Notifier<ipc::Service>,
     service: PubSubFactory<ipc::Service, T, ()>,
     seq: core::cell::Cell<u64>,
-    /// Subscribers of the topic at the last [`Publisher::update_connections`].
-    subscribers: core::cell::Cell<usize>,
+    /// Fingerprint of the topic's subscriber set at the last
+    /// [`Publisher::update_connections`].
+    subscribers: core::cell::Cell<u128>,
 }
 
 impl<T: Topic> fmt::Debug for Publisher<T> {
@@ -505,18 +506,44 @@ impl<T: Topic> Publisher<T> {
     /// restarted controller would wait for a path forever. Publishers of such topics call it
     /// on every wake of their loop; it is cheap when nothing changed.
     pub fn update_connections(&self) -> Result<(), IpcError> {
+        // The set is read before the update: a subscriber that joins between the two gets
+        // the history now and its wake-up at the next call, never a wake-up without history.
+        // A fingerprint of the set, not the count: one subscriber leaving as another joins
+        // (a restarted process) leaves the count as it was.
+        let now = subscriber_fingerprint(&self.service);
         self.publisher
             .update_connections()
             .map_err(|e| IpcError::new(IpcErrorKind::Send, T::SERVICE, e))?;
-        let now = self.service.dynamic_config().number_of_subscribers();
         let before = self.subscribers.replace(now);
-        if now > before && T::HISTORY > 0 && self.seq.get() > 0 {
+        if now != before && T::HISTORY > 0 && self.seq.get() > 0 {
             self.notifier
                 .notify()
                 .map_err(|e| IpcError::new(IpcErrorKind::Notify, T::SERVICE, e))?;
         }
         Ok(())
     }
+}
+
+/// An order-independent fingerprint of a topic's subscriber set (their unique ids mixed and
+/// summed, plus the count); changes when any subscriber joins or leaves. No allocation.
+fn subscriber_fingerprint<T: Topic>(service: &PubSubFactory<ipc::Service, T, ()>) -> u128 {
+    let mut sum: u128 = 0;
+    let mut count: u128 = 0;
+    service.dynamic_config().list_subscribers(|d| {
+        // SplitMix-style mixing of both halves, so that ids close in value spread apart.
+        let id = d.subscriber_id.value();
+        let mix = |x: u64| {
+            let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^ (z >> 31)
+        };
+        let h = (u128::from(mix(id as u64)) << 64) | u128::from(mix((id >> 64) as u64 ^ 0x5555));
+        sum = sum.wrapping_add(h);
+        count += 1;
+        CallbackProgression::Continue
+    });
+    sum.wrapping_add(count)
 }
 
 /// A received sample, still in shared memory (zero-copy); dereferences to `T`.
@@ -607,6 +634,11 @@ impl<T: Topic> Subscriber<T> {
     pub fn recv_timeout(&self, timeout: Duration) -> Result<Option<Received<T>>, IpcError> {
         if let Some(s) = self.try_recv()? {
             return Ok(Some(s));
+        }
+        // Below a microsecond the listener's timeout would round to zero, which for a socket
+        // receive timeout means "no timeout": block until the next event. Nothing to wait for.
+        if timeout < Duration::from_micros(1) {
+            return Ok(None);
         }
         self.listener
             .timed_wait(|_| {}, timeout)

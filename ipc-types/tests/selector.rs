@@ -267,6 +267,28 @@ fn a_late_subscriber_is_woken_with_the_history_when_the_publisher_updates_its_co
     path_pub.update_connections().unwrap();
     assert!(late.try_recv().unwrap().is_none());
     drop(sel);
-    drop((late, path_pub, bus));
+    // One subscriber leaves and another joins between two updates (a restarted process):
+    // as many subscribers as before, and still the new one is woken with the history.
+    drop(late);
+    let again = bus.subscriber::<Path>().unwrap();
+    let ws2 = WaitSet::new().unwrap();
+    let mut sel2 = ws2.selector(WaitStrategy::Block);
+    let id2 = sel2.attach(&again, None).unwrap();
+    path_pub.update_connections().unwrap();
+    let mut got = Vec::new();
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while got.is_empty() && Instant::now() < deadline {
+        sel2.wait(Duration::from_secs(1), |wake| {
+            if wake == Wake::Data(id2) {
+                while let Some(p) = again.try_recv().unwrap() {
+                    got.push(p.plan_id);
+                }
+            }
+        })
+        .unwrap();
+    }
+    assert_eq!(got, vec![42], "the replacement subscriber was not woken");
+    drop(sel2);
+    drop((again, path_pub, bus));
     let _ = agv_ipc_types::ipc::cleanup_domain(Some(&d));
 }

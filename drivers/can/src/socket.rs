@@ -100,9 +100,17 @@ impl CanTransport for SocketCan {
     }
 
     fn recv(&self, timeout: Duration) -> Result<Option<CanEvent>, CanError> {
-        // A zero timeout would block forever in poll(2) semantics of some kernels' sockets;
-        // poll for at least a microsecond.
-        let timeout = timeout.max(Duration::from_micros(1));
+        // socketcan hands the timeout to poll(2) in whole milliseconds, truncated: zero stays
+        // a non-blocking look (1 us truncates to a zero poll), any other wait is rounded up to
+        // whole milliseconds so that a wait under 1 ms does not become a busy loop of zero
+        // polls.
+        let timeout = if timeout.is_zero() {
+            Duration::from_micros(1)
+        } else {
+            Duration::from_millis(
+                u64::try_from(timeout.as_nanos().div_ceil(1_000_000)).unwrap_or(u64::MAX),
+            )
+        };
         let f = match self.socket.read_frame_timeout(timeout) {
             Ok(f) => f,
             Err(e) if matches!(e.kind(), ErrorKind::TimedOut | ErrorKind::WouldBlock) => {

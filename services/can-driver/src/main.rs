@@ -225,16 +225,16 @@ struct Timing {
     sync_lead_us: u64,
 }
 
-/// The next SYNC time after one at `due`: one period later, on the grid. If the loop fell
-/// behind (a stalled machine), the latest grid time not after `now`: that SYNC goes out at
-/// once, late, and the ones before it are skipped rather than sent in a burst.
+/// The next SYNC time after one at `due` (sent at `now`): one period later, on the grid. If
+/// the loop fell behind (a stalled machine) so that this time has passed, the first grid time
+/// after `now`: the SYNCs a stall missed are skipped, never sent in a burst.
 fn next_sync_after(due: Instant, period: Duration, now: Instant) -> Instant {
     let next = due + period;
-    if now <= next {
+    if now < next {
         return next;
     }
     let behind = now.duration_since(next).as_nanos() / period.as_nanos().max(1);
-    next + period * u32::try_from(behind).unwrap_or(u32::MAX)
+    next + period * u32::try_from(behind.saturating_add(1)).unwrap_or(u32::MAX)
 }
 
 fn run(
@@ -352,13 +352,17 @@ mod test {
         let t0 = Instant::now();
         let p = Duration::from_millis(10);
         let ms = Duration::from_millis;
-        // On time or a little late: the next grid time, whatever the lateness.
+        // Sent on time or a little late: the next grid time.
         assert_eq!(next_sync_after(t0, p, t0 + ms(1)), t0 + ms(10));
-        assert_eq!(next_sync_after(t0, p, t0 + ms(10)), t0 + ms(10));
-        // Late by less than a period: that SYNC at once (its time is past), none skipped.
-        assert_eq!(next_sync_after(t0, p, t0 + ms(15)), t0 + ms(10));
-        // Stalled for 35 ms: the SYNCs at 10 and 20 ms are skipped, 30 ms goes at once.
-        assert_eq!(next_sync_after(t0, p, t0 + ms(35)), t0 + ms(30));
-        assert_eq!(next_sync_after(t0 + ms(30), p, t0 + ms(36)), t0 + ms(40));
+        assert_eq!(next_sync_after(t0, p, t0 + ms(9)), t0 + ms(10));
+        // The SYNC due at 0 went out at 10 ms or later: the next one is the first grid time
+        // after that, never one already past (that would send two back to back).
+        assert_eq!(next_sync_after(t0, p, t0 + ms(10)), t0 + ms(20));
+        assert_eq!(next_sync_after(t0, p, t0 + ms(15)), t0 + ms(20));
+        // Stalled for 35 ms: the SYNCs at 10, 20 and 30 ms are skipped.
+        assert_eq!(next_sync_after(t0, p, t0 + ms(35)), t0 + ms(40));
+        for late in [1, 10, 15, 35, 1000] {
+            assert!(next_sync_after(t0, p, t0 + ms(late)) > t0 + ms(late));
+        }
     }
 }

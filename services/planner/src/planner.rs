@@ -175,8 +175,10 @@ impl Planner {
 ///
 /// The shortest way (straight 1, diagonal sqrt 2, no corner cut past an occupied cell)
 /// through cells that are blocked only by inflation, never through an occupied cell, to a
-/// cell outside every inflation from which the goal is reachable, chosen to minimise that
-/// way plus the cell's cost to the goal; then D* Lite's path from there. The search (which ran
+/// cell outside every inflation from which the goal is reachable; among exits equally near,
+/// the one with the least cost to the goal; then D* Lite's path from there. Only the way out
+/// counts in the choice, not the way on: minimising both would cut through the inflation
+/// towards the goal, past the obstacle, instead of leaving it. The search (which ran
 /// to exhaustion: the start could not be reached) settled every such cell. Bounded by the
 /// inflation radius plus one cell, so it never crosses an obstacle's inflation, only leaves
 /// it. `None` if there is no such way (the vehicle is on an occupied cell, or boxed in).
@@ -209,7 +211,9 @@ fn escape(grid: &OccupancyGrid, d: &DStarLite, start: Cell) -> Option<(Vec<Cell>
     let mut prev = vec![usize::MAX; side * side];
     let mut done = vec![false; side * side];
     dist[local(start)?] = 0.0;
-    let mut best: Option<(f64, usize)> = None;
+    // (length of the way out, cost to the goal from the exit, exit).
+    let mut best: Option<(f64, f64, usize)> = None;
+    const TIE: f64 = 1e-9;
     while let Some((u, du)) = dist
         .iter()
         .enumerate()
@@ -217,7 +221,7 @@ fn escape(grid: &OccupancyGrid, d: &DStarLite, start: Cell) -> Option<(Vec<Cell>
         .min_by(|a, b| a.1.total_cmp(b.1))
         .map(|(i, &x)| (i, x))
     {
-        if best.is_some_and(|(b, _)| du >= b) {
+        if best.is_some_and(|(b, _, _)| du > b + TIE) {
             break;
         }
         done[u] = true;
@@ -225,9 +229,9 @@ fn escape(grid: &OccupancyGrid, d: &DStarLite, start: Cell) -> Option<(Vec<Cell>
         if grid.traversal(cu) != Some(Traversal::Blocked) {
             // Out of every inflation: an exit, if the goal is reachable from it.
             if let Some(g) = d.g(cu).filter(|g| g.is_finite())
-                && best.is_none_or(|(b, _)| du + g < b)
+                && best.is_none_or(|(_, bg, _)| g < bg)
             {
-                best = Some((du + g, u));
+                best = Some((du, g, u));
             }
             continue;
         }
@@ -267,7 +271,8 @@ fn escape(grid: &OccupancyGrid, d: &DStarLite, start: Cell) -> Option<(Vec<Cell>
             }
         }
     }
-    let (total, exit) = best?;
+    let (way_out, to_goal, exit) = best?;
+    let total = way_out + to_goal;
     let mut way = vec![cell_of(exit)?];
     let mut i = exit;
     while prev[i] != usize::MAX {
@@ -434,6 +439,11 @@ mod test {
 
     /// A 10 x 8 m hall at 0.4 m, walls all round, a post at (4.2, 0.2).
     fn hall() -> Planner {
+        hall_with_clearance(0.0)
+    }
+
+    /// [`hall`] with `clearance` (m) added to the inflation.
+    fn hall_with_clearance(clearance: f64) -> Planner {
         let g = GridGeometry::new(0.4, 0.0, -4.0, 25, 20).unwrap();
         let mut map = GridMap::new(g, CellState::Free);
         map.fill_rect(0.0, -4.0, 10.0, -3.6, CellState::Occupied);
@@ -441,7 +451,11 @@ mod test {
         map.fill_rect(0.0, -4.0, 0.4, 4.0, CellState::Occupied);
         map.fill_rect(9.6, -4.0, 10.0, 4.0, CellState::Occupied);
         map.fill_rect(4.0, 0.0, 4.4, 0.4, CellState::Occupied);
-        let grid = OccupancyGrid::from_map(&map, GridConfig::default()).unwrap();
+        let config = GridConfig {
+            clearance,
+            ..GridConfig::default()
+        };
+        let grid = OccupancyGrid::from_map(&map, config).unwrap();
         Planner::new(grid, PathStyle::CellCentres)
     }
 
@@ -480,6 +494,34 @@ mod test {
         p.set_pose(pose(c.0, c.1)).unwrap();
         let again = p.plan().unwrap();
         assert_eq!(again.escape_cells, 0);
+    }
+
+    #[test]
+    fn the_way_out_leaves_the_obstacle_even_when_the_goal_lies_beyond_it() {
+        // West of the post, the goal to the east: the way out goes away from the post, not
+        // diagonally past it towards the goal.
+        // An inflation of about 1 m (2.5 cells), the vehicle 2 cells west of the post.
+        let mut p = hall_with_clearance(0.4);
+        let post = (4.2, 0.2);
+        let start = pose(post.0 - 0.8, post.1);
+        p.set_goal(start, 8.0, 0.2).unwrap();
+        let path = p.plan().unwrap();
+        assert!(path.escape_cells >= 1);
+        let g = *p.grid().geometry();
+        let dist = |c: Cell| {
+            let (x, y) = g.cell_center(c);
+            (x - post.0).hypot(y - post.1)
+        };
+        for w in path.cells[..=path.escape_cells].windows(2) {
+            assert!(
+                dist(w[1]) >= dist(w[0]) - 1e-9,
+                "the way out moves towards the post: {} ({:.2} m) -> {} ({:.2} m)",
+                w[0],
+                dist(w[0]),
+                w[1],
+                dist(w[1])
+            );
+        }
     }
 
     #[test]

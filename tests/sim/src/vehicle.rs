@@ -53,7 +53,9 @@
 //! can have moved more than `|dp| + R |dtheta|` per step (R the footprint's circumradius about
 //! the reference point), so while `c` minus that motion stays above the threshold the
 //! (expensive) test is skipped. Collisions are therefore never missed, and the minimum
-//! clearance is exact whenever it is below the threshold.
+//! clearance is exact whenever it is below the threshold. This assumes the world's objects
+//! stay where they are: after moving one, call [`Vehicle::teleport`] with the current pose
+//! to compute the clearance afresh.
 
 use agv_model::{DiffDrive, Footprint, Pose2, Twist, Wheels, integrate_twist};
 
