@@ -250,18 +250,7 @@ fn a_late_subscriber_is_woken_with_the_history_when_the_publisher_updates_its_co
     assert_eq!(woken, 0, "woken without a sample");
 
     path_pub.update_connections().unwrap();
-    let mut got = Vec::new();
-    let deadline = Instant::now() + Duration::from_secs(30);
-    while got.is_empty() && Instant::now() < deadline {
-        sel.wait(Duration::from_secs(1), |wake| {
-            if wake == Wake::Data(id) {
-                while let Some(p) = late.try_recv().unwrap() {
-                    got.push(p.plan_id);
-                }
-            }
-        })
-        .unwrap();
-    }
+    let got = plans_woken_for(&sel, id, &late);
     assert_eq!(got, vec![42], "the history, once, through the WaitSet");
     // A second update with no new subscriber neither resends nor wakes.
     path_pub.update_connections().unwrap();
@@ -275,20 +264,30 @@ fn a_late_subscriber_is_woken_with_the_history_when_the_publisher_updates_its_co
     let mut sel2 = ws2.selector(WaitStrategy::Block);
     let id2 = sel2.attach(&again, None).unwrap();
     path_pub.update_connections().unwrap();
+    let got = plans_woken_for(&sel2, id2, &again);
+    assert_eq!(got, vec![42], "the replacement subscriber was not woken");
+    drop(sel2);
+    drop((again, path_pub, bus));
+    let _ = agv_ipc_types::ipc::cleanup_domain(Some(&d));
+}
+
+/// The plan ids `sub` holds once `sel` wakes for it (watchdog 30 s: empty if never woken).
+fn plans_woken_for(
+    sel: &agv_ipc_types::ipc::Selector<'_, '_>,
+    id: agv_ipc_types::ipc::TopicId,
+    sub: &agv_ipc_types::ipc::Subscriber<agv_ipc_types::Path>,
+) -> Vec<u32> {
     let mut got = Vec::new();
     let deadline = Instant::now() + Duration::from_secs(30);
     while got.is_empty() && Instant::now() < deadline {
-        sel2.wait(Duration::from_secs(1), |wake| {
-            if wake == Wake::Data(id2) {
-                while let Some(p) = again.try_recv().unwrap() {
+        sel.wait(Duration::from_secs(1), |wake| {
+            if wake == Wake::Data(id) {
+                while let Some(p) = sub.try_recv().unwrap() {
                     got.push(p.plan_id);
                 }
             }
         })
         .unwrap();
     }
-    assert_eq!(got, vec![42], "the replacement subscriber was not woken");
-    drop(sel2);
-    drop((again, path_pub, bus));
-    let _ = agv_ipc_types::ipc::cleanup_domain(Some(&d));
+    got
 }

@@ -149,6 +149,7 @@ fn log_events(core: &mut Core) {
 }
 
 /// The topics of the loop.
+#[derive(Clone, Copy)]
 struct Ports<'a> {
     odom: &'a Publisher<WheelOdometry>,
     status: &'a Publisher<DriveStatus>,
@@ -160,9 +161,7 @@ struct Ports<'a> {
 struct WakeCtx<'a> {
     core: &'a mut Core,
     transport: &'a dyn CanTransport,
-    odom: &'a Publisher<WheelOdometry>,
-    commands: &'a agv_ipc_types::ipc::Subscriber<WheelCommand>,
-    receipts: &'a Publisher<CommandReceipt>,
+    ports: Ports<'a>,
     can_id: agv_ipc_types::ipc::TopicId,
     cmd_id: agv_ipc_types::ipc::TopicId,
     clock: Instant,
@@ -181,7 +180,7 @@ impl WakeCtx<'_> {
                         let Some(f) = to_canopen(&f) else { continue };
                         let now_s = self.clock.elapsed().as_secs_f64();
                         if let Some(o) = self.core.on_frame(now_s, &f, &mut self.out) {
-                            self.publish_failed |= self.odom.publish(&o).is_err();
+                            self.publish_failed |= self.ports.odom.publish(&o).is_err();
                         }
                     }
                     Ok(Some(CanEvent::Error(e))) => self.core.on_bus_error(&e),
@@ -190,7 +189,7 @@ impl WakeCtx<'_> {
                 }
             },
             Wake::Data(id) if id == self.cmd_id => {
-                while let Ok(Some(c)) = self.commands.try_recv() {
+                while let Ok(Some(c)) = self.ports.commands.try_recv() {
                     let received_ns = monotonic_ns();
                     let age_s = if c.header.origin_ns == 0 {
                         0.0
@@ -205,7 +204,7 @@ impl WakeCtx<'_> {
                         ..CommandReceipt::default()
                     };
                     r.header.origin_ns = c.header.origin_ns;
-                    self.publish_failed |= self.receipts.publish(&r).is_err();
+                    self.publish_failed |= self.ports.receipts.publish(&r).is_err();
                 }
             }
             _ => {}
@@ -252,7 +251,7 @@ fn run(
         odom,
         status,
         commands,
-        receipts,
+        ..
     } = *ports;
     let strategy = if spin_us > 0 {
         WaitStrategy::SpinThenBlock(Duration::from_micros(spin_us))
@@ -287,9 +286,7 @@ fn run(
     let mut ctx = WakeCtx {
         core,
         transport,
-        odom,
-        commands,
-        receipts,
+        ports: *ports,
         can_id,
         cmd_id,
         clock,

@@ -294,7 +294,6 @@ fn run(args: &RunArgs) -> ExitCode {
     let mut out: Vec<Frame> = Vec::with_capacity(32);
     let mut physics = Physics {
         step: 0,
-        sides: [Side::Right, Side::Left],
         inverted,
         scale,
         collided_reported: false,
@@ -361,7 +360,6 @@ fn run(args: &RunArgs) -> ExitCode {
 struct Physics {
     /// Steps done: the physics time is `step` ms.
     step: u64,
-    sides: [Side; 2],
     /// Per drive (right, left): mounted mirrored, counting the other way.
     inverted: [bool; 2],
     scale: WheelScale,
@@ -370,6 +368,8 @@ struct Physics {
 
 impl Physics {
     const DT_S: f64 = 0.001;
+    /// The drives' wheels, in the order of the drives.
+    const SIDES: [Side; 2] = [Side::Right, Side::Left];
     /// Ground truth every this many steps (100 Hz).
     const TRUTH_EVERY: u64 = 10;
 
@@ -400,9 +400,9 @@ impl Physics {
                 drive.poll(t, out);
                 let m = drive.motor(t);
                 let sign = if self.inverted[i] { -1.0 } else { 1.0 };
-                sim.vehicle.set_enabled(self.sides[i], m.enabled);
+                sim.vehicle.set_enabled(Self::SIDES[i], m.enabled);
                 sim.vehicle.command(
-                    self.sides[i],
+                    Self::SIDES[i],
                     sign * self.scale.wheel_rad_s(m.target_velocity),
                 );
             }
@@ -415,7 +415,7 @@ impl Physics {
             for (i, c) in [counts.right, counts.left].into_iter().enumerate() {
                 let sign: i64 = if self.inverted[i] { -1 } else { 1 };
                 let raw = (i64::from(c) * sign) as i32;
-                let w = sim.vehicle.drive(self.sides[i]).velocity() * sign as f64;
+                let w = sim.vehicle.drive(Self::SIDES[i]).velocity() * sign as f64;
                 drives[i].set_feedback(raw, self.scale.target_velocity(w));
             }
             if self.step.is_multiple_of(Self::TRUTH_EVERY) {
