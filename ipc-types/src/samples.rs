@@ -781,6 +781,132 @@ assert_layout!(CommandReceipt, size = 48, align = 8, {
     header: 0, command_seq: 24, command_stamp_ns: 32, received_ns: 40
 });
 
+code_enum! {
+    /// State of the protective field, the software safety function last before the drives.
+    FieldState {
+        /// Nothing in any field: the command passes unchanged.
+        Clear = 0,
+        /// A beam in the warning field: the forward speed is limited to
+        /// [`SafetyField::speed_limit_m_s`].
+        Warning = 1,
+        /// Protective stop: the wheels are ramped to zero and held.
+        ProtectiveStop = 2,
+    }
+}
+
+code_enum! {
+    /// Why the protective field is in its state.
+    FieldReason {
+        /// Every valid beam is outside both fields.
+        Clear = 0,
+        /// A valid beam lies inside the protective field.
+        BeamInProtectiveField = 1,
+        /// A valid beam lies inside the warning field (and none in the protective field).
+        BeamInWarningField = 2,
+        /// The last scan is older than `safety.max_scan_age_s` (while moving: a stop).
+        ScanStale = 3,
+        /// No scan has arrived since can-driver started (while moving: a stop).
+        NoScanYet = 4,
+        /// The fields are clear again, but the stop is held until they have been clear for
+        /// `safety.release_s`.
+        Releasing = 5,
+    }
+}
+
+code_enum! {
+    /// Which protective field shape was applied.
+    FieldShape {
+        /// The forward (or reverse) field, its length growing with the speed.
+        Travel = 0,
+        /// The field for turning on the spot: a circle around the footprint.
+        TurnOnSpot = 1,
+    }
+}
+
+/// The protective field's state, from can-driver: published on every state change and
+/// after every scan it judged.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("agv::v1::SafetyField")]
+#[repr(C)]
+pub struct SafetyField {
+    /// Common header; `origin_ns` is the origin stamp of the scan this state was judged on
+    /// (0 before the first scan).
+    pub header: Header,
+    /// Range of the closest beam in m, scanner frame (see [`SafetyField::closest_beam`]).
+    pub closest_range_m: f64,
+    /// Angle of the closest beam in rad, scanner frame.
+    pub closest_angle_rad: f64,
+    /// x of the closest beam's point in m, vehicle frame (REP-103, x forward).
+    pub closest_x_m: f64,
+    /// y of the closest beam's point in m, vehicle frame.
+    pub closest_y_m: f64,
+    /// Forward-speed limit in force in m/s: 0 in a protective stop, the warning field's
+    /// limit in a warning, -1 when no limit is in force (clear).
+    pub speed_limit_m_s: f64,
+    /// Length of the protective field beyond the footprint in m, in the direction of travel,
+    /// for the speed it was sized for.
+    pub protective_length_m: f64,
+    /// Length of the warning field beyond the footprint in m.
+    pub warning_length_m: f64,
+    /// The speed the fields were sized for in m/s (the larger of commanded and measured).
+    pub sized_speed_m_s: f64,
+    /// Age of the judged scan when it was judged, in s (-1 before the first scan).
+    pub scan_age_s: f64,
+    /// Total time spent in a protective stop since can-driver started, in s.
+    pub held_s: f64,
+    /// Sequence number of the judged scan ([`Header::seq`] of the LaserScan).
+    pub scan_seq: u64,
+    /// Protective stops since can-driver started (entries into `ProtectiveStop`).
+    pub protective_stops: u32,
+    /// Warning slowdowns since can-driver started (entries into `Warning`).
+    pub warning_slowdowns: u32,
+    /// Index of the closest beam in the scan: in a stop or warning, the closest beam inside
+    /// that field; when clear, the closest valid beam; `u32::MAX` when the scan had none.
+    pub closest_beam: u32,
+    /// Valid beams of the judged scan inside the protective field.
+    pub beams_in_protective: u16,
+    /// Valid beams of the judged scan inside the warning field (outside the protective).
+    pub beams_in_warning: u16,
+    /// [`FieldState`] code.
+    pub state: u8,
+    /// [`FieldReason`] code.
+    pub reason: u8,
+    /// [`FieldShape`] code of the protective field applied.
+    pub shape: u8,
+    /// Explicit padding, always zero.
+    pub _reserved: [u8; 5],
+}
+assert_layout!(SafetyField, size = 136, align = 8, {
+    header: 0, closest_range_m: 24, closest_angle_rad: 32, closest_x_m: 40, closest_y_m: 48,
+    speed_limit_m_s: 56, protective_length_m: 64, warning_length_m: 72, sized_speed_m_s: 80,
+    scan_age_s: 88, held_s: 96, scan_seq: 104, protective_stops: 112, warning_slowdowns: 116,
+    closest_beam: 120, beams_in_protective: 124, beams_in_warning: 126, state: 128,
+    reason: 129, shape: 130
+});
+
+impl SafetyField {
+    /// The field state, `None` for an unknown code (a reader treats that as a stop).
+    pub fn state(&self) -> Option<FieldState> {
+        FieldState::from_code(self.state)
+    }
+
+    /// The reason, `None` for an unknown code.
+    pub fn reason(&self) -> Option<FieldReason> {
+        FieldReason::from_code(self.reason)
+    }
+
+    /// The protective field shape, `None` for an unknown code.
+    pub fn shape(&self) -> Option<FieldShape> {
+        FieldShape::from_code(self.shape)
+    }
+
+    /// True unless the state is `Clear` or `Warning`: a stop, or a code this version does
+    /// not know.
+    pub fn holds(&self) -> bool {
+        !matches!(self.state(), Some(FieldState::Clear | FieldState::Warning))
+    }
+}
+
 /// One frame on the user-space virtual CAN bus (for machines whose kernel has no CAN).
 ///
 /// Every endpoint publishes the frames it sends and receives everyone else's; `sender`
@@ -850,6 +976,24 @@ mod test {
         grid.width = u32::MAX;
         grid.height = u32::MAX;
         assert_eq!(grid.cells().len(), GRID_MAX_CELLS);
+    }
+
+    #[test]
+    fn safety_field_codes_round_trip_and_an_unknown_state_holds() {
+        for s in FieldState::ALL {
+            assert_eq!(FieldState::from_code(s.code()), Some(*s));
+        }
+        for r in FieldReason::ALL {
+            assert_eq!(FieldReason::from_code(r.code()), Some(*r));
+        }
+        let mut field = SafetyField::default();
+        assert_eq!(field.state(), Some(FieldState::Clear));
+        assert!(!field.holds());
+        field.state = FieldState::ProtectiveStop.code();
+        assert!(field.holds());
+        field.state = 42;
+        assert_eq!(field.state(), None);
+        assert!(field.holds());
     }
 
     #[test]

@@ -75,6 +75,8 @@ topics! {
     COMMAND_RECEIPT => CommandReceipt, "command_receipt", history = 0, buffer = 64;
     /// The CAN bus and drives, from can-driver.
     DRIVE_STATUS => DriveStatus, "drive_status", history = 1, buffer = 4;
+    /// The protective field's state, from can-driver (on every change and judged scan).
+    SAFETY_FIELD => SafetyField, "safety_field", history = 1, buffer = 8;
     /// The planner's grid, for viewers.
     OCCUPANCY_GRID => OccupancyGrid, "occupancy_grid", history = 1, buffer = 1;
     /// The simulator's ground truth: evaluation only, never read by navigation.
