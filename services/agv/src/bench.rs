@@ -249,9 +249,22 @@ fn bench_loop(args: &BenchLoopArgs) -> ExitCode {
     if let Some(mut l) = launcher {
         l.stop();
         drop(l);
+        // Every port of this process holds its node: all of them go before the clean-up,
+        // or the domain counts this process as alive and keeps its management file.
+        drop(goals);
         drop(probes);
         drop(bus);
-        let _ = agv_ipc_types::ipc::cleanup_domain(domain.as_deref());
+        match agv_ipc_types::ipc::cleanup_domain(domain.as_deref()) {
+            Ok(c) if c.alive > 0 || c.failed > 0 => eprintln!(
+                "agv bench loop: shared memory of domain {} not cleaned: {} nodes alive, {} \
+                 dead nodes not removable",
+                domain.as_deref().unwrap_or("default"),
+                c.alive,
+                c.failed
+            ),
+            Ok(_) => {}
+            Err(e) => eprintln!("agv bench loop: shared-memory clean-up: {e}"),
+        }
     }
     if args.json {
         match serde_json::to_string(&report) {

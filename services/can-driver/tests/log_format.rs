@@ -95,6 +95,10 @@ fn run_can_driver(tag: &str, format: Option<&str>) -> String {
     reader.join().unwrap();
     out.extend(rx.try_iter().flatten());
     let _ = std::fs::remove_dir_all(&dir);
+    // The test's own ports go first: then the domain holds what can-driver left, nothing else.
+    drop(odom);
+    drop(bus);
+    agv_testkit::shm::assert_clean(&domain);
     let text = String::from_utf8(out).expect("the log is UTF-8");
     assert!(status.success(), "can-driver: {status}: {text}");
     assert!(
