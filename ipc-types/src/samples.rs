@@ -281,6 +281,41 @@ code_enum! {
         DeadReckoning = 2,
         /// The filter rejected its inputs (covariance lost positive definiteness).
         Diverged = 3,
+        /// Encoders and landmarks, but the estimator's integrity checks found the estimate
+        /// doubtful ([`PoseEstimate::reason`] says which): usable with care (slow down).
+        Degraded = 4,
+        /// The estimator does not trust its pose ([`PoseEstimate::reason`] says why): do not
+        /// move on it.
+        Lost = 5,
+    }
+}
+
+code_enum! {
+    /// Why a [`PoseEstimate`] has its [`PoseStatus`] (the worst finding of the estimator's
+    /// integrity checks; `Nominal` with `Tracking`).
+    PoseReason {
+        /// Nothing to report.
+        Nominal = 0,
+        /// No odometry yet (or none within its deadline): the pose is not propagated.
+        NoOdometry = 1,
+        /// No usable start pose (no recent checkpoint, no NAV200 fix): waiting for an
+        /// [`InitialPose`].
+        AwaitingPose = 2,
+        /// No landmark associated within the estimator's window.
+        NoLandmarkUpdate = 3,
+        /// The landmark innovations are too large for their covariance (mean normalised
+        /// innovation squared over the window above its bound).
+        Innovation = 4,
+        /// Too few of the extracted landmark observations were associated over the window.
+        AssociationRate = 5,
+        /// Too few landmarks associated per scan over the window.
+        FewLandmarks = 6,
+        /// Scans reach the filter too far from the odometry's time.
+        ScanSkew = 7,
+        /// The position uncertainty exceeds its bound.
+        Covariance = 8,
+        /// The filter diverged.
+        Diverged = 9,
     }
 }
 
@@ -307,12 +342,14 @@ pub struct PoseEstimate {
     pub landmark_count: u32,
     /// [`PoseStatus`] code.
     pub status: u8,
+    /// [`PoseReason`] code: why the status is what it is (0 = none).
+    pub reason: u8,
     /// Explicit padding, always zero.
-    pub _reserved: [u8; 3],
+    pub _reserved: [u8; 2],
 }
 assert_layout!(PoseEstimate, size = 144, align = 8, {
     header: 0, x: 24, y: 32, theta: 40, covariance: 48, v: 120, omega: 128,
-    landmark_count: 136, status: 140
+    landmark_count: 136, status: 140, reason: 141
 });
 
 impl PoseEstimate {
@@ -320,7 +357,38 @@ impl PoseEstimate {
     pub fn status(&self) -> Option<PoseStatus> {
         PoseStatus::from_code(self.status)
     }
+
+    /// The reason of the status, `None` for an unknown code.
+    pub fn reason(&self) -> Option<PoseReason> {
+        PoseReason::from_code(self.reason)
+    }
 }
+
+/// A pose given to the estimator from outside (an operator, `agv`, a fleet manager's
+/// `initPosition`): the estimator starts again there, with this covariance and an empty map.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("agv::v1::InitialPose")]
+#[repr(C)]
+pub struct InitialPose {
+    /// Common header.
+    pub header: Header,
+    /// x in m, world frame.
+    pub x: f64,
+    /// y in m, world frame.
+    pub y: f64,
+    /// Heading in rad, world frame.
+    pub theta: f64,
+    /// Covariance of (x, y, theta), row-major, m^2 / m rad / rad^2; all zero: the
+    /// estimator's own initial covariance.
+    pub covariance: [f64; 9],
+    /// Identity chosen by the sender.
+    pub pose_id: u32,
+    /// Explicit padding, always zero.
+    pub _reserved: u32,
+}
+assert_layout!(InitialPose, size = 128, align = 8, {
+    header: 0, x: 24, y: 32, theta: 40, covariance: 48, pose_id: 120
+});
 
 /// One landmark of the map.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]

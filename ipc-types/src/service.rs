@@ -63,6 +63,9 @@ topics! {
     NAV_POSE => NavPose, "nav_pose", history = 0, buffer = 8;
     /// The estimator's pose, once per odometry sample.
     POSE_ESTIMATE => PoseEstimate, "pose_estimate", history = 1, buffer = 16;
+    /// A pose given to the estimator (operator, `agv`, fleet manager). No history: a
+    /// restarted estimator must never take an old one.
+    INITIAL_POSE => InitialPose, "initial_pose", history = 0, buffer = 2;
     /// The estimator's landmark map, after each laser update.
     LANDMARK_MAP => LandmarkMap, "landmark_map", history = 1, buffer = 2;
     /// Navigation goals, from the operator or `agv demo`.
