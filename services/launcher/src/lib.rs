@@ -18,7 +18,8 @@
 //! ready_timeout_s = 20.0
 //! restart = "on-failure"              # never | on-failure | always
 //! restart_backoff_s = 0.5             # doubles per restart, up to 10 s
-//! max_restarts = 10                   # then the process is given up (state failed)
+//! max_restarts = 10                   # in a row; then the process is given up (state failed)
+//! stable_after_s = 10.0               # a run this long resets the back-off and the count
 //! cpu = [1]                           # optional CPU affinity (taskset)
 //! realtime_priority = 0               # optional SCHED_FIFO priority (chrt), 0 = normal
 //! publishes = ["agv/v1/wheel_odometry"]  # topics whose sample age `agv status` shows
@@ -63,6 +64,9 @@ fn default_backoff() -> f64 {
 fn default_max_restarts() -> u32 {
     10
 }
+fn default_stable_after() -> f64 {
+    10.0
+}
 fn default_restart() -> Restart {
     Restart::OnFailure
 }
@@ -93,9 +97,16 @@ pub struct ProcessSpec {
     /// First restart delay, s (doubles, up to 10 s).
     #[serde(default = "default_backoff")]
     pub restart_backoff_s: f64,
-    /// Restarts before the process is given up.
+    /// Restarts in a row (each run shorter than `stable_after_s`) before the process is
+    /// given up.
     #[serde(default = "default_max_restarts")]
     pub max_restarts: u32,
+    /// A run at least this long counts as recovered, s: the next failure restarts after the
+    /// first back-off again and starts a new count against `max_restarts`. A vehicle that
+    /// loses a process once an hour keeps it for months; one that crashes at start-up is
+    /// given up after `max_restarts` tries.
+    #[serde(default = "default_stable_after")]
+    pub stable_after_s: f64,
     /// CPU affinity.
     #[serde(default)]
     pub cpu: Vec<usize>,
@@ -234,6 +245,8 @@ pub struct ProcessStatus {
     pub pid: Option<u32>,
     /// Restarts so far.
     pub restarts: u32,
+    /// Restarts in a row without a stable run (counted against `max_restarts`).
+    pub restarts_in_row: u32,
     /// How the last run ended.
     pub last_exit: Option<String>,
     /// Topics it publishes.
@@ -254,6 +267,7 @@ struct Running {
     child: Option<Child>,
     state: State,
     restarts: u32,
+    restarts_in_row: u32,
     last_exit: Option<String>,
     restart_at: Option<Instant>,
     backoff_s: f64,
@@ -309,6 +323,7 @@ impl Launcher {
                 child: None,
                 state: State::Starting,
                 restarts: 0,
+                restarts_in_row: 0,
                 last_exit: None,
                 restart_at: None,
                 backoff_s: spec.restart_backoff_s.max(0.0),
@@ -472,7 +487,12 @@ impl Launcher {
                     Restart::OnFailure => !status.success(),
                     Restart::Always => true,
                 };
-                if wants && r.restarts < r.spec.max_restarts {
+                let ran_s = now.duration_since(r.started).as_secs_f64();
+                if ran_s >= r.spec.stable_after_s {
+                    r.restarts_in_row = 0;
+                    r.backoff_s = r.spec.restart_backoff_s.max(0.0);
+                }
+                if wants && r.restarts_in_row < r.spec.max_restarts {
                     r.state = State::Restarting;
                     r.restart_at = Some(now + Duration::from_secs_f64(r.backoff_s));
                     r.backoff_s = (r.backoff_s * 2.0).clamp(0.1, 10.0);
@@ -486,27 +506,37 @@ impl Launcher {
                 let line = LogLine {
                     process: r.spec.name.clone(),
                     line: format!(
-                        "(launcher) exited: {}; {}",
+                        "(launcher) exited after {ran_s:.1} s: {}; {}",
                         r.last_exit.as_deref().unwrap_or(""),
                         match r.state {
-                            State::Restarting =>
-                                format!("restarting in {:.1} s", r.backoff_s / 2.0),
-                            State::Failed if wants => "given up after too many restarts".into(),
+                            State::Restarting => format!(
+                                "restarting in {:.1} s (restart {} in a row of at most {})",
+                                r.backoff_s / 2.0,
+                                r.restarts_in_row + 1,
+                                r.spec.max_restarts
+                            ),
+                            State::Failed if wants =>
+                                format!("given up after {} restarts in a row", r.restarts_in_row),
                             _ => "not restarted".into(),
                         }
                     ),
                 };
                 (self.sink)(&line);
+                if !status.success() {
+                    self.remove_dead_nodes(&self.procs[i].spec.name.clone());
+                }
             }
             let r = &mut self.procs[i];
             if r.state == State::Restarting && r.restart_at.is_some_and(|t| now >= t) {
                 r.restart_at = None;
                 r.restarts += 1;
+                r.restarts_in_row += 1;
                 let mut tmp = Running {
                     spec: r.spec.clone(),
                     child: None,
                     state: State::Running,
                     restarts: r.restarts,
+                    restarts_in_row: r.restarts_in_row,
                     last_exit: r.last_exit.clone(),
                     restart_at: None,
                     backoff_s: r.backoff_s,
@@ -534,10 +564,38 @@ impl Launcher {
                 state: r.state,
                 pid: r.child.as_ref().map(Child::id),
                 restarts: r.restarts,
+                restarts_in_row: r.restarts_in_row,
                 last_exit: r.last_exit.clone(),
                 publishes: r.spec.publishes.clone(),
             })
             .collect()
+    }
+
+    /// After `name` died: removes what dead processes left in the set's shared memory
+    /// (iceoryx2 keeps a dead node's files until someone removes them, so a process that
+    /// crashes again and again would fill /dev/shm), and says what it did.
+    fn remove_dead_nodes(&mut self, name: &str) {
+        let domain = self.env.get(agv_ipc_types::ipc::DOMAIN_ENV).cloned();
+        let line = match agv_ipc_types::ipc::cleanup_domain(domain.as_deref()) {
+            Ok(c) if c.removed == 0 && c.failed == 0 => return,
+            Ok(c) if c.failed == 0 => format!(
+                "(launcher) removed the shared memory of {} dead node(s) of domain {}",
+                c.removed,
+                domain.as_deref().unwrap_or("default")
+            ),
+            Ok(c) => format!(
+                "(launcher) removed the shared memory of {} dead node(s) of domain {}; {} \
+                 could not be removed",
+                c.removed,
+                domain.as_deref().unwrap_or("default"),
+                c.failed
+            ),
+            Err(e) => format!("(launcher) shared-memory clean-up after its exit failed: {e}"),
+        };
+        (self.sink)(&LogLine {
+            process: name.to_string(),
+            line,
+        });
     }
 
     /// The PID of a running process.
@@ -620,6 +678,70 @@ mod test {
 
     fn tmp(tag: &str) -> PathBuf {
         std::env::temp_dir().join(format!("agv-launcher-{tag}-{}", std::process::id()))
+    }
+
+    /// A process that crashes after running longer than `stable_after_s` is restarted every
+    /// time (its count in a row starts again), one that crashes sooner is given up after
+    /// `max_restarts`.
+    #[test]
+    fn a_stable_run_resets_the_restart_budget() {
+        let d = tmp("stable");
+        let profile = |stable: f64| {
+            let p = write(
+                &d,
+                &format!("p{stable}.toml"),
+                &format!(
+                    r#"name = "t"
+config = "cfg.toml"
+[[process]]
+name = "crasher"
+command = "sh"
+args = ["-c", "echo crasher up; sleep 0.3; exit 3"]
+ready_log = "crasher up"
+restart = "on-failure"
+restart_backoff_s = 0.05
+max_restarts = 2
+stable_after_s = {stable}
+"#
+                ),
+            );
+            Profile::load(&p).unwrap()
+        };
+        // Runs of ~0.3 s against a 0.1 s stability: 5 restarts, never given up.
+        let mut l = Launcher::start(
+            &profile(0.1),
+            BTreeMap::new(),
+            BTreeMap::new(),
+            Box::new(|_: &LogLine| {}),
+            &|| false,
+        )
+        .unwrap();
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while l.status()[0].restarts < 5 {
+            assert!(Instant::now() < deadline, "{:?}", l.status());
+            assert_ne!(l.status()[0].state, State::Failed, "{:?}", l.status());
+            l.poll();
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        assert!(l.status()[0].restarts_in_row <= 1, "{:?}", l.status());
+        l.stop();
+        // The same runs against a 100 s stability: given up after 2 in a row.
+        let mut l = Launcher::start(
+            &profile(100.0),
+            BTreeMap::new(),
+            BTreeMap::new(),
+            Box::new(|_: &LogLine| {}),
+            &|| false,
+        )
+        .unwrap();
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while l.status()[0].state != State::Failed {
+            assert!(Instant::now() < deadline, "{:?}", l.status());
+            l.poll();
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        assert_eq!(l.status()[0].restarts, 2);
+        l.stop();
     }
 
     #[test]
