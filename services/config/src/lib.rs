@@ -215,6 +215,39 @@ pub struct Estimator {
     pub nav200_sigma_xy_m: f64,
     /// Standard deviation of a fused NAV200 heading, rad (SICK: +-0.1 deg).
     pub nav200_sigma_theta_rad: f64,
+    /// Where the estimator keeps its checkpoint (pose, covariance, map, wheel positions), so
+    /// that a restart continues from where the vehicle is; empty: `agv-estimator-<domain>.ckpt`
+    /// in the temporary directory (`default` for the default IPC domain).
+    pub checkpoint_path: String,
+    /// The checkpoint is written at most this often, s (0.25: 4 Hz).
+    pub checkpoint_period_s: f64,
+    /// A checkpoint older than this at start is refused, s.
+    pub checkpoint_max_age_s: f64,
+    /// Without a usable checkpoint, start from the first valid NAV200 fix (otherwise wait
+    /// for an InitialPose).
+    pub initialise_from_nav200: bool,
+    /// Window of the integrity checks (innovations, association rate, landmarks seen, scan
+    /// skew), s.
+    pub integrity_window_s: f64,
+    /// Mean normalised innovation squared of the associations over the window (2 degrees of
+    /// freedom: 2 when consistent) above which the pose is Degraded.
+    pub nis_degraded: f64,
+    /// ... above which it is Lost.
+    pub nis_lost: f64,
+    /// Fraction of the extracted observations associated over the window below which the
+    /// pose is Degraded.
+    pub min_association_rate: f64,
+    /// Mean landmarks associated per scan over the window below which the pose is Degraded.
+    pub min_landmarks_per_scan: f64,
+    /// Largest |scan stamp - filter time| over the window above which the pose is Degraded,
+    /// s.
+    pub max_scan_skew_s: f64,
+    /// Position standard deviation (largest axis) above which the pose is Degraded, m.
+    pub degraded_position_sigma_m: f64,
+    /// ... above which it is Lost, m.
+    pub lost_position_sigma_m: f64,
+    /// Without any landmark association for this long the pose is Lost, s.
+    pub lost_after_s: f64,
 }
 
 impl Default for Estimator {
@@ -235,6 +268,19 @@ impl Default for Estimator {
             fuse_nav200: false,
             nav200_sigma_xy_m: 0.02,
             nav200_sigma_theta_rad: 0.1 * std::f64::consts::PI / 180.0,
+            checkpoint_path: String::new(),
+            checkpoint_period_s: 0.25,
+            checkpoint_max_age_s: 30.0,
+            initialise_from_nav200: false,
+            integrity_window_s: 2.0,
+            nis_degraded: 6.0,
+            nis_lost: 20.0,
+            min_association_rate: 0.2,
+            min_landmarks_per_scan: 1.0,
+            max_scan_skew_s: 0.1,
+            degraded_position_sigma_m: 0.05,
+            lost_position_sigma_m: 0.1,
+            lost_after_s: 5.0,
         }
     }
 }
@@ -830,6 +876,44 @@ fn validate(c: &Config) -> Result<(), Invalid> {
     positive(e.max_landmark_range_m, "estimator.max_landmark_range_m")?;
     positive(e.nav200_sigma_xy_m, "estimator.nav200_sigma_xy_m")?;
     positive(e.nav200_sigma_theta_rad, "estimator.nav200_sigma_theta_rad")?;
+    positive(e.checkpoint_period_s, "estimator.checkpoint_period_s")?;
+    positive(e.checkpoint_max_age_s, "estimator.checkpoint_max_age_s")?;
+    positive(e.integrity_window_s, "estimator.integrity_window_s")?;
+    positive(e.nis_degraded, "estimator.nis_degraded")?;
+    check(
+        e.nis_lost.is_finite() && e.nis_lost >= e.nis_degraded,
+        "estimator.nis_lost",
+        || {
+            format!(
+                "must be >= estimator.nis_degraded ({}) (got {})",
+                e.nis_degraded, e.nis_lost
+            )
+        },
+    )?;
+    within(
+        e.min_association_rate,
+        0.0,
+        1.0,
+        "estimator.min_association_rate",
+    )?;
+    non_negative(e.min_landmarks_per_scan, "estimator.min_landmarks_per_scan")?;
+    positive(e.max_scan_skew_s, "estimator.max_scan_skew_s")?;
+    positive(
+        e.degraded_position_sigma_m,
+        "estimator.degraded_position_sigma_m",
+    )?;
+    check(
+        e.lost_position_sigma_m.is_finite()
+            && e.lost_position_sigma_m >= e.degraded_position_sigma_m,
+        "estimator.lost_position_sigma_m",
+        || {
+            format!(
+                "must be >= estimator.degraded_position_sigma_m ({}) (got {})",
+                e.degraded_position_sigma_m, e.lost_position_sigma_m
+            )
+        },
+    )?;
+    positive(e.lost_after_s, "estimator.lost_after_s")?;
 
     let p = &c.planner;
     within(p.resolution_m, 0.01, 5.0, "planner.resolution_m")?;
