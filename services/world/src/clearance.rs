@@ -5,7 +5,8 @@
 //!
 //! The world's validation refuses a start or goal pose whose footprint touches an object
 //! ([`touching`]); the simulator's collision check and the report's closest approach are
-//! [`clearance`].
+//! [`clearance`]. Walkers move: their distance at a time is
+//! [`walker_clearance`](crate::walker::walker_clearance), on [`footprint_distance`].
 
 use agv_model::Pose2;
 
@@ -88,6 +89,16 @@ pub fn clearance(world: &World, pose: Pose2) -> f64 {
         }
     }
     best
+}
+
+/// Distance (m) from the vehicle's footprint at `pose` to `shape` moved by `offset` (a
+/// walker's footprint, given in its own frame, at its position); 0 when they touch or overlap.
+/// The footprint is moved by `-offset` instead of the shape, so nothing is allocated.
+pub fn footprint_distance(world: &World, pose: Pose2, shape: &Shape, offset: Vec2) -> f64 {
+    let q = corners(world, pose).map(|v| v - offset);
+    let center = Vec2::new((q[0].x + q[2].x) / 2.0, (q[0].y + q[2].y) / 2.0);
+    let radius = q.iter().map(|v| v.dist(center)).fold(0.0, f64::max);
+    quad_distance(&q, center, radius, shape, f64::INFINITY)
 }
 
 /// The first object (walls, obstacles, poles; not reflectors) the footprint at `pose` touches.

@@ -314,6 +314,16 @@ impl Polygon {
         }
     }
 
+    /// The polygon moved by `d` (a translation keeps it simple and counter-clockwise).
+    pub fn translated(&self, d: Vec2) -> Polygon {
+        let points = self.points.iter().map(|&p| p + d).collect();
+        let bbox = Aabb {
+            min: self.bbox.min + d,
+            max: self.bbox.max + d,
+        };
+        Self::from_checked(points, bbox)
+    }
+
     /// The corners, counter-clockwise.
     pub fn points(&self) -> &[Vec2] {
         &self.points
@@ -524,6 +534,17 @@ impl Shape {
         match self {
             Shape::Polygon(p) => p.bbox(),
             Shape::Circle(c) => c.bbox(),
+        }
+    }
+
+    /// The shape moved by `d`.
+    pub fn translated(&self, d: Vec2) -> Shape {
+        match self {
+            Shape::Polygon(p) => Shape::Polygon(p.translated(d)),
+            Shape::Circle(c) => Shape::Circle(Circle {
+                center: c.center + d,
+                radius: c.radius,
+            }),
         }
     }
 }

@@ -12,6 +12,9 @@
 //! - [`geometry`]: points, circles, simple polygons, bounding boxes and their tests.
 //! - [`clearance`](mod@clearance): the distance from the vehicle's footprint to the nearest
 //!   solid object.
+//! - [`walker`]: moving obstacles (`[[walker]]`): a footprint walking a path of waypoints
+//!   from a start time, its position a pure function of time, and the footprint's distance
+//!   to the walkers at a time.
 //! - [`export`]: the given map (the known objects) as an occupancy grid and as a ROS
 //!   map_server YAML + PGM.
 //!
@@ -40,9 +43,11 @@
 pub mod clearance;
 pub mod export;
 pub mod geometry;
+pub mod walker;
 pub mod world;
 
 pub use clearance::{clearance, touching};
 pub use export::{ExportError, Layer, OccupancyGrid, export_map};
 pub use geometry::{Aabb, Circle, Polygon, Shape, Vec2};
+pub use walker::{Walker, walker_clearance};
 pub use world::{ObjectId, ObjectKind, World, WorldError};

@@ -56,7 +56,8 @@
 //!
 //! ## Objects
 //!
-//! Four kinds, each an array of tables. Every object has an optional `name` (used in
+//! Four kinds of still objects, each an array of tables (the moving ones are
+//! [`[[walker]]`](#walker-moving-obstacles-optional-at-most-8)). Every object has an optional `name` (used in
 //! messages) and an optional `reflectivity` in [0, 1] (the fraction of the laser's light
 //! returned: it scales the scan's intensities).
 //!
@@ -80,6 +81,28 @@
 //!   (x, y) on the face of the wall it is stuck to. Reflectivity default 1.0. Reflectors are
 //!   seen by the laser and the NAV200, but do not count as obstacles for the collision check
 //!   (they are tape; the wall behind them is the obstacle).
+//!
+//! ## `[[walker]]`: moving obstacles (optional, at most 8)
+//!
+//! A person or another vehicle that walks a path of waypoints at a constant speed
+//! ([`crate::walker`]). The laser sees it like any object, the ground truth carries its
+//! position, the report counts it in the clearance; it is never in the given map.
+//!
+//! | key | type | default | meaning |
+//! |---|---|---|---|
+//! | `radius` | float | - | a circular footprint of this radius about the walker's position, m, (0, 5] (a person: about 0.2-0.25, i.e. 0.4-0.5 m across) |
+//! | `points` | `[[x, y], ...]` | - | or a polygon footprint around the walker's position, in its own frame (translated along the path, never rotated), within 5 m of it |
+//! | `path` | `[[x, y], ...]` | required | 2 to 1024 waypoints, world frame, not all the same point |
+//! | `speed` | float | required | walking speed along the path, m/s, (0, 10] |
+//! | `start_time` | float | 0 | when it starts walking, s of simulated time (the simulator's clock, 0 at its start), [0, 1e6] |
+//! | `loop` | bool | false | after the last waypoint, walk back to the first and around again |
+//! | `name` | string | - | for messages and plots |
+//! | `reflectivity` | float | 0.4 | in [0, 1] |
+//!
+//! Exactly one of `radius` and `points`. Before its start time a walker stands at its first
+//! waypoint; without `loop` it stands at its last one once it has arrived (put that one out
+//! of the way to have it leave). It must not stand on the vehicle's footprint at the start
+//! pose at time 0.
 //!
 //! ## `[slip]` (optional)
 //!
@@ -138,6 +161,7 @@ use serde::Deserialize;
 use toml::de::{DeTable, DeValue};
 
 use crate::geometry::{Circle, Polygon, PolygonError, Shape, Vec2};
+use crate::walker::{MAX_WALKERS, MAX_WAYPOINTS, Walker};
 
 /// The default world's text (`worlds/paper-hall.toml`).
 pub const PAPER_HALL_TOML: &str = include_str!("../worlds/paper-hall.toml");
@@ -162,6 +186,9 @@ pub enum ObjectKind {
     Pole,
     /// A NAV200 reflector.
     Reflector,
+    /// A walker: a moving obstacle ([`crate::walker`]); not among [`World::bodies`], its
+    /// shape depends on the time.
+    Walker,
 }
 
 impl ObjectKind {
@@ -172,6 +199,7 @@ impl ObjectKind {
             ObjectKind::Obstacle => "obstacle",
             ObjectKind::Pole => "pole",
             ObjectKind::Reflector => "reflector",
+            ObjectKind::Walker => "walker",
         }
     }
 }
@@ -181,8 +209,8 @@ impl ObjectKind {
 pub struct ObjectId {
     /// The kind.
     pub kind: ObjectKind,
-    /// Index in [`World::walls`], [`World::obstacles`], [`World::poles`] or
-    /// [`World::reflectors`].
+    /// Index in [`World::walls`], [`World::obstacles`], [`World::poles`],
+    /// [`World::reflectors`] or [`World::walkers`].
     pub index: usize,
 }
 
@@ -474,6 +502,8 @@ pub struct World {
     pub poles: Vec<Object>,
     /// NAV200 reflectors.
     pub reflectors: Vec<Object>,
+    /// Moving obstacles (at most [`MAX_WALKERS`]).
+    pub walkers: Vec<Walker>,
     /// The floor's slip.
     pub slip: Slip,
     /// The laser scanner.
@@ -524,15 +554,24 @@ impl World {
             .chain(kind(ObjectKind::Reflector, &self.reflectors))
     }
 
-    /// The object `id`, if it exists.
+    /// The object `id`, if it exists (`None` for a walker: see [`World::walker`]).
     pub fn object(&self, id: ObjectId) -> Option<&Object> {
         let list = match id.kind {
             ObjectKind::Wall => &self.walls,
             ObjectKind::Obstacle => &self.obstacles,
             ObjectKind::Pole => &self.poles,
             ObjectKind::Reflector => &self.reflectors,
+            ObjectKind::Walker => return None,
         };
         list.get(id.index)
+    }
+
+    /// The walker `id`, if it is one and exists.
+    pub fn walker(&self, id: ObjectId) -> Option<&Walker> {
+        match id.kind {
+            ObjectKind::Walker => self.walkers.get(id.index),
+            _ => None,
+        }
     }
 
     /// Checks every value's range and the relations between values (the checks
@@ -731,6 +770,8 @@ mod file {
         #[serde(default)]
         reflector: Vec<RawReflector>,
         #[serde(default)]
+        walker: Vec<RawWalker>,
+        #[serde(default)]
         slip: RawSlip,
         #[serde(default)]
         laser: LaserParams,
@@ -826,6 +867,21 @@ mod file {
         reflectivity: Option<f64>,
     }
 
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct RawWalker {
+        radius: Option<f64>,
+        points: Option<Vec<[f64; 2]>>,
+        path: Vec<[f64; 2]>,
+        speed: f64,
+        #[serde(default)]
+        start_time: f64,
+        #[serde(default, rename = "loop")]
+        looped: bool,
+        name: Option<String>,
+        reflectivity: Option<f64>,
+    }
+
     #[derive(Deserialize, Default)]
     #[serde(deny_unknown_fields)]
     struct RawSlip {
@@ -856,6 +912,8 @@ mod file {
     pub(super) const POLE_REFLECTIVITY: f64 = 0.9;
     /// Default reflectivity of a reflector.
     pub(super) const REFLECTOR_REFLECTIVITY: f64 = 1.0;
+    /// Default reflectivity of a walker (clothing, like an obstacle).
+    pub(super) const WALKER_REFLECTIVITY: f64 = 0.4;
     /// Default radius of a pole, m.
     pub(super) const POLE_RADIUS: f64 = 0.05;
     /// Default radius of a reflector, m.
@@ -966,6 +1024,11 @@ mod file {
                 .patch
                 .iter()
                 .map(|p| p.points.as_ref().map_or(0, Vec::len))
+                .sum::<usize>()
+            + raw
+                .walker
+                .iter()
+                .map(|w| w.points.as_ref().map_or(0, Vec::len) + w.path.len())
                 .sum::<usize>();
         if points > MAX_POINTS {
             return Err((
@@ -1037,6 +1100,19 @@ mod file {
                 reflectivity: r.reflectivity.unwrap_or(REFLECTOR_REFLECTIVITY),
             })
             .collect();
+        if raw.walker.len() > MAX_WALKERS {
+            return Err((
+                KeyPath::root("walker").idx(MAX_WALKERS),
+                format!(
+                    "a world may hold at most {MAX_WALKERS} walkers (got {})",
+                    raw.walker.len()
+                ),
+            ));
+        }
+        let mut walkers = Vec::with_capacity(raw.walker.len());
+        for (i, w) in raw.walker.iter().enumerate() {
+            walkers.push(convert_walker(w, &KeyPath::root("walker").idx(i))?);
+        }
         let mut patches = Vec::with_capacity(raw.slip.patch.len());
         for (i, p) in raw.slip.patch.iter().enumerate() {
             let at = KeyPath::root("slip").key("patch").idx(i);
@@ -1072,6 +1148,7 @@ mod file {
             obstacles,
             poles,
             reflectors,
+            walkers,
             slip: Slip {
                 global: raw.slip.global,
                 patches,
@@ -1081,6 +1158,99 @@ mod file {
             drives: raw.drives,
             sim: raw.sim,
         })
+    }
+
+    /// A walker's footprint (exactly one of `radius` and `points`) and path.
+    fn convert_walker(w: &RawWalker, at: &KeyPath) -> Result<Walker, Invalid> {
+        let footprint = match (w.radius, &w.points) {
+            (Some(_), Some(_)) => {
+                return Err((
+                    at.key("points"),
+                    "give the footprint as either radius (a circle) or points (a polygon), not both"
+                        .to_string(),
+                ));
+            }
+            (None, None) => {
+                return Err((
+                    at.key("radius"),
+                    "a walker needs a footprint: radius (a circle about its position) or points (a polygon around it)"
+                        .to_string(),
+                ));
+            }
+            (Some(radius), None) => Shape::Circle(Circle {
+                center: Vec2::new(0.0, 0.0),
+                radius,
+            }),
+            (None, Some(pts)) => {
+                let points = pts.iter().map(|&p| v2(p)).collect();
+                Shape::Polygon(Polygon::new(points).map_err(|e| {
+                    let key = match e {
+                        PolygonError::NotFinite { index }
+                        | PolygonError::RepeatedPoint { index } => at.key("points").idx(index),
+                        _ => at.key("points"),
+                    };
+                    (key, e.to_string())
+                })?)
+            }
+        };
+        Ok(Walker {
+            name: w.name.clone(),
+            footprint,
+            path: w.path.iter().map(|&p| v2(p)).collect(),
+            speed: w.speed,
+            start_time: w.start_time,
+            looped: w.looped,
+            reflectivity: w.reflectivity.unwrap_or(WALKER_REFLECTIVITY),
+        })
+    }
+
+    /// The checks of one walker.
+    fn validate_walker(w: &Walker, at: &KeyPath) -> Result<(), Invalid> {
+        match &w.footprint {
+            Shape::Circle(c) => {
+                check(c.center.is_finite(), at.key("radius"), || {
+                    "the circle is centred on the walker's position".to_string()
+                })?;
+                positive(c.radius, at.key("radius"))?;
+                check(c.radius <= 5.0, at.key("radius"), || {
+                    format!("must be at most 5 (got {})", c.radius)
+                })?;
+            }
+            // The polygon itself was checked when it was built.
+            Shape::Polygon(_) => {
+                let r = w.bounding_radius();
+                check(r <= 5.0, at.key("points"), || {
+                    format!(
+                        "the polygon must lie within 5 m of the walker's position (its farthest point is {r:.3} m away)"
+                    )
+                })?;
+            }
+        }
+        let n = w.path.len();
+        check((2..=MAX_WAYPOINTS).contains(&n), at.key("path"), || {
+            format!("must have 2 to {MAX_WAYPOINTS} waypoints [[x, y], ...] (got {n})")
+        })?;
+        if let Some(i) = w.path.iter().position(|p| !p.is_finite()) {
+            return Err((
+                at.key("path").idx(i),
+                format!("must be finite (got [{}, {}])", w.path[i].x, w.path[i].y),
+            ));
+        }
+        check(
+            w.path.iter().all(|p| p.x.abs() <= 1e6 && p.y.abs() <= 1e6),
+            at.key("path"),
+            || "waypoints must lie within 1e6 m of the origin".to_string(),
+        )?;
+        check(w.lap_length() > 0.0, at.key("path"), || {
+            "the waypoints are all the same point: the walker would not move".to_string()
+        })?;
+        check(
+            w.speed.is_finite() && w.speed > 0.0 && w.speed <= 10.0,
+            at.key("speed"),
+            || format!("must be within (0, 10] m/s (got {})", w.speed),
+        )?;
+        within(w.start_time, 0.0, 1e6, at.key("start_time"))?;
+        within(w.reflectivity, 0.0, 1.0, at.key("reflectivity"))
     }
 
     fn check(ok: bool, key: KeyPath, message: impl FnOnce() -> String) -> Result<(), Invalid> {
@@ -1179,6 +1349,20 @@ mod file {
             }
         }
 
+        check(
+            w.walkers.len() <= MAX_WALKERS,
+            KeyPath::root("walker"),
+            || {
+                format!(
+                    "a world may hold at most {MAX_WALKERS} walkers (got {})",
+                    w.walkers.len()
+                )
+            },
+        )?;
+        for (i, walker) in w.walkers.iter().enumerate() {
+            validate_walker(walker, &KeyPath::root("walker").idx(i))?;
+        }
+
         let s = &w.slip;
         fraction(s.global, KeyPath::root("slip").key("global"))?;
         for (i, p) in s.patches.iter().enumerate() {
@@ -1265,6 +1449,24 @@ mod file {
 
         within(w.sim.step_s, 1e-5, 0.01, KeyPath::root("sim").key("step_s"))?;
 
+        for (i, walker) in w.walkers.iter().enumerate() {
+            let d = crate::clearance::footprint_distance(
+                w,
+                w.start,
+                &walker.footprint,
+                walker.position(0.0),
+            );
+            if d <= 0.0 {
+                let p = walker.position(0.0);
+                return Err((
+                    KeyPath::root("walker").idx(i).key("path"),
+                    format!(
+                        "the walker stands at ({}, {}) at time 0, on the vehicle's footprint at the start",
+                        p.x, p.y
+                    ),
+                ));
+            }
+        }
         for (pose, table, what) in [(&w.start, "start", "start"), (&w.goal, "goal", "goal")] {
             if let Some(id) = crate::clearance::touching(w, *pose) {
                 let name = w
@@ -1509,6 +1711,107 @@ mod test {
             assert_eq!(e.key(), *key, "{e}");
             assert_eq!(e.line(), Some(*line), "{e}");
         }
+    }
+
+    const PERSON: &str = "[[walker]]\nname = \"person\"\nradius = 0.2\npath = [[5.0, 3.0], [5.0, -3.0]]\nspeed = 1.2\n";
+
+    #[test]
+    fn walkers_are_read_with_their_defaults() {
+        let w = parse(&format!(
+            "{MINIMAL}{PERSON}start_time = 4.5\n[[walker]]\npoints = [[-0.3, -0.2], [0.3, -0.2], [0.3, 0.2], [-0.3, 0.2]]\npath = [[2.0, 2.0], [3.0, 2.0], [3.0, 3.0]]\nspeed = 0.5\nloop = true\n"
+        ))
+        .unwrap();
+        assert_eq!(w.walkers.len(), 2);
+        let p = &w.walkers[0];
+        assert_eq!(p.name.as_deref(), Some("person"));
+        assert_eq!(p.footprint.bound().radius, 0.2);
+        assert_eq!((p.speed, p.start_time, p.looped), (1.2, 4.5, false));
+        assert_eq!(p.reflectivity, 0.4);
+        // 6 m at 1.2 m/s from 4.5 s: halfway (y = 0) at 7 s.
+        assert!(p.position(7.0).dist(Vec2::new(5.0, 0.0)) < 1e-9);
+        let t = &w.walkers[1];
+        assert!(t.looped && t.start_time == 0.0);
+        assert!(matches!(t.footprint, Shape::Polygon(_)));
+        let id = ObjectId {
+            kind: ObjectKind::Walker,
+            index: 1,
+        };
+        assert_eq!(id.to_string(), "walker[1]");
+        assert_eq!(w.walker(id), Some(t));
+        assert_eq!(w.object(id), None);
+        assert_eq!(w.bodies().count(), 0, "walkers are not still bodies");
+    }
+
+    #[test]
+    fn walker_errors_name_line_and_key() {
+        let at = |extra: &str| parse(&format!("{MINIMAL}{extra}")).unwrap_err();
+        let cases: &[(&str, &str, usize)] = &[
+            // line 8 is [[walker]], 9 name, 10 radius, 11 path, 12 speed.
+            (
+                &format!("{PERSON}speed_m_s = 1.0\n"),
+                "walker[0].speed_m_s",
+                13,
+            ),
+            (
+                "[[walker]]\nradius = 0.2\npath = [[0.0, 3.0], [1.0, 3.0]]\n",
+                "walker[0].speed",
+                8,
+            ),
+            (
+                "[[walker]]\npath = [[0.0, 3.0], [1.0, 3.0]]\nspeed = 1.0\n",
+                "walker[0].radius",
+                8,
+            ),
+            (
+                "[[walker]]\nradius = 0.2\npoints = [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]\npath = [[0.0, 3.0], [1.0, 3.0]]\nspeed = 1.0\n",
+                "walker[0].points",
+                10,
+            ),
+            (
+                "[[walker]]\nradius = -0.2\npath = [[0.0, 3.0], [1.0, 3.0]]\nspeed = 1.0\n",
+                "walker[0].radius",
+                9,
+            ),
+            (
+                "[[walker]]\nradius = 0.2\npath = [[0.0, 3.0]]\nspeed = 1.0\n",
+                "walker[0].path",
+                10,
+            ),
+            (
+                "[[walker]]\nradius = 0.2\npath = [[0.0, 3.0], [0.0, 3.0]]\nspeed = 1.0\n",
+                "walker[0].path",
+                10,
+            ),
+            (
+                "[[walker]]\nradius = 0.2\npath = [[0.0, 3.0], [1.0, 3.0]]\nspeed = 0.0\n",
+                "walker[0].speed",
+                11,
+            ),
+            (
+                "[[walker]]\nradius = 0.2\npath = [[0.0, 3.0], [1.0, 3.0]]\nspeed = 1.0\nstart_time = -1.0\n",
+                "walker[0].start_time",
+                12,
+            ),
+            (
+                "[[walker]]\nradius = 0.2\npath = [[0.0, 3.0], [1.0, 3.0]]\nspeed = 1.0\nloop = \"yes\"\n",
+                "walker[0].loop",
+                12,
+            ),
+            // Standing on the vehicle at the start (0, 0) at time 0.
+            (
+                "[[walker]]\nradius = 0.2\npath = [[0.3, 0.0], [1.0, 3.0]]\nspeed = 1.0\n",
+                "walker[0].path",
+                10,
+            ),
+        ];
+        for (extra, key, line) in cases {
+            let e = at(extra);
+            assert_eq!(e.key(), *key, "{e}");
+            assert_eq!(e.line(), Some(*line), "{e}");
+        }
+        let e = at(&PERSON.repeat(MAX_WALKERS + 1));
+        assert_eq!(e.key(), "walker[8]", "{e}");
+        assert!(e.to_string().contains("at most 8 walkers"), "{e}");
     }
 
     #[test]

@@ -1,0 +1,253 @@
+//! Moving obstacles: a walker (a person, another vehicle) follows a path of waypoints at a
+//! constant speed from its start time.
+//!
+//! A walker's footprint is given in its own frame, centred on its position (a circle of a
+//! radius about the origin, or a polygon around it); the footprint is translated along the
+//! path, not rotated. Its position is a pure function of time ([`Walker::position`]):
+//!
+//! - before its start time it stands at its first waypoint;
+//! - from then on it walks the polyline at `speed`, waypoint after waypoint;
+//! - at the end it stands at its last waypoint for ever, or, with `loop = true`, walks on
+//!   back to the first waypoint and around again.
+//!
+//! The simulator ray-casts walkers like any other object (at the time of each beam) and
+//! publishes their positions with the ground truth; the report counts them in the
+//! clearance. They are never part of the given map.
+
+use agv_model::Pose2;
+
+use crate::clearance::footprint_distance;
+use crate::geometry::{Shape, Vec2};
+use crate::world::World;
+
+/// Most walkers a world may hold (the ground truth carries this many positions).
+pub const MAX_WALKERS: usize = 8;
+
+/// Most waypoints one walker's path may have.
+pub const MAX_WAYPOINTS: usize = 1024;
+
+/// One moving obstacle. See the [module documentation](self).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Walker {
+    /// Optional name, for messages and plots.
+    pub name: Option<String>,
+    /// The footprint in the walker's frame: centred on its position (a circle's centre is
+    /// the origin).
+    pub footprint: Shape,
+    /// The waypoints, world frame, m (at least 2).
+    pub path: Vec<Vec2>,
+    /// Walking speed along the path, m/s (> 0).
+    pub speed: f64,
+    /// When the walker starts walking, s of simulated time (the simulator's clock, 0 at its
+    /// start).
+    pub start_time: f64,
+    /// After the last waypoint, walk back to the first and around again.
+    pub looped: bool,
+    /// Fraction of the laser's light returned, [0, 1].
+    pub reflectivity: f64,
+}
+
+impl Walker {
+    /// Length of one lap, m: the polyline, plus the closing segment back to the first
+    /// waypoint when the walker loops.
+    pub fn lap_length(&self) -> f64 {
+        let open: f64 = self.path.windows(2).map(|w| w[0].dist(w[1])).sum();
+        match (self.looped, self.path.first(), self.path.last()) {
+            (true, Some(&a), Some(&b)) => open + a.dist(b),
+            _ => open,
+        }
+    }
+
+    /// When the walker reaches its last waypoint, s; infinite when it loops.
+    pub fn end_time(&self) -> f64 {
+        if self.looped {
+            f64::INFINITY
+        } else {
+            self.start_time + self.lap_length() / self.speed
+        }
+    }
+
+    /// True while the walker is walking at time `t` (after its start, before its end).
+    pub fn walking(&self, t: f64) -> bool {
+        t >= self.start_time && t < self.end_time()
+    }
+
+    /// The walker's position at time `t` (s), world frame. Total: a non-finite time, a
+    /// non-positive speed or a path of one point leave the walker at its first waypoint.
+    pub fn position(&self, t: f64) -> Vec2 {
+        let Some(&first) = self.path.first() else {
+            return Vec2::new(0.0, 0.0);
+        };
+        let lap = self.lap_length();
+        let walked = (t - self.start_time) * self.speed;
+        if !(walked.is_finite() && walked > 0.0 && lap > 0.0) {
+            return first;
+        }
+        let mut s = if self.looped {
+            walked % lap
+        } else if walked >= lap {
+            return self.path[self.path.len() - 1];
+        } else {
+            walked
+        };
+        let n = self.path.len();
+        let segments = if self.looped { n } else { n - 1 };
+        for i in 0..segments {
+            let (a, b) = (self.path[i], self.path[(i + 1) % n]);
+            let d = a.dist(b);
+            if s <= d {
+                return if d > 0.0 { a + (b - a) * (s / d) } else { a };
+            }
+            s -= d;
+        }
+        // Rounding at the very end of a lap.
+        if self.looped { first } else { self.path[n - 1] }
+    }
+
+    /// The walker's velocity at time `t`, world frame, m/s (zero while it stands).
+    pub fn velocity(&self, t: f64) -> Vec2 {
+        if !self.walking(t) {
+            return Vec2::new(0.0, 0.0);
+        }
+        // The direction of the segment it is on, from two nearby positions.
+        let h = 1e-3;
+        let (a, b) = (self.position(t), self.position(t + h));
+        let d = a.dist(b);
+        if d > 0.0 {
+            (b - a) * (self.speed / d)
+        } else {
+            Vec2::new(0.0, 0.0)
+        }
+    }
+
+    /// The footprint placed at the walker's position at `t`, world frame (allocates for a
+    /// polygon; the hot paths use [`Walker::position`] and the footprint in its own frame).
+    pub fn shape_at(&self, t: f64) -> Shape {
+        self.footprint.translated(self.position(t))
+    }
+
+    /// Radius of a circle about the walker's position that holds its footprint, m.
+    pub fn bounding_radius(&self) -> f64 {
+        let b = self.footprint.bound();
+        b.center.norm() + b.radius
+    }
+}
+
+/// Distance (m) from the vehicle's footprint at `pose` to the nearest walker of `world` at
+/// time `t` (each at [`Walker::position`]); 0 when they touch; infinite without walkers.
+pub fn walker_clearance(world: &World, pose: Pose2, t: f64) -> f64 {
+    walker_clearance_at(world, pose, world.walkers.iter().map(|w| w.position(t)))
+        .map_or(f64::INFINITY, |(d, _)| d)
+}
+
+/// Distance (m) from the vehicle's footprint at `pose` to the nearest walker of `world`,
+/// the walkers standing at `positions` (one per walker, in the order of
+/// [`World::walkers`]; extra positions are ignored, missing walkers not counted), and the
+/// index of that walker; `None` without walkers.
+pub fn walker_clearance_at(
+    world: &World,
+    pose: Pose2,
+    positions: impl IntoIterator<Item = Vec2>,
+) -> Option<(f64, usize)> {
+    let mut best: Option<(f64, usize)> = None;
+    for (i, (w, p)) in world.walkers.iter().zip(positions).enumerate() {
+        let d = footprint_distance(world, pose, &w.footprint, p);
+        if d.is_finite() && best.is_none_or(|(b, _)| d < b) {
+            best = Some((d, i));
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod test {
+    use super::*;
+    use crate::geometry::{Circle, Polygon};
+
+    fn walker(path: &[(f64, f64)], looped: bool) -> Walker {
+        Walker {
+            name: None,
+            footprint: Shape::Circle(Circle {
+                center: Vec2::new(0.0, 0.0),
+                radius: 0.2,
+            }),
+            path: path.iter().map(|&p| Vec2::from(p)).collect(),
+            speed: 1.0,
+            start_time: 2.0,
+            looped,
+            reflectivity: 0.4,
+        }
+    }
+
+    fn near(a: Vec2, b: (f64, f64)) -> bool {
+        a.dist(Vec2::from(b)) < 1e-9
+    }
+
+    #[test]
+    fn stands_before_its_start_walks_then_stands_at_the_end() {
+        let w = walker(&[(0.0, 0.0), (3.0, 0.0), (3.0, 4.0)], false);
+        assert!(near(w.position(0.0), (0.0, 0.0)));
+        assert!(near(w.position(2.0), (0.0, 0.0)));
+        assert!(near(w.position(3.5), (1.5, 0.0)));
+        assert!(near(w.position(5.0), (3.0, 0.0)));
+        assert!(near(w.position(7.0), (3.0, 2.0)));
+        assert!(near(w.position(9.0), (3.0, 4.0)));
+        assert!(near(w.position(1e9), (3.0, 4.0)));
+        assert_eq!(w.end_time(), 9.0);
+        assert!(!w.walking(1.9) && w.walking(2.0) && w.walking(8.9) && !w.walking(9.0));
+        let v = w.velocity(6.0);
+        assert!(v.dist(Vec2::new(0.0, 1.0)) < 1e-6, "{v:?}");
+        assert_eq!(w.velocity(10.0), Vec2::new(0.0, 0.0));
+    }
+
+    #[test]
+    fn a_looping_walker_goes_around_for_ever() {
+        // A 2 x 2 square: 8 m per lap at 1 m/s.
+        let w = walker(&[(0.0, 0.0), (2.0, 0.0), (2.0, 2.0), (0.0, 2.0)], true);
+        assert_eq!(w.lap_length(), 8.0);
+        assert_eq!(w.end_time(), f64::INFINITY);
+        assert!(near(w.position(2.0 + 7.0), (0.0, 1.0)));
+        assert!(near(w.position(2.0 + 8.0 + 3.0), (2.0, 1.0)));
+        assert!(near(w.position(2.0 + 800.0 + 0.5), (0.5, 0.0)));
+    }
+
+    #[test]
+    fn position_is_total() {
+        let mut w = walker(&[(1.0, 1.0), (2.0, 1.0)], false);
+        assert!(near(w.position(f64::NAN), (1.0, 1.0)));
+        assert!(near(w.position(f64::INFINITY), (1.0, 1.0)));
+        w.speed = 0.0;
+        assert!(near(w.position(100.0), (1.0, 1.0)));
+        w.path.clear();
+        assert!(near(w.position(100.0), (0.0, 0.0)));
+    }
+
+    #[test]
+    fn clearance_to_a_walker_at_a_time() {
+        let mut world = World::parse(
+            "seed = 1\n[start]\nx = 0.0\ny = 0.0\n[goal]\nx = 5.0\ny = 0.0\n",
+            std::path::Path::new("w.toml"),
+        )
+        .unwrap();
+        assert_eq!(walker_clearance(&world, world.start, 0.0), f64::INFINITY);
+        // Walks from (3, 0) toward the vehicle (1.0 x 0.6 body about the axle at the origin).
+        world.walkers.push(walker(&[(3.0, 0.0), (0.0, 0.0)], false));
+        let pose = world.start;
+        assert!((walker_clearance(&world, pose, 0.0) - 2.3).abs() < 1e-9);
+        // 2 s after its start it is at (1, 0): 1 - 0.5 - 0.2.
+        assert!((walker_clearance(&world, pose, 4.0) - 0.3).abs() < 1e-9);
+        assert_eq!(walker_clearance(&world, pose, 10.0), 0.0);
+        let at = walker_clearance_at(&world, pose, [Vec2::new(0.0, 1.0)]).unwrap();
+        assert!((at.0 - 0.5).abs() < 1e-9 && at.1 == 0, "{at:?}");
+    }
+
+    #[test]
+    fn a_polygon_footprint_is_translated_along_the_path() {
+        let mut w = walker(&[(0.0, 0.0), (4.0, 0.0)], false);
+        w.footprint =
+            Shape::Polygon(Polygon::rect(Vec2::new(-0.3, -0.1), Vec2::new(0.3, 0.1)).unwrap());
+        let b = w.shape_at(4.0).bbox();
+        assert!(near(b.min, (1.7, -0.1)) && near(b.max, (2.3, 0.1)), "{b:?}");
+        assert!((w.bounding_radius() - 0.1f64.hypot(0.3)).abs() < 1e-12);
+    }
+}
