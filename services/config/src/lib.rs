@@ -19,6 +19,7 @@
 #![deny(missing_docs)]
 
 pub mod diag;
+pub mod safety;
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -60,6 +61,9 @@ pub struct Config {
     /// The devices and how to reach them.
     #[serde(default)]
     pub devices: Devices,
+    /// The protective field on the raw scan, applied by can-driver.
+    #[serde(default)]
+    pub safety: safety::Safety,
 }
 
 impl Default for Config {
@@ -73,6 +77,7 @@ impl Default for Config {
             planner: Planner::default(),
             start: Pose::default(),
             devices: Devices::default(),
+            safety: safety::Safety::default(),
         }
     }
 }
@@ -776,6 +781,7 @@ fn validate(c: &Config) -> Result<(), Invalid> {
             c.schema_version
         )
     })?;
+    safety::validate(&c.safety, &c.vehicle)?;
     let v = &c.vehicle;
     within(v.wheel_radius_m, 0.01, 1.0, "vehicle.wheel_radius_m")?;
     within(v.half_track_m, 0.05, 2.0, "vehicle.half_track_m")?;
