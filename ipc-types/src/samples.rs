@@ -829,6 +829,63 @@ assert_layout!(GroundTruth, size = 96, align = 8, {
     collision: 88
 });
 
+/// Walkers a [`WalkerTruth`] can hold.
+pub const TRUTH_MAX_WALKERS: usize = 8;
+
+/// One walker (a moving obstacle of the simulator's world) in [`WalkerTruth`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("agv::v1::WalkerState")]
+#[repr(C)]
+pub struct WalkerState {
+    /// True x of the walker's position in m, world frame.
+    pub x: f64,
+    /// True y in m, world frame.
+    pub y: f64,
+    /// Velocity along x in m/s, world frame (0 while it stands).
+    pub vx: f64,
+    /// Velocity along y in m/s, world frame.
+    pub vy: f64,
+    /// Radius of a circle about (x, y) that holds its footprint, m (the footprint itself is
+    /// the world file's).
+    pub radius_m: f64,
+    /// 1 while it walks, 0 while it stands (before its start, after its last waypoint).
+    pub walking: u8,
+    /// Explicit padding, always zero.
+    pub _reserved: [u8; 7],
+}
+assert_layout!(WalkerState, size = 48, align = 8, {
+    x: 0, y: 8, vx: 16, vy: 24, radius_m: 32, walking: 40
+});
+
+/// The simulator's walkers (moving obstacles), published with each [`GroundTruth`] at the
+/// same simulated time: evaluation only, like the ground truth, never read by navigation.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("agv::v1::WalkerTruth")]
+#[repr(C)]
+pub struct WalkerTruth {
+    /// Common header.
+    pub header: Header,
+    /// Simulated time in s since the simulator started (that of the [`GroundTruth`] it goes
+    /// with).
+    pub sim_time_s: f64,
+    /// Number of valid entries in `walkers` (the world's walkers, in the world file's order).
+    pub count: u32,
+    /// Explicit padding, always zero.
+    pub _reserved: [u8; 4],
+    /// The walkers.
+    pub walkers: [WalkerState; TRUTH_MAX_WALKERS],
+}
+assert_layout!(WalkerTruth, size = 424, align = 8, {
+    header: 0, sim_time_s: 24, count: 32, walkers: 40
+});
+
+impl WalkerTruth {
+    /// The valid walkers (`count` clamped to the capacity).
+    pub fn walkers(&self) -> &[WalkerState] {
+        &self.walkers[..(self.count as usize).min(TRUTH_MAX_WALKERS)]
+    }
+}
+
 /// can-driver's receipt of one [`WheelCommand`]: when it arrived, for the latency of the
 /// whole control chain (odometry sample -> pose -> command -> can-driver).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]

@@ -84,6 +84,8 @@ topics! {
     OCCUPANCY_GRID => OccupancyGrid, "occupancy_grid", history = 1, buffer = 1;
     /// The simulator's ground truth: evaluation only, never read by navigation.
     GROUND_TRUTH => GroundTruth, "ground_truth", history = 0, buffer = 16;
+    /// The simulator's walkers (moving obstacles), with each ground truth: evaluation only.
+    WALKER_TRUTH => WalkerTruth, "walker_truth", history = 0, buffer = 16;
     /// The user-space virtual CAN bus; one instance per bus name (`agv/v1/can_bus/NAME`).
     CAN_BUS => CanBusFrame, "can_bus", history = 0, buffer = 256;
 }
