@@ -11,7 +11,8 @@
 //! agv-world's, a product crate the demo's report reads too; its modules are re-exported here
 //! ([`world`], [`geometry`], [`export`]) so that a user of the simulator names one crate.
 //!
-//! - [`raycast`]: rays, the LMS151 scan ([`raycast::Lidar`]), the NAV200's line of sight.
+//! - [`raycast`]: rays, the LMS151 scan ([`raycast::Lidar`]), the NAV200's line of sight;
+//!   walkers (the world's moving obstacles) where they are at each beam's time.
 //! - [`nav200`]: the NAV200's noisy pose.
 //! - [`vehicle`]: the drives (lag, acceleration limit, timeout), slip, encoders, the true
 //!   pose integrated with agv-model's exact arc, the collision check.
@@ -49,11 +50,11 @@ pub mod rng;
 pub mod vehicle;
 
 pub use agv_world::{
-    Circle, ExportError, Layer, ObjectId, ObjectKind, OccupancyGrid, Polygon, Shape, Vec2, World,
-    WorldError, export, export_map, geometry, world,
+    Circle, ExportError, Layer, ObjectId, ObjectKind, OccupancyGrid, Polygon, Shape, Vec2, Walker,
+    World, WorldError, export, export_map, geometry, walker, world,
 };
 pub use nav200::{Nav200, Nav200Reading};
-pub use raycast::{Hit, Lidar, Scan, cast, visible_reflectors};
+pub use raycast::{Hit, Lidar, Scan, cast, cast_at, visible_reflectors};
 pub use vehicle::{Drive, EncoderCounts, Side, StepError, Vehicle, clearance};
 
 use agv_model::Pose2;
@@ -88,9 +89,11 @@ impl Sim {
         self.vehicle.step(&self.world, dt)
     }
 
-    /// One scan from the vehicle's current true pose.
+    /// One scan from the vehicle's current true pose, at the vehicle's time (the walkers
+    /// where they are then).
     pub fn scan(&mut self) -> Scan {
-        self.lidar.scan(&self.world, self.vehicle.pose())
+        self.lidar
+            .scan_at(&self.world, self.vehicle.time(), self.vehicle.pose())
     }
 
     /// One NAV200 measurement from the vehicle's current true pose.

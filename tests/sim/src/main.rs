@@ -3,7 +3,8 @@
 //! `agv-sim --world FILE` runs the world in real time: the vehicle's physics at 1 kHz, two
 //! CiA 402 drives on the CAN interface of the configuration, an LMS151 on TCP (CoLa-B on
 //! 2112, CoLa-A on 2111 by default) streaming ray-cast scans at the world's scan rate, and
-//! the ground truth on its own topic (for the evaluation only). Any client can talk to it:
+//! the ground truth on its own topic (for the evaluation only), and the world's walkers (moving
+//! obstacles) on theirs with it. Any client can talk to it:
 //! our drivers, can-utils, a third-party CoLa client.
 //!
 //! `agv-sim export-map WORLD --out DIR` writes the given map (known objects only) in ROS
@@ -22,8 +23,8 @@ use agv_canopen::{Frame, NodeId};
 use agv_cola::{Deframer, Dialect, Telegram};
 use agv_devices::cia402::{Drive as DriveDevice, DriveDeviceConfig};
 use agv_devices::lms151::{Lms151, Lms151Config};
-use agv_ipc_types::GroundTruth;
 use agv_ipc_types::ipc::{Bus, shutdown_requested};
+use agv_ipc_types::{GroundTruth, TRUTH_MAX_WALKERS, WalkerState, WalkerTruth};
 use agv_model::Pose2;
 use agv_sim::{Lidar, Scan, Side, Sim, World};
 use clap::{Parser, Subcommand};
@@ -219,6 +220,18 @@ fn run(args: &RunArgs) -> ExitCode {
             return ExitCode::from(1);
         }
     };
+    // Only a world with walkers publishes them.
+    let walker_truth = if world.walkers.is_empty() {
+        None
+    } else {
+        match bus.publisher::<WalkerTruth>() {
+            Ok(p) => Some(p),
+            Err(e) => {
+                eprintln!("agv-sim: {e}");
+                return ExitCode::from(1);
+            }
+        }
+    };
 
     let shared = Arc::new(Mutex::new(Snapshot {
         time_s: 0.0,
@@ -277,6 +290,16 @@ fn run(args: &RunArgs) -> ExitCode {
         nodes[1].get()
     );
     let _ = std::io::stdout().flush();
+    for (i, w) in world.walkers.iter().enumerate() {
+        info!(
+            walker = i,
+            name = w.name.as_deref().unwrap_or(""),
+            start_time_s = w.start_time,
+            end_time_s = w.end_time(),
+            speed_m_s = w.speed,
+            "walker in the world"
+        );
+    }
     info!(world = %args.world.display(), seed = world.seed, "agv-sim started");
 
     let device_config = DriveDeviceConfig {
@@ -327,7 +350,14 @@ fn run(args: &RunArgs) -> ExitCode {
             }
         };
         let now = clock.elapsed().as_secs_f64();
-        physics.catch_up(now, &mut sim, &mut drives, &truth, &shared, &mut out);
+        physics.catch_up(
+            now,
+            &mut sim,
+            &mut drives,
+            (&truth, walker_truth.as_ref()),
+            &shared,
+            &mut out,
+        );
         let t = physics.time_s();
         let mut event = first;
         while let Some(ev) = event {
@@ -390,7 +420,7 @@ impl Physics {
         now: f64,
         sim: &mut Sim,
         drives: &mut [DriveDevice; 2],
-        truth: &agv_ipc_types::ipc::Publisher<GroundTruth>,
+        truth: Truth<'_>,
         shared: &Mutex<Snapshot>,
         out: &mut Vec<Frame>,
     ) {
@@ -424,13 +454,9 @@ impl Physics {
         }
     }
 
-    /// The ground truth on its topic, and the snapshot the device servers read.
-    fn publish_truth(
-        &mut self,
-        sim: &Sim,
-        truth: &agv_ipc_types::ipc::Publisher<GroundTruth>,
-        shared: &Mutex<Snapshot>,
-    ) {
+    /// The ground truth on its topic (and the walkers on theirs, at the same time), and the
+    /// snapshot the device servers read.
+    fn publish_truth(&mut self, sim: &Sim, (truth, walkers): Truth<'_>, shared: &Mutex<Snapshot>) {
         let t = self.time_s();
         let pose = sim.pose();
         let twist = sim.vehicle.twist();
@@ -458,6 +484,37 @@ impl Physics {
             collision: u8::from(collision),
             ..GroundTruth::default()
         });
+        if let Some(publisher) = walkers {
+            let _ = publisher.publish_with(|s| fill_walkers(s, &sim.world, t));
+        }
+    }
+}
+
+/// The two truth topics: the vehicle's, and the walkers' (a world with walkers only).
+type Truth<'a> = (
+    &'a agv_ipc_types::ipc::Publisher<GroundTruth>,
+    Option<&'a agv_ipc_types::ipc::Publisher<WalkerTruth>>,
+);
+
+// The world's limit fits the sample.
+const _: () = assert!(agv_sim::walker::MAX_WALKERS <= TRUTH_MAX_WALKERS);
+
+/// The walkers of `world` at time `t` into the sample `s`.
+fn fill_walkers(s: &mut WalkerTruth, world: &World, t: f64) {
+    s.sim_time_s = t;
+    let n = world.walkers.len().min(TRUTH_MAX_WALKERS);
+    s.count = n as u32;
+    for (slot, w) in s.walkers.iter_mut().zip(&world.walkers) {
+        let (p, v) = (w.position(t), w.velocity(t));
+        *slot = WalkerState {
+            x: p.x,
+            y: p.y,
+            vx: v.x,
+            vy: v.y,
+            radius_m: w.bounding_radius(),
+            walking: u8::from(w.walking(t)),
+            _reserved: [0; 7],
+        };
     }
 }
 
@@ -640,7 +697,8 @@ fn serve_laser(
                 next_scan + period
             };
             let pose = shared.lock().map(|s| s.pose_at(now)).unwrap_or(world.start);
-            lidar.scan_into(world, pose, &mut scan);
+            // The walkers where they are at the scan's time (the simulator's clock).
+            lidar.scan_at_into(world, now, pose, &mut scan);
             ranges.clear();
             ranges.extend(scan.ranges.iter().map(|&r| r as f32));
             let telegram = device.scan(now, &ranges, &scan.intensities);

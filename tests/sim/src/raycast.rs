@@ -11,6 +11,12 @@
 //! reports a range (m; 0 for no echo within the maximum range, as the LMS151 does) with
 //! Gaussian noise, and an RSSI-like intensity (0..=255; see [`intensity`]). The scanner does
 //! not see the vehicle's own body (no self-occlusion is modelled).
+//!
+//! Walkers (`[[walker]]`, moving obstacles) are hit like any object where they are at the
+//! time of the beam: [`cast_at`] and the scans take the time, and beam `i` of a scan that
+//! starts at `t` sees the walkers at `t + i * beam_time_increment_s()`. [`cast`] and
+//! [`Lidar::scan`] see the still objects and the walkers where they stand at time 0. The
+//! NAV200's line of sight ([`visible_reflectors`]) ignores walkers.
 
 use agv_model::Pose2;
 use agv_world::geometry::Vec2;
@@ -34,9 +40,48 @@ pub struct Hit {
 }
 
 /// The first object of `world` met by the ray from `origin` at world angle `angle` (rad),
-/// within `max_range` (m).
+/// within `max_range` (m), the walkers where they stand at time 0.
 pub fn cast(world: &World, origin: Vec2, angle: f64, max_range: f64) -> Option<Hit> {
-    cast_among(world.bodies(), origin, angle, max_range)
+    cast_at(world, 0.0, origin, angle, max_range)
+}
+
+/// The first object of `world` met at time `t` (s, simulated) by the ray from `origin` at
+/// world angle `angle` (rad), within `max_range` (m): the still objects and the walkers at
+/// their positions at `t`.
+pub fn cast_at(world: &World, t: f64, origin: Vec2, angle: f64, max_range: f64) -> Option<Hit> {
+    let still = cast_among(world.bodies(), origin, angle, max_range);
+    if world.walkers.is_empty() {
+        return still;
+    }
+    let dir = Vec2::from_angle(angle);
+    let mut best = still;
+    for (index, w) in world.walkers.iter().enumerate() {
+        let limit = best.map_or(max_range, |h| h.range);
+        // The ray in the walker's frame: its footprint stays where the file gave it.
+        let at = w.position(t);
+        let local = origin - at;
+        let to = Vec2::new(0.0, 0.0) - local;
+        let radius = w.bounding_radius();
+        let along = to.dot(dir);
+        if along < -radius || along - radius > limit || dir.cross(to).abs() > radius {
+            continue;
+        }
+        if let Some(range) = w.footprint.ray(local, dir)
+            && range <= limit
+        {
+            best = Some(Hit {
+                range,
+                kind: ObjectKind::Walker,
+                id: ObjectId {
+                    kind: ObjectKind::Walker,
+                    index,
+                },
+                reflectivity: w.reflectivity,
+                point: origin + dir * range,
+            });
+        }
+    }
+    best
 }
 
 /// The first of `bodies` met by the ray from `origin` at world angle `angle`, within
@@ -143,28 +188,42 @@ impl Lidar {
         &self.params
     }
 
-    /// One scan from a vehicle standing at `vehicle` (true pose of its reference point).
+    /// One scan from a vehicle standing at `vehicle` (true pose of its reference point), the
+    /// walkers where they stand at time 0.
     pub fn scan(&mut self, world: &World, vehicle: Pose2) -> Scan {
+        self.scan_at(world, 0.0, vehicle)
+    }
+
+    /// One scan starting at time `t` (s, simulated) from a vehicle standing at `vehicle`.
+    pub fn scan_at(&mut self, world: &World, t: f64, vehicle: Pose2) -> Scan {
         let mut out = Scan::default();
-        self.scan_into(world, vehicle, &mut out);
+        self.scan_at_into(world, t, vehicle, &mut out);
         out
     }
 
-    /// One scan into `out`, reusing its buffers.
+    /// One scan into `out`, reusing its buffers, the walkers where they stand at time 0.
     pub fn scan_into(&mut self, world: &World, vehicle: Pose2, out: &mut Scan) {
-        self.scan_swept_into(world, |_| vehicle, out);
+        self.scan_swept_into(world, 0.0, |_| vehicle, out);
     }
 
-    /// One scan of a moving vehicle: beam `i` is cast from the pose `pose_of(i)` returns (the
-    /// vehicle's true pose when beam `i` is fired, `i * beam_time_increment_s()` after the
-    /// first beam), into `out`.
+    /// One scan starting at time `t` (s) into `out`, reusing its buffers.
+    pub fn scan_at_into(&mut self, world: &World, t: f64, vehicle: Pose2, out: &mut Scan) {
+        self.scan_swept_into(world, t, |_| vehicle, out);
+    }
+
+    /// One scan of a moving vehicle whose first beam is fired at time `t` (s): beam `i` is
+    /// cast from the pose `pose_of(i)` returns (the vehicle's true pose when beam `i` is
+    /// fired, `i * beam_time_increment_s()` after the first beam), and sees the walkers where
+    /// they are at that time, into `out`.
     pub fn scan_swept_into(
         &mut self,
         world: &World,
+        t: f64,
         mut pose_of: impl FnMut(usize) -> Pose2,
         out: &mut Scan,
     ) {
         let p = self.params;
+        let beam_dt = p.beam_time_increment_s();
         let n = p.beams();
         out.ranges.clear();
         out.intensities.clear();
@@ -173,7 +232,13 @@ impl Lidar {
         for i in 0..n {
             let sensor = sensor_pose(pose_of(i), p.offset_m);
             let origin = Vec2::new(sensor.x, sensor.y);
-            let hit = cast(world, origin, sensor.theta + p.beam_angle(i), p.max_range_m);
+            let hit = cast_at(
+                world,
+                t + i as f64 * beam_dt,
+                origin,
+                sensor.theta + p.beam_angle(i),
+                p.max_range_m,
+            );
             // Draw both deviates for every beam, echo or not, so that the noise of a beam does
             // not depend on what the other beams saw.
             let dr = self.range_noise.gauss(p.range_sigma_m);
@@ -226,7 +291,7 @@ pub fn visible_reflectors_into(
             continue;
         }
         let angle = (c.y - from.y).atan2(c.x - from.x);
-        let hit = cast(world, from, angle, d + 1e-6);
+        let hit = cast_among(world.bodies(), from, angle, d + 1e-6);
         let own = ObjectId {
             kind: ObjectKind::Reflector,
             index,

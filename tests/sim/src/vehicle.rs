@@ -55,7 +55,10 @@
 //! (expensive) test is skipped. Collisions are therefore never missed, and the minimum
 //! clearance is exact whenever it is below the threshold. This assumes the world's objects
 //! stay where they are: after moving one, call [`Vehicle::teleport`] with the current pose
-//! to compute the clearance afresh.
+//! to compute the clearance afresh. Walkers (`[[walker]]`) move by themselves: the distance to
+//! them ([`walker_clearance`](agv_world::walker_clearance), at the end of the fine step's
+//! time) is computed after every fine step when the world has any, and counts in the
+//! collision and the minimum clearance like the still objects.
 
 use agv_model::{DiffDrive, Footprint, Pose2, Twist, Wheels, integrate_twist};
 use agv_world::geometry::Vec2;
@@ -289,6 +292,10 @@ pub struct Vehicle {
     step_s: f64,
     travelled: f64,
     in_collision: bool,
+    /// The footprint touches a still object (the last exact clearance was 0).
+    still_contact: bool,
+    /// The footprint touches a walker (after the last fine step).
+    walker_contact: bool,
     collided: bool,
     min_clearance: f64,
     /// A lower bound of the clearance now: the last exact value minus the largest motion of
@@ -313,7 +320,9 @@ impl Vehicle {
 
     /// The vehicle of `world` at rest at `pose`, time 0.
     pub fn at(world: &World, pose: Pose2) -> Self {
-        let c = clearance(world, pose);
+        let still = clearance(world, pose);
+        let walkers = agv_world::walker_clearance(world, pose, 0.0);
+        let c = still.min(walkers);
         let footprint = world.vehicle.footprint();
         let circumradius = footprint
             .corners(Pose2::default())
@@ -335,9 +344,11 @@ impl Vehicle {
             },
             travelled: 0.0,
             in_collision: c <= 0.0,
+            still_contact: still <= 0.0,
+            walker_contact: walkers <= 0.0,
             collided: c <= 0.0,
             min_clearance: c,
-            clearance_bound: c,
+            clearance_bound: still,
             circumradius,
         }
     }
@@ -388,13 +399,26 @@ impl Vehicle {
         if self.clearance_bound < Self::EXACT_CLEARANCE_M {
             self.update_clearance(world);
         }
+        if !world.walkers.is_empty() {
+            self.update_walker_clearance(world, now + h);
+        }
     }
 
-    /// The exact clearance at the current pose.
+    /// The exact clearance to the still objects at the current pose.
     fn update_clearance(&mut self, world: &World) {
         let c = clearance(world, self.pose);
         self.clearance_bound = c;
-        self.in_collision = c <= 0.0;
+        self.still_contact = c <= 0.0;
+        self.in_collision = self.still_contact || self.walker_contact;
+        self.collided |= self.in_collision;
+        self.min_clearance = self.min_clearance.min(c);
+    }
+
+    /// The clearance to the walkers at the current pose and time `t`.
+    fn update_walker_clearance(&mut self, world: &World, t: f64) {
+        let c = agv_world::walker_clearance(world, self.pose, t);
+        self.walker_contact = c <= 0.0;
+        self.in_collision = self.still_contact || self.walker_contact;
         self.collided |= self.in_collision;
         self.min_clearance = self.min_clearance.min(c);
     }
@@ -442,6 +466,9 @@ impl Vehicle {
     pub fn teleport(&mut self, world: &World, pose: Pose2) {
         self.pose = pose;
         self.update_clearance(world);
+        if !world.walkers.is_empty() {
+            self.update_walker_clearance(world, self.time);
+        }
     }
 
     /// One drive.

@@ -193,3 +193,85 @@ fn nav200_line_of_sight() {
         vec![0, 1]
     );
 }
+
+/// A person (radius 0.2) walking from (3, 5) to (3, -5) at 1 m/s from t = 1 s, crossing the
+/// line x = 5 wall's beam at y = 0 at t = 6 s.
+const PERSON: &str = "[[walker]]\nname = \"person\"\nradius = 0.2\npath = [[3.0, 5.0], [3.0, -5.0]]\nspeed = 1.0\nstart_time = 1.0\n";
+
+#[test]
+fn a_walker_is_hit_where_it_is_at_the_time() {
+    let w = world(&format!("{WALL_X5}{PERSON}"));
+    // At t = 6 s it stands on the ray along +x: its near side at x = 2.8.
+    let hit = agv_sim::cast_at(&w, 6.0, O, 0.0, 100.0).expect("a hit");
+    assert_eq!(hit.kind, ObjectKind::Walker);
+    assert_eq!(hit.id.to_string(), "walker[0]");
+    assert!((hit.range - 2.8).abs() < 1e-12, "{}", hit.range);
+    // Before it got there (t = 3 s: at y = 3) and after (t = 9 s: at y = -3) the wall.
+    for t in [0.0, 3.0, 9.0, 100.0] {
+        let hit = agv_sim::cast_at(&w, t, O, 0.0, 100.0).expect("a hit");
+        assert_eq!(hit.kind, ObjectKind::Wall, "t = {t}");
+    }
+    // 0.3 m off its centre line (y = 0.3) it is missed at t = 6 s, hit at t = 5.8 s.
+    let origin = Vec2::new(0.0, 0.3);
+    assert_eq!(
+        agv_sim::cast_at(&w, 6.0, origin, 0.0, 100.0).map(|h| h.kind),
+        Some(ObjectKind::Wall)
+    );
+    let hit = agv_sim::cast_at(&w, 5.8, origin, 0.0, 100.0).unwrap();
+    assert_eq!(hit.kind, ObjectKind::Walker);
+    // The NAV200's line of sight ignores walkers.
+    let w = world(&format!("[[reflector]]\nx = 6.0\ny = 0.0\n{PERSON}"));
+    assert_eq!(visible_reflectors(&w, O, 1.2, 28.0), vec![0]);
+}
+
+#[test]
+fn the_scan_sees_the_walker_step_in_front_of_the_vehicle() {
+    let w = world(&format!(
+        "{WALL_X5}{PERSON}[laser]\nrange_sigma_m = 0.0\nintensity_sigma = 0.0\n"
+    ));
+    let empty = world(&format!(
+        "{WALL_X5}[laser]\nrange_sigma_m = 0.0\nintensity_sigma = 0.0\n"
+    ));
+    let mut lidar = Lidar::new(&w);
+    let vehicle = Pose2::default();
+    // The sensor is at x = 0.35; beam 270 looks along +x. At t = 2 s the person is at (3, 4).
+    let early = lidar.scan_at(&w, 2.0, vehicle);
+    assert!(
+        (early.ranges[270] - 4.65).abs() < 1e-9,
+        "{}",
+        early.ranges[270]
+    );
+    let before = lidar.scan_at(&empty, 6.0, vehicle);
+    // Beam 270 is fired 270 * 0.5 / 360 / 25 s = 15 ms after the first: start the scan so
+    // that it fires at t = 6 s.
+    let dt = lidar.params().beam_time_increment_s();
+    let scan = lidar.scan_at(&w, 6.0 - 270.0 * dt, vehicle);
+    assert!(
+        (scan.ranges[270] - 2.45).abs() < 1e-9,
+        "{}",
+        scan.ranges[270]
+    );
+    // The beams that see the person read the obstacle's intensity (reflectivity 0.4).
+    assert!(
+        (85..=105).contains(&scan.intensities[270]),
+        "{}",
+        scan.intensities[270]
+    );
+    // Only the beams toward the person differ from the hall without it: a few around 270.
+    let changed: Vec<usize> = (0..541)
+        .filter(|&i| (scan.ranges[i] - before.ranges[i]).abs() > 1e-6)
+        .collect();
+    assert!(
+        !changed.is_empty() && changed.iter().all(|&i| (255..=285).contains(&i)),
+        "{changed:?}"
+    );
+    // agv_sim::Sim scans at the vehicle's own time.
+    let mut sim = agv_sim::Sim::new(w.clone());
+    sim.step(6.0 - 270.0 * dt).unwrap();
+    let scan = sim.scan();
+    assert!(
+        (scan.ranges[270] - 2.45).abs() < 1e-6,
+        "{}",
+        scan.ranges[270]
+    );
+}

@@ -295,3 +295,32 @@ fn clearance_and_collision() {
     ));
     assert!(matches!(v.step(&w, 1e9), Err(StepError::TooLong { .. })));
 }
+
+#[test]
+fn a_walker_that_walks_into_the_vehicle_is_a_collision() {
+    // The vehicle stands at the origin (1.0 x 0.6 m body about the axle); a person (radius
+    // 0.2) walks at 1 m/s from (0, 3) down through it, from t = 0.5 s: it touches the body
+    // (y = 0.3) when its centre is at y = 0.5, at t = 3.0 s.
+    let world = crate::world(
+        "[[walker]]\nradius = 0.2\npath = [[0.0, 3.0], [0.0, -3.0]]\nspeed = 1.0\nstart_time = 0.5\n",
+    );
+    let mut v = agv_sim::Vehicle::new(&world);
+    assert!(
+        (v.min_clearance() - 2.5).abs() < 1e-9,
+        "{}",
+        v.min_clearance()
+    );
+    v.step(&world, 2.9).unwrap();
+    assert!(!v.in_collision() && !v.collided());
+    assert!(
+        (v.min_clearance() - 0.1).abs() < 1e-6,
+        "{}",
+        v.min_clearance()
+    );
+    v.step(&world, 0.2).unwrap();
+    assert!(v.in_collision() && v.collided());
+    assert_eq!(v.min_clearance(), 0.0);
+    // It walks on and away: no longer touching, but it did.
+    v.step(&world, 3.0).unwrap();
+    assert!(!v.in_collision() && v.collided());
+}
