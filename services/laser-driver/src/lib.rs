@@ -5,10 +5,16 @@
 //! measurement, poll `STlms` until 7, `Run`, subscribe to `LMDscandata`) and then of the
 //! stream; it takes telegrams and time and says what to send. [`to_laser_scan`] turns an
 //! `LMDscandata` telegram into the [`LaserScan`] sample, in REP-103 (SICK's angle minus
-//! 90 deg, counter-clockwise, metres). The binary (`src/main.rs`) is the thin loop around
-//! them: TCP, reconnection with back-off, publishing.
+//! 90 deg, counter-clockwise, metres). [`Node`] (module [`node`]) holds the process's policy
+//! around them: connecting and reconnecting with back-off, deframing, what is published when,
+//! the counters and the log lines, fed the time and what happened on the link. The binary
+//! (`src/main.rs`) is the thin loop around it: the TCP socket and the publisher.
 
 #![deny(missing_docs)]
+
+pub mod node;
+
+pub use node::{Effect, Event, Failure, LinkError, Node, NodeConfig, SinkError, Stats, Summary};
 
 use core::f64::consts::PI;
 use core::fmt;

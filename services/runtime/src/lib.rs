@@ -29,6 +29,9 @@ use tracing_subscriber::registry::LookupSpan;
 
 pub use agv_config::{Config, EXIT_BAD_CONFIG};
 
+mod timing;
+pub use timing::{Periodic, sleep_unless};
+
 /// The environment variable that selects the log format of every process: `text` (the
 /// default when unset or empty) or `json`. The launcher passes its environment on, so
 /// `AGV_LOG_FORMAT=json agv run --profile sim` switches the whole set.
