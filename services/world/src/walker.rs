@@ -6,9 +6,12 @@
 //! path, not rotated. Its position is a pure function of time ([`Walker::position`]):
 //!
 //! - before its start time it stands at its first waypoint;
-//! - from then on it walks the polyline at `speed`, waypoint after waypoint;
+//! - from then on it walks the polyline at `speed`, waypoint after waypoint, standing at a
+//!   waypoint for that waypoint's wait (a third element of the waypoint, s; 0 by default)
+//!   before walking on;
 //! - at the end it stands at its last waypoint for ever, or, with `loop = true`, walks on
-//!   back to the first waypoint and around again.
+//!   back to the first waypoint and around again (the first waypoint's wait is at the start
+//!   of every lap).
 //!
 //! The simulator ray-casts walkers like any other object (at the time of each beam) and
 //! publishes their positions with the ground truth; the report counts them in the
@@ -36,6 +39,9 @@ pub struct Walker {
     pub footprint: Shape,
     /// The waypoints, world frame, m (at least 2).
     pub path: Vec<Vec2>,
+    /// How long the walker stands at each waypoint before walking on, s (one per waypoint;
+    /// a missing entry is 0; the last waypoint's is not used without `looped`).
+    pub waits: Vec<f64>,
     /// Walking speed along the path, m/s (> 0).
     pub speed: f64,
     /// When the walker starts walking, s of simulated time (the simulator's clock, 0 at its
@@ -58,16 +64,42 @@ impl Walker {
         }
     }
 
-    /// When the walker reaches its last waypoint, s; infinite when it loops.
+    /// The wait at waypoint `i`, s (0 when not given or not a usable number).
+    fn wait(&self, i: usize) -> f64 {
+        self.waits
+            .get(i)
+            .copied()
+            .filter(|w| w.is_finite() && *w > 0.0)
+            .unwrap_or(0.0)
+    }
+
+    /// Segments walked per lap: to the last waypoint, and back to the first when looping.
+    fn segments(&self) -> usize {
+        match self.path.len() {
+            0 => 0,
+            n if self.looped => n,
+            n => n - 1,
+        }
+    }
+
+    /// Duration of one lap, s: walking the lap at `speed` plus the waits on the way (the
+    /// last waypoint's only when looping).
+    pub fn lap_duration(&self) -> f64 {
+        let waits: f64 = (0..self.segments()).map(|i| self.wait(i)).sum();
+        self.lap_length() / self.speed + waits
+    }
+
+    /// When the walker arrives at its last waypoint for good, s; infinite when it loops.
     pub fn end_time(&self) -> f64 {
         if self.looped {
             f64::INFINITY
         } else {
-            self.start_time + self.lap_length() / self.speed
+            self.start_time + self.lap_duration()
         }
     }
 
-    /// True while the walker is walking at time `t` (after its start, before its end).
+    /// True while the walker is on its way at time `t` (from its start time until it has
+    /// arrived at its last waypoint for good, its waits included).
     pub fn walking(&self, t: f64) -> bool {
         t >= self.start_time && t < self.end_time()
     }
@@ -78,27 +110,34 @@ impl Walker {
         let Some(&first) = self.path.first() else {
             return Vec2::new(0.0, 0.0);
         };
-        let lap = self.lap_length();
-        let walked = (t - self.start_time) * self.speed;
-        if !(walked.is_finite() && walked > 0.0 && lap > 0.0) {
+        let lap = self.lap_duration();
+        let mut tau = t - self.start_time;
+        if !(tau.is_finite() && tau > 0.0 && lap.is_finite() && lap > 0.0 && self.speed > 0.0) {
             return first;
         }
-        let mut s = if self.looped {
-            walked % lap
-        } else if walked >= lap {
-            return self.path[self.path.len() - 1];
-        } else {
-            walked
-        };
         let n = self.path.len();
-        let segments = if self.looped { n } else { n - 1 };
-        for i in 0..segments {
+        if self.looped {
+            tau %= lap;
+        } else if tau >= lap {
+            return self.path[n - 1];
+        }
+        for i in 0..self.segments() {
+            let wait = self.wait(i);
+            if tau <= wait {
+                return self.path[i];
+            }
+            tau -= wait;
             let (a, b) = (self.path[i], self.path[(i + 1) % n]);
             let d = a.dist(b);
-            if s <= d {
-                return if d > 0.0 { a + (b - a) * (s / d) } else { a };
+            let walk = d / self.speed;
+            if tau <= walk {
+                return if d > 0.0 {
+                    a + (b - a) * (tau / walk)
+                } else {
+                    a
+                };
             }
-            s -= d;
+            tau -= walk;
         }
         // Rounding at the very end of a lap.
         if self.looped { first } else { self.path[n - 1] }
@@ -110,7 +149,7 @@ impl Walker {
             return Vec2::new(0.0, 0.0);
         }
         // The direction of the segment it is on, from two nearby positions.
-        let h = 1e-3;
+        let h = 1e-4;
         let (a, b) = (self.position(t), self.position(t + h));
         let d = a.dist(b);
         if d > 0.0 {
@@ -172,6 +211,7 @@ mod test {
                 radius: 0.2,
             }),
             path: path.iter().map(|&p| Vec2::from(p)).collect(),
+            waits: Vec::new(),
             speed: 1.0,
             start_time: 2.0,
             looped,
@@ -209,6 +249,30 @@ mod test {
         assert!(near(w.position(2.0 + 7.0), (0.0, 1.0)));
         assert!(near(w.position(2.0 + 8.0 + 3.0), (2.0, 1.0)));
         assert!(near(w.position(2.0 + 800.0 + 0.5), (0.5, 0.0)));
+    }
+
+    #[test]
+    fn a_walker_stands_for_its_wait_at_a_waypoint() {
+        // From (0, 2) to (0, 0) in 2 s, 1.5 s there, on to (0, -2) in 2 s.
+        let mut w = walker(&[(0.0, 2.0), (0.0, 0.0), (0.0, -2.0)], false);
+        w.waits = vec![0.0, 1.5];
+        assert_eq!(w.lap_duration(), 5.5);
+        assert_eq!(w.end_time(), 7.5);
+        assert!(near(w.position(3.0), (0.0, 1.0)));
+        assert!(near(w.position(4.0), (0.0, 0.0)));
+        assert!(near(w.position(5.5), (0.0, 0.0)));
+        assert_eq!(w.velocity(5.0), Vec2::new(0.0, 0.0));
+        assert!(w.walking(5.0));
+        assert!(near(w.position(6.5), (0.0, -1.0)));
+        assert!(w.velocity(6.5).dist(Vec2::new(0.0, -1.0)) < 1e-6);
+        assert!(near(w.position(8.0), (0.0, -2.0)));
+        // Looping: the first waypoint's wait starts every lap.
+        let mut l = walker(&[(0.0, 0.0), (1.0, 0.0)], true);
+        l.waits = vec![0.5];
+        assert_eq!(l.lap_duration(), 2.5);
+        assert!(near(l.position(2.0 + 2.5 + 0.25), (0.0, 0.0)));
+        assert!(near(l.position(2.0 + 2.5 + 1.0), (0.5, 0.0)));
+        assert!(near(l.position(2.0 + 2.5 + 2.0), (0.5, 0.0)));
     }
 
     #[test]

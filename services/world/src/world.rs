@@ -92,7 +92,7 @@
 //! |---|---|---|---|
 //! | `radius` | float | - | a circular footprint of this radius about the walker's position, m, (0, 5] (a person: about 0.2-0.25, i.e. 0.4-0.5 m across) |
 //! | `points` | `[[x, y], ...]` | - | or a polygon footprint around the walker's position, in its own frame (translated along the path, never rotated), within 5 m of it |
-//! | `path` | `[[x, y], ...]` | required | 2 to 1024 waypoints, world frame, not all the same point |
+//! | `path` | `[[x, y], ...]` | required | 2 to 1024 waypoints, world frame, not all the same point; a waypoint `[x, y, wait]` has the walker stand there for `wait` s (>= 0) before walking on |
 //! | `speed` | float | required | walking speed along the path, m/s, (0, 10] |
 //! | `start_time` | float | 0 | when it starts walking, s of simulated time (the simulator's clock, 0 at its start), [0, 1e6] |
 //! | `loop` | bool | false | after the last waypoint, walk back to the first and around again |
@@ -872,7 +872,7 @@ mod file {
     struct RawWalker {
         radius: Option<f64>,
         points: Option<Vec<[f64; 2]>>,
-        path: Vec<[f64; 2]>,
+        path: Vec<Vec<f64>>,
         speed: f64,
         #[serde(default)]
         start_time: f64,
@@ -1193,10 +1193,34 @@ mod file {
                 })?)
             }
         };
+        let mut path = Vec::with_capacity(w.path.len());
+        let mut waits = Vec::with_capacity(w.path.len());
+        for (j, p) in w.path.iter().enumerate() {
+            match p.as_slice() {
+                [x, y] => {
+                    path.push(Vec2::new(*x, *y));
+                    waits.push(0.0);
+                }
+                [x, y, wait] => {
+                    path.push(Vec2::new(*x, *y));
+                    waits.push(*wait);
+                }
+                _ => {
+                    return Err((
+                        at.key("path").idx(j),
+                        format!(
+                            "a waypoint is [x, y] or [x, y, wait_s] (got {} numbers)",
+                            p.len()
+                        ),
+                    ));
+                }
+            }
+        }
         Ok(Walker {
             name: w.name.clone(),
             footprint,
-            path: w.path.iter().map(|&p| v2(p)).collect(),
+            path,
+            waits,
             speed: w.speed,
             start_time: w.start_time,
             looped: w.looped,
@@ -1241,6 +1265,22 @@ mod file {
             at.key("path"),
             || "waypoints must lie within 1e6 m of the origin".to_string(),
         )?;
+        if let Some(j) = w
+            .waits
+            .iter()
+            .position(|s| !(s.is_finite() && (0.0..=1e6).contains(s)))
+        {
+            return Err((
+                at.key("path").idx(j),
+                format!(
+                    "the wait (third number) must be within [0, 1e6] s (got {})",
+                    w.waits[j]
+                ),
+            ));
+        }
+        check(w.waits.len() <= n, at.key("path"), || {
+            format!("{} waits for {n} waypoints", w.waits.len())
+        })?;
         check(w.lap_length() > 0.0, at.key("path"), || {
             "the waypoints are all the same point: the walker would not move".to_string()
         })?;
@@ -1718,7 +1758,7 @@ mod test {
     #[test]
     fn walkers_are_read_with_their_defaults() {
         let w = parse(&format!(
-            "{MINIMAL}{PERSON}start_time = 4.5\n[[walker]]\npoints = [[-0.3, -0.2], [0.3, -0.2], [0.3, 0.2], [-0.3, 0.2]]\npath = [[2.0, 2.0], [3.0, 2.0], [3.0, 3.0]]\nspeed = 0.5\nloop = true\n"
+            "{MINIMAL}{PERSON}start_time = 4.5\n[[walker]]\npoints = [[-0.3, -0.2], [0.3, -0.2], [0.3, 0.2], [-0.3, 0.2]]\npath = [[2.0, 2.0], [3.0, 2.0, 1.5], [3.0, 3.0]]\nspeed = 0.5\nloop = true\n"
         ))
         .unwrap();
         assert_eq!(w.walkers.len(), 2);
@@ -1731,6 +1771,7 @@ mod test {
         assert!(p.position(7.0).dist(Vec2::new(5.0, 0.0)) < 1e-9);
         let t = &w.walkers[1];
         assert!(t.looped && t.start_time == 0.0);
+        assert_eq!(t.waits, vec![0.0, 1.5, 0.0]);
         assert!(matches!(t.footprint, Shape::Polygon(_)));
         let id = ObjectId {
             kind: ObjectKind::Walker,
@@ -1796,6 +1837,16 @@ mod test {
                 "[[walker]]\nradius = 0.2\npath = [[0.0, 3.0], [1.0, 3.0]]\nspeed = 1.0\nloop = \"yes\"\n",
                 "walker[0].loop",
                 12,
+            ),
+            (
+                "[[walker]]\nradius = 0.2\npath = [[0.0, 3.0], [1.0, 3.0, 2.0, 4.0]]\nspeed = 1.0\n",
+                "walker[0].path[1]",
+                10,
+            ),
+            (
+                "[[walker]]\nradius = 0.2\npath = [[0.0, 3.0, -1.0], [1.0, 3.0]]\nspeed = 1.0\n",
+                "walker[0].path[0]",
+                10,
             ),
             // Standing on the vehicle at the start (0, 0) at time 0.
             (
