@@ -19,6 +19,7 @@
 #![deny(missing_docs)]
 
 pub mod diag;
+pub mod fleet;
 pub mod safety;
 
 use std::fmt;
@@ -61,6 +62,9 @@ pub struct Config {
     /// The devices and how to reach them.
     #[serde(default)]
     pub devices: Devices,
+    /// The VDA 5050 fleet adapter; absent: none runs.
+    #[serde(default)]
+    pub fleet: Option<fleet::Fleet>,
     /// The protective field on the raw scan, applied by can-driver.
     #[serde(default)]
     pub safety: safety::Safety,
@@ -77,6 +81,7 @@ impl Default for Config {
             planner: Planner::default(),
             start: Pose::default(),
             devices: Devices::default(),
+            fleet: None,
             safety: safety::Safety::default(),
         }
     }
@@ -781,6 +786,9 @@ fn validate(c: &Config) -> Result<(), Invalid> {
             c.schema_version
         )
     })?;
+    if let Some(f) = &c.fleet {
+        fleet::validate(f)?;
+    }
     safety::validate(&c.safety, &c.vehicle)?;
     let v = &c.vehicle;
     within(v.wheel_radius_m, 0.01, 1.0, "vehicle.wheel_radius_m")?;
