@@ -36,6 +36,10 @@ pub struct DemoArgs {
     /// `user:sim`); e.g. `vcan0` for the kernel's SocketCAN (`ip link add dev vcan0 type vcan`).
     #[arg(long, value_name = "IFACE")]
     can: Option<String>,
+    /// A fault to inject, KIND:ARG@T with T in s after the goal: `kill:PROCESS@T` sends
+    /// SIGKILL to a process of the profile. Repeatable.
+    #[arg(long, value_name = "KIND:ARG@T")]
+    fault: Vec<agv_demo::Fault>,
 }
 
 /// Runs `agv demo`.
@@ -53,6 +57,7 @@ pub fn run(args: &DemoArgs) -> ExitCode {
         timeout_s: args.timeout,
         progress: !args.quiet,
         can: args.can.clone(),
+        faults: args.fault.clone(),
     };
     let run = match agv_demo::run(&opts) {
         Ok(r) => r,
@@ -73,6 +78,20 @@ pub fn run(args: &DemoArgs) -> ExitCode {
                     "can_interface".into(),
                     run.config.devices.can.interface.clone().into(),
                 );
+                let faults: Vec<serde_json::Value> = run
+                    .faults
+                    .iter()
+                    .map(|f| {
+                        serde_json::json!({
+                            "fault": f.fault.to_string(),
+                            "at_s": f.fault.at_s,
+                            "done_ns": f.done_ns,
+                            "done": f.done,
+                            "what": f.what,
+                        })
+                    })
+                    .collect();
+                m.insert("faults".into(), faults.into());
             }
             v
         })
@@ -95,6 +114,9 @@ pub fn run(args: &DemoArgs) -> ExitCode {
         eprintln!("agv demo: cannot write {}: {e}", mcap_path.display());
     }
     println!("{}", report.summary_text());
+    for f in &run.faults {
+        println!("fault {}: {}", f.fault, f.what);
+    }
     println!(
         "agv demo: {} ({}, drives on {}); written to {}: report.json, map.svg, tracking.svg, positioning.svg, recording.mcap, processes.log",
         if run.goal_reached {

@@ -13,6 +13,7 @@ mod bench;
 mod config;
 mod decode;
 mod demo;
+mod faults;
 mod output;
 mod plan;
 mod replay;
@@ -35,6 +36,10 @@ enum Command {
     /// (encoder, SLAM, NAV200) and tracking errors against the ground truth, latency, plots,
     /// a recording that opens in Foxglove.
     Demo(demo::DemoArgs),
+    /// The fault campaign: `agv demo` with each process killed, under CPU load; kill and
+    /// restart cycles with what they leave in shared memory.
+    #[command(subcommand)]
+    Faults(faults::FaultsCommand),
     /// Latency benchmarks (they report figures, they assert nothing).
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -61,6 +66,7 @@ fn main() -> ExitCode {
     match &cli.command {
         Command::Config(command) => config::run(command),
         Command::Demo(args) => demo::run(args),
+        Command::Faults(command) => faults::run(command),
         Command::Bench(command) => bench::run(command),
         Command::Decode(command) => decode::run(command),
         Command::Replay(command) => replay::run(command),

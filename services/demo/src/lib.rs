@@ -4,8 +4,8 @@
 //!    vehicle configuration for the simulator, pointing at it.
 //! 2. Starts the `sim` profile (agv-sim and the six processes of the vehicle) in a private
 //!    IPC domain, each process ready before the next starts.
-//! 3. Records every topic, the ground truth included (the recorder is the evaluation: it is
-//!    the only reader of the ground truth).
+//! 3. Records every topic, the ground truth and the walkers' truth included (the recorder is
+//!    the evaluation: it is the only reader of the truth), and the protective field's state.
 //! 4. Sends the world's goal, prints a progress line every second, and waits until the
 //!    controller reports the goal reached (or the timeout, or a process failing).
 //! 5. Stops everything in reverse order, and leaves nothing in shared memory.
@@ -14,6 +14,8 @@
 //! [`Run`] (see `agv_report`).
 
 #![deny(missing_docs)]
+
+pub mod fault;
 
 use std::collections::BTreeMap;
 use std::fmt;
@@ -27,6 +29,7 @@ use agv_ipc_types::*;
 use agv_launcher::{Launcher, LogLine, Profile};
 use agv_report::Recording;
 use agv_world::World;
+pub use fault::{AppliedFault, Fault, FaultKind};
 
 /// What to run.
 #[derive(Debug, Clone)]
@@ -48,6 +51,8 @@ pub struct Options {
     /// The CAN interface of the drives (default: the configuration's, the user-space bus
     /// `user:sim`); `vcan0` runs the drives through the kernel's SocketCAN.
     pub can: Option<String>,
+    /// Faults to inject, each at its time after the goal (`agv demo --fault`).
+    pub faults: Vec<Fault>,
 }
 
 /// A run that was carried out.
@@ -67,6 +72,8 @@ pub struct Run {
     pub wall_s: f64,
     /// The processes' output.
     pub log_path: PathBuf,
+    /// The faults injected, in the order they were done.
+    pub faults: Vec<AppliedFault>,
 }
 
 /// A demo that could not run.
@@ -99,7 +106,10 @@ struct Recorder {
     status: Subscriber<DriveStatus>,
     grid: Subscriber<OccupancyGrid>,
     receipt: Subscriber<CommandReceipt>,
+    field: Subscriber<SafetyField>,
+    walkers: Subscriber<WalkerTruth>,
     last_truth: Option<GroundTruth>,
+    last_field: Option<SafetyField>,
     last_cmd: Option<WheelCommand>,
     last_path: Option<(u32, u32, u8)>,
     poses: u64,
@@ -127,7 +137,10 @@ impl Recorder {
             status: bus.subscriber().map_err(err)?,
             grid: bus.subscriber().map_err(err)?,
             receipt: bus.subscriber().map_err(err)?,
+            field: bus.subscriber().map_err(err)?,
+            walkers: bus.subscriber().map_err(err)?,
             last_truth: None,
+            last_field: None,
             last_cmd: None,
             last_path: None,
             poses: 0,
@@ -163,6 +176,11 @@ impl Recorder {
         drain(&self.receipt, |s| {
             rec.push_command_receipt(s.header.origin_ns, s.received_ns)
         });
+        drain(&self.field, |s| {
+            rec.push_safety_field(now(), s);
+            self.last_field = Some(*s);
+        });
+        drain(&self.walkers, |s| rec.push_walker_truth(now(), s));
         for (name, lost) in [
             (GroundTruth::SERVICE, self.truth.lost()),
             (WheelOdometry::SERVICE, self.odom.lost()),
@@ -170,6 +188,8 @@ impl Recorder {
             (LaserScan::SERVICE, self.scan.lost()),
             (WheelCommand::SERVICE, self.cmd.lost()),
             (CommandReceipt::SERVICE, self.receipt.lost()),
+            (SafetyField::SERVICE, self.field.lost()),
+            (WalkerTruth::SERVICE, self.walkers.lost()),
         ] {
             if lost > 0 {
                 self.lost.insert(name, lost);
@@ -209,6 +229,10 @@ fn prepare(opts: &Options, world: &World) -> Result<(agv_config::Config, PathBuf
 
 /// Runs the experiment; see the module documentation.
 pub fn run(opts: &Options) -> Result<Run, DemoError> {
+    // The faults in time order: the run does them one after the other.
+    let mut sorted = opts.clone();
+    sorted.faults.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
+    let opts = &sorted;
     let mut world = World::load(&opts.world).map_err(err)?;
     if let Some(seed) = opts.seed {
         world.seed = seed;
@@ -247,14 +271,24 @@ pub fn run(opts: &Options) -> Result<Run, DemoError> {
     }
     let mut launcher = Launcher::start(&profile, vars, env, sink, &shutdown_requested)
         .map_err(|e| DemoError(format!("{e} (see {})", log_path.display())))?;
+    let mut faults = Vec::new();
+    let goal = Goal {
+        x: world.goal.x,
+        y: world.goal.y,
+        theta: world.goal.theta,
+        position_tolerance_m: config.controller.goal_position_tolerance_m,
+        heading_tolerance_rad: config.controller.goal_heading_tolerance_rad,
+        goal_id: 1,
+        ..Goal::default()
+    };
     let result = drive(
         opts,
-        &world,
-        &config,
+        goal,
         &mut launcher,
         &mut recorder,
         &goal_pub,
         &mut rec,
+        &mut faults,
     );
     if opts.progress {
         eprintln!("agv demo: stopping the process set");
@@ -276,17 +310,45 @@ pub fn run(opts: &Options) -> Result<Run, DemoError> {
         ended,
         wall_s,
         log_path,
+        faults,
     })
+}
+
+/// Does `fault` to the running set now.
+fn inject(fault: &Fault, launcher: &Launcher) -> AppliedFault {
+    let done_ns = monotonic_ns();
+    let (done, what) = match &fault.kind {
+        FaultKind::Kill { process } => match launcher.pid(process) {
+            Some(pid) => match std::process::Command::new("kill")
+                .args(["-KILL", &pid.to_string()])
+                .status()
+            {
+                Ok(s) if s.success() => (true, format!("sent SIGKILL to {process} (pid {pid})")),
+                Ok(s) => (false, format!("kill -KILL {pid} ({process}) failed: {s}")),
+                Err(e) => (false, format!("cannot run kill for {process}: {e}")),
+            },
+            None => (
+                false,
+                format!("{process} is not running (not in the profile, or restarting): not killed"),
+            ),
+        },
+    };
+    AppliedFault {
+        fault: fault.clone(),
+        done_ns,
+        what,
+        done,
+    }
 }
 
 fn drive(
     opts: &Options,
-    world: &World,
-    config: &agv_config::Config,
+    goal: Goal,
     launcher: &mut Launcher,
     recorder: &mut Recorder,
     goal_pub: &agv_ipc_types::ipc::Publisher<Goal>,
     rec: &mut Recording,
+    applied: &mut Vec<AppliedFault>,
 ) -> Result<(bool, String, f64), DemoError> {
     // Ready: poses flow (the estimator runs on the drives' odometry).
     let deadline = Instant::now() + Duration::from_secs(60);
@@ -307,15 +369,6 @@ fn drive(
         }
         std::thread::sleep(Duration::from_millis(5));
     }
-    let goal = Goal {
-        x: world.goal.x,
-        y: world.goal.y,
-        theta: world.goal.theta,
-        position_tolerance_m: config.controller.goal_position_tolerance_m,
-        heading_tolerance_rad: config.controller.goal_heading_tolerance_rad,
-        goal_id: 1,
-        ..Goal::default()
-    };
     let start = Instant::now();
     let mut last_goal = Instant::now() - Duration::from_secs(10);
     let mut last_progress = Instant::now();
@@ -336,14 +389,31 @@ fn drive(
             reached_at = Some(Instant::now());
         }
         let elapsed = start.elapsed().as_secs_f64();
+        for f in &opts.faults[applied.len().min(opts.faults.len())..] {
+            if elapsed < f.at_s {
+                break;
+            }
+            let a = inject(f, launcher);
+            if opts.progress {
+                eprintln!("agv demo: t = {elapsed:5.1} s  fault {f}: {}", a.what);
+            }
+            applied.push(a);
+        }
         if opts.progress && last_progress.elapsed() >= Duration::from_secs(1) {
             last_progress = Instant::now();
             let dist = recorder
                 .last_truth
                 .map(|t| ((t.x - goal.x).powi(2) + (t.y - goal.y).powi(2)).sqrt());
             let plan = recorder.last_path.map_or(0, |p| p.0);
+            let field = recorder
+                .last_field
+                .map_or(String::new(), |f| match f.state() {
+                    Some(FieldState::Clear) => String::new(),
+                    Some(s) => format!("  field {s:?}"),
+                    None => format!("  field code {}", f.state),
+                });
             eprintln!(
-                "agv demo: t = {elapsed:5.1} s  distance to goal {}  state {}  plan {plan}",
+                "agv demo: t = {elapsed:5.1} s  distance to goal {}  state {}  plan {plan}{field}",
                 dist.map_or("?".into(), |d| format!("{d:5.2} m")),
                 tracking.map_or("waiting".into(), |t| format!("{t:?}")),
             );

@@ -1,0 +1,458 @@
+//! `agv faults`: the fault campaign the project runs on itself.
+//!
+//! - `agv faults table`: `agv demo` once per fault (SIGKILL of each process of the vehicle at
+//!   each given time after the goal) and a few runs under a CPU hog on every core; per run
+//!   the goal, its error, the closest approach, the time from the fault to the vehicle at
+//!   rest and to motion again, and the estimator's status timeline. A Markdown table
+//!   (RELIABILITY.md carries one) and a JSON file.
+//! - `agv faults kill-cycles`: SIGKILL and restart of one process under the launcher, N
+//!   times, with the shared-memory file count before, during and after.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use clap::{Args, Subcommand};
+
+use crate::output::{EXIT_BAD_INPUT, EXIT_FAILURE};
+
+/// The vehicle's processes (the sim profile's, without the simulator).
+const VEHICLE: [&str; 6] = [
+    "can-driver",
+    "laser-driver",
+    "nav200-reader",
+    "estimator",
+    "planner",
+    "controller",
+];
+
+/// `agv faults`.
+#[derive(Debug, Subcommand)]
+pub enum FaultsCommand {
+    /// The fault table: `agv demo` with each fault, and under CPU load.
+    Table(TableArgs),
+    /// SIGKILL and restart of one process, N times: what stays in /dev/shm.
+    KillCycles(KillCyclesArgs),
+}
+
+/// `agv faults table`.
+#[derive(Debug, Args)]
+pub struct TableArgs {
+    /// Output directory (one sub-directory per run, faults.md, faults.json).
+    #[arg(long, default_value = "faults-out")]
+    out: PathBuf,
+    /// Times of the SIGKILL after the goal, s (repeatable).
+    #[arg(long = "at", default_values_t = [8.0, 15.0])]
+    at: Vec<f64>,
+    /// Processes to kill (repeatable; default: the six of the vehicle).
+    #[arg(long = "process")]
+    processes: Vec<String>,
+    /// Runs with a CPU hog on every core (no other fault).
+    #[arg(long, default_value_t = 3)]
+    load_runs: u32,
+    /// The world.
+    #[arg(long, default_value = "services/world/worlds/paper-hall.toml")]
+    world: PathBuf,
+    /// The launch profile.
+    #[arg(long, default_value = "deploy/profiles/sim.toml")]
+    profile: PathBuf,
+    /// The simulator's vehicle configuration.
+    #[arg(long, default_value = "deploy/config/sim.toml")]
+    config: PathBuf,
+    /// Give up a run after this long without reaching the goal, s.
+    #[arg(long, default_value_t = 120.0)]
+    timeout: f64,
+    /// A run passes when it reaches the goal within this, m.
+    #[arg(long, default_value_t = 0.05)]
+    goal_bound: f64,
+}
+
+/// `agv faults kill-cycles`.
+#[derive(Debug, Args)]
+pub struct KillCyclesArgs {
+    /// The process to kill.
+    #[arg(long, default_value = "estimator")]
+    process: String,
+    /// How many times.
+    #[arg(long, default_value_t = 100)]
+    cycles: u32,
+    /// The launch profile.
+    #[arg(long, default_value = "deploy/profiles/sim.toml")]
+    profile: PathBuf,
+    /// The world.
+    #[arg(long, default_value = "services/world/worlds/paper-hall.toml")]
+    world: PathBuf,
+}
+
+/// Runs `agv faults`.
+pub fn run(command: &FaultsCommand) -> ExitCode {
+    match command {
+        FaultsCommand::Table(a) => table(a),
+        FaultsCommand::KillCycles(a) => kill_cycles(a),
+    }
+}
+
+/// One run of the table.
+#[derive(Debug, serde::Serialize)]
+struct Row {
+    fault: String,
+    goal_reached: bool,
+    goal_error_m: Option<f64>,
+    min_clearance_m: Option<f64>,
+    collision: bool,
+    moving_at_fault: Option<bool>,
+    stopped_after_s: Option<f64>,
+    zero_command_after_s: Option<f64>,
+    moving_again_after_s: Option<f64>,
+    ended: String,
+    estimator: Vec<(f64, String)>,
+    passed: bool,
+    verdict: String,
+}
+
+fn table(a: &TableArgs) -> ExitCode {
+    if a.at.iter().any(|t| !(t.is_finite() && *t >= 0.0)) {
+        eprintln!("agv faults table: --at must be >= 0 s");
+        return ExitCode::from(EXIT_BAD_INPUT);
+    }
+    let processes: Vec<String> = if a.processes.is_empty() {
+        VEHICLE.iter().map(|s| s.to_string()).collect()
+    } else {
+        a.processes.clone()
+    };
+    let mut plan: Vec<(String, Vec<agv_demo::Fault>, bool)> = Vec::new();
+    for p in &processes {
+        for &t in &a.at {
+            let f = agv_demo::Fault {
+                kind: agv_demo::FaultKind::Kill { process: p.clone() },
+                at_s: t,
+            };
+            plan.push((f.to_string(), vec![f], false));
+        }
+    }
+    for i in 1..=a.load_runs {
+        plan.push((format!("load#{i}"), Vec::new(), true));
+    }
+    if let Err(e) = std::fs::create_dir_all(&a.out) {
+        eprintln!("agv faults table: cannot create {}: {e}", a.out.display());
+        return ExitCode::from(EXIT_FAILURE);
+    }
+    let mut rows = Vec::new();
+    for (i, (name, faults, load)) in plan.iter().enumerate() {
+        let dir = a.out.join(name.replace([':', '@', '#'], "-"));
+        eprintln!(
+            "agv faults table: run {}/{}: {name} (output in {})",
+            i + 1,
+            plan.len(),
+            dir.display()
+        );
+        let row = match one_run(a, &dir, faults, *load) {
+            Ok(mut r) => {
+                r.fault = name.clone();
+                r
+            }
+            Err(e) => {
+                eprintln!("agv faults table: {name}: {e}");
+                return ExitCode::from(EXIT_FAILURE);
+            }
+        };
+        eprintln!("agv faults table: {name}: {}", row.verdict);
+        rows.push(row);
+    }
+    let md = markdown(&rows, a);
+    print!("{md}");
+    let written = std::fs::write(a.out.join("faults.md"), &md)
+        .map_err(|e| e.to_string())
+        .and_then(|()| serde_json::to_string_pretty(&rows).map_err(|e| e.to_string()))
+        .and_then(|j| std::fs::write(a.out.join("faults.json"), j).map_err(|e| e.to_string()));
+    if let Err(e) = written {
+        eprintln!("agv faults table: cannot write {}: {e}", a.out.display());
+        return ExitCode::from(EXIT_FAILURE);
+    }
+    if rows.iter().all(|r| r.passed) {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(EXIT_FAILURE)
+    }
+}
+
+fn one_run(
+    a: &TableArgs,
+    dir: &Path,
+    faults: &[agv_demo::Fault],
+    load: bool,
+) -> Result<Row, String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    let opts = agv_demo::Options {
+        out: dir.to_path_buf(),
+        world: a.world.clone(),
+        profile: a.profile.clone(),
+        config: a.config.clone(),
+        seed: None,
+        timeout_s: a.timeout,
+        progress: false,
+        can: None,
+        faults: faults.to_vec(),
+    };
+    let hog = load.then(agv_bench::loop_bench::Load::start);
+    let run = agv_demo::run(&opts).map_err(|e| e.to_string());
+    drop(hog);
+    let run = run?;
+    let params = agv_report::ReportParams::from_config(&run.config);
+    let report = agv_report::Report::compute(&run.recording, &run.world, &params);
+    let json = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
+    std::fs::write(dir.join("report.json"), json + "\n")
+        .map_err(|e| format!("cannot write {}: {e}", dir.display()))?;
+    let goal_ns = run.recording.goal().first().map_or(0, |g| g.recv_ns);
+    let outcome = run
+        .faults
+        .first()
+        .map(|f| agv_demo::fault::analyse(&run.recording, goal_ns, f.done_ns));
+    // Without a fault: the timeline from the goal on, for the load runs.
+    let timeline = match &outcome {
+        Some(o) => o.estimator_timeline.clone(),
+        None => agv_demo::fault::analyse(&run.recording, goal_ns, u64::MAX).estimator_timeline,
+    };
+    let not_done: Vec<&str> = run
+        .faults
+        .iter()
+        .filter(|f| !f.done)
+        .map(|f| f.what.as_str())
+        .collect();
+    let tolerance = run.config.controller.goal_position_tolerance_m;
+    let within = report.goal_error_m.is_some_and(|e| e <= a.goal_bound);
+    let (passed, verdict) = if !not_done.is_empty() {
+        (false, format!("fault not done: {}", not_done.join("; ")))
+    } else if report.collision {
+        (false, "COLLISION".to_string())
+    } else if run.goal_reached && !report.goal_error_m.is_some_and(|e| e <= tolerance) {
+        (
+            false,
+            format!(
+                "goal declared reached {} off (tolerance {:.0} mm)",
+                report
+                    .goal_error_m
+                    .map_or("?".into(), |e| format!("{:.0} mm", e * 1e3)),
+                tolerance * 1e3
+            ),
+        )
+    } else if run.goal_reached && within {
+        (true, "goal reached".to_string())
+    } else if load && !run.goal_reached {
+        // Under load the stack may stop and say why instead of reaching the goal.
+        (true, format!("stopped: {}", run.ended))
+    } else {
+        (
+            false,
+            format!(
+                "goal not reached within {:.0} mm: {}",
+                a.goal_bound * 1e3,
+                run.ended
+            ),
+        )
+    };
+    Ok(Row {
+        fault: String::new(),
+        goal_reached: run.goal_reached,
+        goal_error_m: report.goal_error_m,
+        min_clearance_m: report.min_clearance_m,
+        collision: report.collision,
+        moving_at_fault: outcome.as_ref().map(|o| o.moving_at_fault),
+        stopped_after_s: outcome.as_ref().and_then(|o| o.stopped_after_s),
+        zero_command_after_s: outcome.as_ref().and_then(|o| o.zero_command_after_s),
+        moving_again_after_s: outcome.as_ref().and_then(|o| o.moving_again_after_s),
+        ended: run.ended,
+        estimator: timeline,
+        passed,
+        verdict,
+    })
+}
+
+fn opt(v: Option<f64>, scale: f64, digits: usize) -> String {
+    v.map_or("-".into(), |v| format!("{:.*}", digits, v * scale))
+}
+
+fn markdown(rows: &[Row], a: &TableArgs) -> String {
+    let mut out = String::from(
+        "| fault | goal | error mm | closest m | at rest after s | zero command after s | moving again after s | estimator (s after goal: status) | verdict |\n\
+         |---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        let timeline: Vec<String> = r
+            .estimator
+            .iter()
+            .map(|(t, s)| format!("{t:.1}: {s}"))
+            .collect();
+        out.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            r.fault,
+            if r.goal_reached {
+                "reached"
+            } else {
+                "NOT reached"
+            },
+            opt(r.goal_error_m, 1e3, 0),
+            opt(r.min_clearance_m, 1.0, 2),
+            if r.moving_at_fault == Some(false) {
+                "(standing)".to_string()
+            } else {
+                opt(r.stopped_after_s, 1.0, 2)
+            },
+            opt(r.zero_command_after_s, 1.0, 2),
+            opt(r.moving_again_after_s, 1.0, 2),
+            timeline.join("; "),
+            if r.passed {
+                r.verdict.clone()
+            } else {
+                format!("**FAIL**: {}", r.verdict)
+            }
+        ));
+    }
+    let passed = rows.iter().filter(|r| r.passed).count();
+    out.push_str(&format!(
+        "\n{passed} of {} runs passed (goal within {:.0} mm, no collision; under load: the goal \
+         within its tolerance or a stop that says why). World {}, profile {}.\n",
+        rows.len(),
+        a.goal_bound * 1e3,
+        a.world.display(),
+        a.profile.display()
+    ));
+    out
+}
+
+/// Files of `domain` in /dev/shm, and all iceoryx2 files there.
+fn shm_counts(domain: &str) -> (usize, usize) {
+    let prefix = agv_ipc_types::ipc::domain_prefix(Some(domain));
+    let names: Vec<String> = std::fs::read_dir("/dev/shm")
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("iox2_"))
+        .collect();
+    (
+        names.iter().filter(|n| n.starts_with(&prefix)).count(),
+        names.len(),
+    )
+}
+
+fn kill_cycles(a: &KillCyclesArgs) -> ExitCode {
+    let mut profile = match agv_launcher::Profile::load(&a.profile) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("agv faults kill-cycles: {e}");
+            return ExitCode::from(EXIT_BAD_INPUT);
+        }
+    };
+    let Some(spec) = profile.process.iter_mut().find(|p| p.name == a.process) else {
+        eprintln!(
+            "agv faults kill-cycles: no process {:?} in {}",
+            a.process,
+            a.profile.display()
+        );
+        return ExitCode::from(EXIT_BAD_INPUT);
+    };
+    // The cycles test what a crash leaves behind, not the restart budget.
+    spec.max_restarts = a.cycles.saturating_add(1);
+    spec.restart_backoff_s = 0.1;
+    let domain = format!("kc{}", std::process::id());
+    let (_, total_before) = shm_counts(&domain);
+    let mut vars = std::collections::BTreeMap::new();
+    vars.insert("world".to_string(), a.world.display().to_string());
+    let mut env = std::collections::BTreeMap::new();
+    env.insert(agv_ipc_types::ipc::DOMAIN_ENV.to_string(), domain.clone());
+    let removed = std::rc::Rc::new(std::cell::Cell::new(0u64));
+    let sink_removed = removed.clone();
+    let sink = Box::new(move |l: &agv_launcher::LogLine| {
+        if l.line.contains("removed the shared memory") {
+            sink_removed.set(sink_removed.get() + 1);
+        }
+    });
+    let mut launcher = match agv_launcher::Launcher::start(
+        &profile,
+        vars,
+        env,
+        sink,
+        &agv_ipc_types::ipc::shutdown_requested,
+    ) {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("agv faults kill-cycles: {e}");
+            return ExitCode::from(EXIT_FAILURE);
+        }
+    };
+    let settle = |l: &mut agv_launcher::Launcher, d: Duration| {
+        let end = Instant::now() + d;
+        while Instant::now() < end {
+            l.poll();
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    };
+    settle(&mut launcher, Duration::from_secs(1));
+    let (domain_start, _) = shm_counts(&domain);
+    let mut max_during = domain_start;
+    let mut failure = None;
+    for i in 0..a.cycles {
+        let Some(pid) = launcher.pid(&a.process) else {
+            failure = Some(format!("cycle {i}: {} is not running", a.process));
+            break;
+        };
+        let _ = std::process::Command::new("kill")
+            .args(["-KILL", &pid.to_string()])
+            .status();
+        // Back: a new pid, and running for a moment (its ports open).
+        let deadline = Instant::now() + Duration::from_secs(30);
+        loop {
+            launcher.poll();
+            if launcher.pid(&a.process).is_some_and(|p| p != pid) {
+                break;
+            }
+            if Instant::now() > deadline {
+                failure = Some(format!("cycle {i}: {} was not restarted", a.process));
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        if failure.is_some() {
+            break;
+        }
+        settle(&mut launcher, Duration::from_millis(300));
+        max_during = max_during.max(shm_counts(&domain).0);
+        if (i + 1) % 10 == 0 {
+            eprintln!(
+                "agv faults kill-cycles: {} cycles, {} files of the domain",
+                i + 1,
+                shm_counts(&domain).0
+            );
+        }
+    }
+    settle(&mut launcher, Duration::from_millis(300));
+    let (domain_end, _) = shm_counts(&domain);
+    launcher.stop();
+    drop(launcher);
+    let cleanup = agv_ipc_types::ipc::cleanup_domain(Some(&domain));
+    let (domain_after, total_after) = shm_counts(&domain);
+    println!(
+        "agv faults kill-cycles: {} x SIGKILL of {} under the launcher (domain {domain})\n\
+         files of the domain in /dev/shm: {domain_start} after start-up, at most {max_during} \
+         during the cycles, {domain_end} after the last, {domain_after} after the stop\n\
+         iceoryx2 files in /dev/shm: {total_before} before, {total_after} after\n\
+         the launcher removed dead nodes' files after {} of the deaths; clean-up at the stop: {}",
+        a.cycles,
+        a.process,
+        removed.get(),
+        match &cleanup {
+            Ok(c) => format!("{} dead nodes removed, {} alive", c.removed, c.alive),
+            Err(e) => e.to_string(),
+        }
+    );
+    if let Some(f) = failure {
+        eprintln!("agv faults kill-cycles: {f}");
+        return ExitCode::from(EXIT_FAILURE);
+    }
+    if domain_after > 0 || domain_end > domain_start {
+        eprintln!("agv faults kill-cycles: shared memory grew: files were left behind");
+        return ExitCode::from(EXIT_FAILURE);
+    }
+    ExitCode::SUCCESS
+}

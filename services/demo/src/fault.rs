@@ -1,0 +1,270 @@
+//! Faults injected into a demo run, at a time after the goal went out: what the fault
+//! campaign (`agv faults`) and `agv demo --fault` use to show that a fault ends in a
+//! controlled stop and that the mission survives it.
+
+use std::fmt;
+use std::str::FromStr;
+
+/// What is done to the running process set.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum FaultKind {
+    /// SIGKILL of one process of the profile (the launcher restarts it per its policy).
+    Kill {
+        /// The process's name in the profile (`estimator`, `can-driver`, ...).
+        process: String,
+    },
+}
+
+/// A fault and when it happens.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fault {
+    /// What.
+    pub kind: FaultKind,
+    /// When, s after the goal was first sent.
+    pub at_s: f64,
+}
+
+impl fmt::Display for Fault {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match &self.kind {
+            FaultKind::Kill { process } => write!(f, "kill:{process}@{}", self.at_s),
+        }
+    }
+}
+
+/// A fault description that is not one: what was given and what is expected.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FaultParseError(String);
+
+impl fmt::Display for FaultParseError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for FaultParseError {}
+
+impl FromStr for Fault {
+    type Err = FaultParseError;
+
+    /// `KIND:ARG@T`: `kill:estimator@8` kills the estimator 8 s after the goal.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let bad = |why: &str| {
+            FaultParseError(format!(
+                "fault {s:?}: {why} (expected KIND:ARG@T, e.g. kill:estimator@8)"
+            ))
+        };
+        let (what, at) = s.rsplit_once('@').ok_or_else(|| bad("no @T"))?;
+        let at_s: f64 = at
+            .parse()
+            .map_err(|_| bad(&format!("time {at:?} is not a number of seconds")))?;
+        if !(at_s.is_finite() && at_s >= 0.0) {
+            return Err(bad("the time must be >= 0 s"));
+        }
+        let (kind, arg) = what.split_once(':').ok_or_else(|| bad("no KIND:ARG"))?;
+        let kind = match kind {
+            "kill" if !arg.is_empty() => FaultKind::Kill {
+                process: arg.to_string(),
+            },
+            "kill" => return Err(bad("kill needs a process name")),
+            other => return Err(bad(&format!("unknown kind {other:?} (known: kill)"))),
+        };
+        Ok(Fault { kind, at_s })
+    }
+}
+
+/// A fault as it was carried out.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AppliedFault {
+    /// The fault.
+    pub fault: Fault,
+    /// When it was done, CLOCK_MONOTONIC ns (the recording's clock).
+    pub done_ns: u64,
+    /// What was done, for the log and the report: "sent SIGKILL to estimator (pid 1234)".
+    pub what: String,
+    /// False when it could not be done (the process was not running, kill failed).
+    pub done: bool,
+}
+
+/// The vehicle counts as at rest below this true speed, m/s ...
+pub const AT_REST_M_S: f64 = 0.005;
+/// ... and this true turn rate, rad/s.
+pub const AT_REST_RAD_S: f64 = 0.01;
+/// The vehicle counts as moving again above this true speed, m/s (or turn rate, rad/s).
+pub const MOVING_M_S: f64 = 0.02;
+
+/// What a fault did to the run, from its recording (the ground truth is the evaluation's:
+/// this is the fault campaign's judge, not a navigation input).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    /// The vehicle was moving when the fault was done.
+    pub moving_at_fault: bool,
+    /// From the fault to the vehicle at rest (true speed and turn rate below
+    /// [`AT_REST_M_S`] / [`AT_REST_RAD_S`]), s; `None`: it did not stop.
+    pub stopped_after_s: Option<f64>,
+    /// From the fault to the controller's first all-zero wheel command, s; `None`: none (a
+    /// dead controller, or one that did not stop: can-driver's own command timeout then
+    /// zeroes the drives).
+    pub zero_command_after_s: Option<f64>,
+    /// From the stop to the vehicle moving again (above [`MOVING_M_S`]), s; `None`: it did
+    /// not move again (or did not stop).
+    pub moving_again_after_s: Option<f64>,
+    /// The estimator's status from the goal on: (s after the goal, status, reason) at every
+    /// change, and a gap in its poses (no pose for more than 0.5 s) as "silent".
+    pub estimator_timeline: Vec<(f64, String)>,
+}
+
+/// Judges the fault done at `fault_ns` in a run whose goal went out at `goal_ns`.
+pub fn analyse(rec: &agv_report::Recording, goal_ns: u64, fault_ns: u64) -> Outcome {
+    let s = |ns: u64, from: u64| ns.saturating_sub(from) as f64 / 1e9;
+    let truth = rec.ground_truth();
+    let before = truth.iter().rev().find(|t| t.recv_ns <= fault_ns);
+    let moving = |v: f64, w: f64| v.abs() > MOVING_M_S || w.abs() > MOVING_M_S;
+    let moving_at_fault = before.is_some_and(|t| moving(t.sample.v, t.sample.omega));
+    let stop = truth.iter().find(|t| {
+        t.recv_ns >= fault_ns
+            && t.sample.v.abs() < AT_REST_M_S
+            && t.sample.omega.abs() < AT_REST_RAD_S
+    });
+    let stopped_after_s = stop.map(|t| s(t.recv_ns, fault_ns));
+    let moving_again_after_s = stop.and_then(|st| {
+        truth
+            .iter()
+            .find(|t| t.recv_ns > st.recv_ns && moving(t.sample.v, t.sample.omega))
+            .map(|t| s(t.recv_ns, st.recv_ns))
+    });
+    let zero_command_after_s = rec
+        .wheel_command()
+        .iter()
+        .find(|c| c.recv_ns >= fault_ns && c.sample.wheel_speed_rad_s == [0.0, 0.0])
+        .map(|c| s(c.recv_ns, fault_ns));
+    let mut estimator_timeline = Vec::new();
+    let mut last: Option<(u8, u8)> = None;
+    let mut last_ns: Option<u64> = None;
+    for p in rec.pose_estimate().iter().filter(|p| p.recv_ns >= goal_ns) {
+        if let Some(l) = last_ns
+            && p.recv_ns.saturating_sub(l) > 500_000_000
+        {
+            estimator_timeline.push((
+                s(l, goal_ns),
+                format!("silent for {:.1} s", s(p.recv_ns, l)),
+            ));
+            last = None;
+        }
+        last_ns = Some(p.recv_ns);
+        let key = (p.sample.status, p.sample.reason);
+        if last != Some(key) {
+            last = Some(key);
+            let status = p
+                .sample
+                .status()
+                .map_or(format!("status {}", key.0), |v| format!("{v:?}"));
+            let text = match p.sample.reason() {
+                Some(agv_ipc_types::PoseReason::Nominal) => status,
+                Some(r) => format!("{status} ({r:?})"),
+                None => format!("{status} (reason {})", key.1),
+            };
+            estimator_timeline.push((s(p.recv_ns, goal_ns), text));
+        }
+    }
+    Outcome {
+        moving_at_fault,
+        stopped_after_s,
+        zero_command_after_s,
+        moving_again_after_s,
+        estimator_timeline,
+    }
+}
+
+#[cfg(test)]
+mod test {
+    use super::*;
+    use agv_ipc_types::{GroundTruth, PoseEstimate, WheelCommand};
+
+    /// A run that drives at 0.3 m/s, is stopped by a fault at 1 s (command zero at 1.05 s,
+    /// at rest at 1.6 s), and drives again at 2.5 s; the estimator silent from 1 s to 2 s.
+    #[test]
+    fn the_outcome_is_read_from_the_recording() {
+        let ms = 1_000_000u64;
+        let mut rec = agv_report::Recording::new();
+        for i in 0..300u64 {
+            let t = i * 10 * ms;
+            let v = match t {
+                t if t < 1_000 * ms => 0.3,
+                t if t < 1_600 * ms => 0.3 * (1.6 - t as f64 / 1e9) / 0.6,
+                t if t < 2_500 * ms => 0.0,
+                _ => 0.3,
+            };
+            rec.push_ground_truth(
+                t,
+                &GroundTruth {
+                    v,
+                    ..GroundTruth::default()
+                },
+            );
+            let zero = (1_050 * ms..2_500 * ms).contains(&t);
+            rec.push_wheel_command(
+                t,
+                &WheelCommand {
+                    wheel_speed_rad_s: if zero { [0.0; 2] } else { [2.0; 2] },
+                    ..WheelCommand::default()
+                },
+            );
+            if !(1_000 * ms..2_000 * ms).contains(&t) {
+                rec.push_pose_estimate(
+                    t,
+                    &PoseEstimate {
+                        status: agv_ipc_types::PoseStatus::Tracking as u8,
+                        ..PoseEstimate::default()
+                    },
+                );
+            }
+        }
+        let o = analyse(&rec, 0, 1_000 * ms);
+        assert!(o.moving_at_fault);
+        let near = |a: Option<f64>, b: f64| a.is_some_and(|a| (a - b).abs() < 0.011);
+        assert!(near(o.zero_command_after_s, 0.05), "{o:?}");
+        assert!(near(o.stopped_after_s, 0.59), "{o:?}");
+        assert!(near(o.moving_again_after_s, 0.91), "{o:?}");
+        assert_eq!(o.estimator_timeline.len(), 3, "{o:?}");
+        assert_eq!(o.estimator_timeline[0].1, "Tracking");
+        assert!(
+            o.estimator_timeline[1].1.starts_with("silent for 1.0"),
+            "{o:?}"
+        );
+        // A fault the vehicle drives through: no stop, no zero command.
+        let o = analyse(&rec, 0, 2_600 * ms);
+        assert_eq!(o.stopped_after_s, None);
+        assert_eq!(o.zero_command_after_s, None);
+        assert_eq!(o.moving_again_after_s, None);
+    }
+
+    #[test]
+    fn faults_parse_and_print() {
+        let f: Fault = "kill:estimator@8".parse().unwrap();
+        assert_eq!(
+            f,
+            Fault {
+                kind: FaultKind::Kill {
+                    process: "estimator".into()
+                },
+                at_s: 8.0
+            }
+        );
+        assert_eq!(f.to_string(), "kill:estimator@8");
+        let f: Fault = "kill:can-driver@2.5".parse().unwrap();
+        assert_eq!(f.at_s, 2.5);
+        for bad in [
+            "kill:estimator",
+            "kill:@3",
+            "kill@3",
+            "stop:estimator@3",
+            "kill:estimator@-1",
+            "kill:estimator@soon",
+            "kill:estimator@inf",
+        ] {
+            let e = bad.parse::<Fault>().unwrap_err();
+            assert!(e.to_string().contains(bad), "{e}");
+        }
+    }
+}
