@@ -11,9 +11,9 @@ use std::time::Duration;
 use agv_ipc_types::LaserScan;
 use agv_ipc_types::clock::monotonic_ns;
 use agv_ipc_types::ipc::{Bus, Publisher, shutdown_requested};
-use agv_laser_driver::{Effect, LinkError, Node, NodeConfig, SinkError};
+use agv_laser_driver::node::read_outcome;
+use agv_laser_driver::{Effect, Event, LinkError, Node, NodeConfig, SinkError};
 use clap::Parser;
-use tracing::info;
 
 /// The LMS151 laser scanner driver.
 #[derive(Debug, Parser)]
@@ -88,7 +88,7 @@ fn main() -> ExitCode {
         }
     };
     let mut node = Node::new(NodeConfig::from_config(laser), monotonic_ns());
-    info!(address = %laser.address, dialect = %node.config().dialect, "laser-driver started");
+    Event::Started(*node.config()).log(&laser.address);
     let mut io = Io {
         stream: None,
         publisher: &publisher,
@@ -113,14 +113,12 @@ fn main() -> ExitCode {
             node.on_tick(monotonic_ns(), &mut |e| io.apply(e));
             continue;
         };
-        let read = stream.read(&mut buf);
+        let read = read_outcome(stream.read(&mut buf));
         let now = monotonic_ns();
         match read {
-            Ok(0) => node.on_link_failed(now, LinkError::Closed, &mut |e| io.apply(e)),
+            Ok(0) => {}
             Ok(n) => node.on_bytes(now, buf.get(..n).unwrap_or(&[]), &mut |e| io.apply(e)),
-            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {}
-            Err(e) if e.kind() == ErrorKind::Interrupted => {}
-            Err(e) => node.on_link_failed(now, LinkError::Read(e), &mut |e| io.apply(e)),
+            Err(e) => node.on_link_failed(now, e, &mut |e| io.apply(e)),
         }
         node.on_tick(monotonic_ns(), &mut |e| io.apply(e));
     }

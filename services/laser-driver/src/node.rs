@@ -143,6 +143,22 @@ impl std::error::Error for LinkError {
     }
 }
 
+/// What one read of the socket means: the bytes read (0: none came within the read timeout,
+/// or the read was interrupted), or the link's failure (the scanner closed the connection,
+/// any other error).
+pub fn read_outcome(read: io::Result<usize>) -> Result<usize, LinkError> {
+    match read {
+        Ok(0) => Err(LinkError::Closed),
+        Ok(n) => Ok(n),
+        Err(e) => match e.kind() {
+            io::ErrorKind::TimedOut | io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted => {
+                Ok(0)
+            }
+            _ => Err(LinkError::Read(e)),
+        },
+    }
+}
+
 /// Why a connection ended (or could not be made); the node reconnects after any of these.
 #[derive(Debug)]
 pub enum Failure {
@@ -250,6 +266,8 @@ pub struct Summary {
 /// Something worth a log line, with its level ([`Event::log`]).
 #[derive(Debug)]
 pub enum Event {
+    /// The process started with these settings (info).
+    Started(NodeConfig),
     /// A connection was made (info).
     Connected {
         /// The scanner's socket address.
@@ -288,6 +306,13 @@ impl Event {
     /// Writes the line; `address` is the configured scanner address every line names.
     pub fn log(&self, address: &str) {
         match self {
+            Event::Started(c) => info!(
+                address = %address,
+                dialect = %c.dialect,
+                frequency_hz = c.session.frequency_hz,
+                resolution_deg = c.session.resolution_deg,
+                "laser-driver started"
+            ),
             Event::Connected { peer } => {
                 info!(address = %address, %peer, "connected to the scanner")
             }

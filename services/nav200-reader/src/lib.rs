@@ -4,9 +4,11 @@
 //! and the bytes read from the port, and says what to write and what to publish
 //! ([`Output`]): it puts the device in positioning mode (`PA`), then asks for the position
 //! (`PP`) every poll period, one request outstanding at a time, and turns each answer into
-//! a [`NavPose`] sample in SI units and REP-103 (metres, radians in (-pi, pi]). The binary
-//! (`src/main.rs`) is the thin loop around it: the serial port, re-opening with back-off,
-//! publishing, logging.
+//! a [`NavPose`] sample in SI units and REP-103 (metres, radians in (-pi, pi]). [`Node`]
+//! (module [`node`]) holds the process's policy around it: opening and re-opening the port
+//! with back-off, what a transport fault does, the stamps of what is published, the counters,
+//! the summary and the log lines, fed the time and what happened on the port. The binary
+//! (`src/main.rs`) is the thin loop around it: the serial port and the publisher.
 //!
 //! What the poller does with each answer:
 //!
@@ -37,6 +39,10 @@
 //! `now_s`, seconds on any monotonic clock.
 
 #![deny(missing_docs)]
+
+pub mod node;
+
+pub use node::{Effect, Event as NodeEvent, Node, NodeConfig, PortError, SinkError, Summary};
 
 use core::fmt;
 
