@@ -681,8 +681,10 @@ pub struct Counters {
     pub pose_fusions: u64,
     /// Absolute poses rejected by [`EkfParams::pose_gate_chi2`].
     pub pose_rejected: u64,
-    /// [`Ekf::reset`] calls.
+    /// [`Ekf::reset`] and [`Ekf::reset_with`] calls.
     pub resets: u64,
+    /// [`Ekf::restore`] calls that succeeded.
+    pub restores: u64,
 }
 
 /// A landmark of the map, as [`Ekf::landmarks`] shows it.
@@ -743,6 +745,124 @@ struct Pending {
     d2: f64,
 }
 
+/// One landmark of an [`EkfSnapshot`]: what the filter knows of it besides its position.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LandmarkRecord {
+    /// The filter's id.
+    pub id: u32,
+    /// The sensor's identity, if its observations carried one.
+    pub tag: Option<u32>,
+    /// Observations associated with it.
+    pub sightings: u32,
+    /// Reached [`EkfParams::confirm_sightings`].
+    pub confirmed: bool,
+    /// Time of its last sighting, s (the filter's time).
+    pub last_seen: f64,
+}
+
+/// The whole state of a filter, to be written to a checkpoint and taken back by
+/// [`Ekf::restore`]: the state vector, the full covariance, the landmarks in state order,
+/// the next id and the times that make the status.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct EkfSnapshot {
+    /// `[X, Y, theta, x_1, y_1, ...]`, n = 3 + 2 m entries.
+    pub state: Vec<f64>,
+    /// P, n x n, row-major.
+    pub covariance: Vec<f64>,
+    /// The m landmarks, in state order.
+    pub landmarks: Vec<LandmarkRecord>,
+    /// The id the next new landmark gets.
+    pub next_id: u32,
+    /// Latest time given to any operation, s.
+    pub last_t: Option<f64>,
+    /// Time of the latest association, s.
+    pub last_association_t: Option<f64>,
+}
+
+impl EkfSnapshot {
+    /// An empty snapshot with room for `max_landmarks` (so that [`Ekf::snapshot_into`]
+    /// does not allocate).
+    pub fn with_capacity(max_landmarks: usize) -> Self {
+        let n = 3 + 2 * max_landmarks;
+        Self {
+            state: Vec::with_capacity(n),
+            covariance: Vec::with_capacity(n * n),
+            landmarks: Vec::with_capacity(max_landmarks),
+            ..Self::default()
+        }
+    }
+
+    /// The pose (X, Y, theta), `None` when the state is shorter than 3.
+    pub fn pose(&self) -> Option<Pose2> {
+        match self.state[..] {
+            [x, y, theta, ..] => Some(Pose2 { x, y, theta }),
+            _ => None,
+        }
+    }
+}
+
+/// Why [`Ekf::restore`] or [`Ekf::reset_with`] refused a state (the filter is unchanged).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RestoreError {
+    /// More landmarks than the filter's cap.
+    TooManyLandmarks {
+        /// Landmarks in the snapshot.
+        got: usize,
+        /// The cap.
+        cap: usize,
+    },
+    /// The state or the covariance does not have the size the landmarks give.
+    Shape {
+        /// Entries of the state vector.
+        state: usize,
+        /// Entries of the covariance.
+        covariance: usize,
+        /// Landmarks.
+        landmarks: usize,
+    },
+    /// A state, covariance or time entry is NaN or infinite.
+    NonFinite {
+        /// What: `state`, `covariance`, `time`.
+        what: &'static str,
+        /// Index of the entry.
+        index: usize,
+    },
+    /// The covariance is not symmetric, or not positive semi-definite.
+    NotACovariance(CovarianceError),
+    /// Two landmarks share an id.
+    DuplicateId {
+        /// The id.
+        id: u32,
+    },
+}
+
+impl fmt::Display for RestoreError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            RestoreError::TooManyLandmarks { got, cap } => {
+                write!(f, "{got} landmarks, more than the cap of {cap}")
+            }
+            RestoreError::Shape {
+                state,
+                covariance,
+                landmarks,
+            } => write!(
+                f,
+                "{landmarks} landmarks need a state of {} and a covariance of {} entries (got {state} and {covariance})",
+                3 + 2 * landmarks,
+                (3 + 2 * landmarks) * (3 + 2 * landmarks)
+            ),
+            RestoreError::NonFinite { what, index } => {
+                write!(f, "{what} entry {index} is NaN or infinite")
+            }
+            RestoreError::NotACovariance(e) => write!(f, "covariance: {e}"),
+            RestoreError::DuplicateId { id } => write!(f, "landmark id {id} appears twice"),
+        }
+    }
+}
+
+impl std::error::Error for RestoreError {}
+
 /// The EKF-SLAM filter. See the [module documentation](self) for storage and costs.
 #[derive(Clone)]
 pub struct Ekf {
@@ -760,6 +880,8 @@ pub struct Ekf {
     /// False once a Joseph update wrote a non-finite entry (checked by `check_blocks`).
     p_finite: bool,
     counters: Counters,
+    /// Sum of the normalised innovations squared of the last update's associations.
+    last_nis_sum: f64,
     // Workspaces, sized in `new` for the cap.
     scan: Vec<Pending>,
     pairs: Vec<(f64, u16, u16)>,
@@ -807,6 +929,7 @@ impl Ekf {
             divergence: None,
             p_finite: true,
             counters: Counters::default(),
+            last_nis_sum: 0.0,
             scan: Vec::with_capacity(params.max_observations_per_scan),
             pairs: Vec::with_capacity(params.max_observations_per_scan * cap),
             slot_taken: vec![false; cap],
@@ -845,6 +968,157 @@ impl Ekf {
         self.set_initial(pose);
         self.counters.resets += 1;
         Ok(())
+    }
+
+    /// Like [`Ekf::reset`], with the pose covariance `covariance` (x, y, theta) instead of
+    /// the initial one (a pose given from outside, with its uncertainty). Refuses (and
+    /// changes nothing) a non-finite pose or a covariance that is not one.
+    pub fn reset_with(
+        &mut self,
+        pose: Pose2,
+        covariance: Matrix3<f64>,
+    ) -> Result<(), RestoreError> {
+        for (index, v) in [pose.x, pose.y, pose.theta].into_iter().enumerate() {
+            if !v.is_finite() {
+                return Err(RestoreError::NonFinite {
+                    what: "state",
+                    index,
+                });
+            }
+        }
+        check_matrix(covariance.as_slice(), 3).map_err(|e| match e {
+            MatrixFault::NonFinite(index) => RestoreError::NonFinite {
+                what: "covariance",
+                index,
+            },
+            MatrixFault::Covariance(c) => RestoreError::NotACovariance(c),
+        })?;
+        self.set_initial(pose);
+        self.p.fixed_view_mut::<3, 3>(0, 0).copy_from(&covariance);
+        self.counters.resets += 1;
+        Ok(())
+    }
+
+    /// Writes the whole state into `s` (no allocation when `s` was made by
+    /// [`EkfSnapshot::with_capacity`] for this filter's cap).
+    pub fn snapshot_into(&self, s: &mut EkfSnapshot) {
+        let n = self.n();
+        s.state.clear();
+        s.state.extend_from_slice(&self.x.as_slice()[..n]);
+        s.covariance.clear();
+        for r in 0..n {
+            s.covariance.extend((0..n).map(|c| self.p[(r, c)]));
+        }
+        s.landmarks.clear();
+        s.landmarks
+            .extend(self.landmarks.iter().map(|l| LandmarkRecord {
+                id: l.id,
+                tag: l.tag,
+                sightings: l.sightings,
+                confirmed: l.confirmed,
+                last_seen: l.last_seen,
+            }));
+        s.next_id = self.next_id;
+        s.last_t = self.last_t;
+        s.last_association_t = self.last_association_t;
+    }
+
+    /// Takes back a state written by [`Ekf::snapshot_into`] (by this process or an earlier
+    /// one), with every time moved by `time_shift_s` (the snapshot's filter time base to
+    /// this filter's). Checks the shape, the cap, that every entry is finite, the ids are
+    /// unique and P is a covariance (symmetric, positive semi-definite: a Cholesky
+    /// factorisation, O(n^3), allocating: for a start, not for the control loop); on any
+    /// failure the filter is unchanged. Clears [`EkfStatus::Diverged`]; the counters are
+    /// kept ([`Counters::restores`]).
+    pub fn restore(&mut self, s: &EkfSnapshot, time_shift_s: f64) -> Result<(), RestoreError> {
+        let m = s.landmarks.len();
+        if m > self.cap {
+            return Err(RestoreError::TooManyLandmarks {
+                got: m,
+                cap: self.cap,
+            });
+        }
+        let n = 3 + 2 * m;
+        if s.state.len() != n || s.covariance.len() != n * n {
+            return Err(RestoreError::Shape {
+                state: s.state.len(),
+                covariance: s.covariance.len(),
+                landmarks: m,
+            });
+        }
+        if let Some(index) = s.state.iter().position(|v| !v.is_finite()) {
+            return Err(RestoreError::NonFinite {
+                what: "state",
+                index,
+            });
+        }
+        let times = s.landmarks.iter().map(|l| Some(l.last_seen)).chain([
+            s.last_t,
+            s.last_association_t,
+            Some(time_shift_s),
+        ]);
+        if let Some(index) = times
+            .into_iter()
+            .position(|t| t.is_some_and(|t| !t.is_finite()))
+        {
+            return Err(RestoreError::NonFinite {
+                what: "time",
+                index,
+            });
+        }
+        for (k, l) in s.landmarks.iter().enumerate() {
+            if s.landmarks[..k].iter().any(|o| o.id == l.id) {
+                return Err(RestoreError::DuplicateId { id: l.id });
+            }
+        }
+        check_matrix(&s.covariance, n).map_err(|e| match e {
+            MatrixFault::NonFinite(index) => RestoreError::NonFinite {
+                what: "covariance",
+                index,
+            },
+            MatrixFault::Covariance(c) => RestoreError::NotACovariance(c),
+        })?;
+        self.x.as_mut_slice()[..n].copy_from_slice(&s.state);
+        self.x[2] = wrap_angle(self.x[2]);
+        for r in 0..n {
+            for c in 0..n {
+                self.p[(r, c)] = s.covariance[r * n + c];
+            }
+        }
+        self.landmarks.clear();
+        self.landmarks
+            .extend(s.landmarks.iter().map(|l| LandmarkInfo {
+                id: l.id,
+                tag: l.tag,
+                sightings: l.sightings,
+                confirmed: l.confirmed,
+                last_seen: l.last_seen + time_shift_s,
+            }));
+        let max_id = s.landmarks.iter().map(|l| l.id).max().unwrap_or(0);
+        self.next_id = s.next_id.max(max_id.wrapping_add(1)).max(1);
+        self.last_t = s.last_t.map(|t| t + time_shift_s);
+        self.last_association_t = s.last_association_t.map(|t| t + time_shift_s);
+        self.divergence = None;
+        self.p_finite = true;
+        self.counters.restores += 1;
+        Ok(())
+    }
+
+    /// Adds `extra` (x, y, theta variances, each >= 0 and finite; others are ignored) to
+    /// the pose variances: motion whose path is not known (a restart's gap).
+    pub fn inflate_pose(&mut self, extra: [f64; 3]) {
+        for (i, v) in extra.into_iter().enumerate() {
+            if v.is_finite() && v > 0.0 {
+                self.p[(i, i)] += v;
+            }
+        }
+    }
+
+    /// Sum of the normalised innovations squared (v^T S^-1 v, on the predicted state) of
+    /// the observations the last [`Ekf::update`] associated; its mean is 2 for a
+    /// consistent filter (2 degrees of freedom).
+    pub fn last_nis_sum(&self) -> f64 {
+        self.last_nis_sum
     }
 
     /// Active state dimension n = 3 + 2 m.
@@ -936,6 +1210,11 @@ impl Ekf {
             }
             _ => EkfStatus::DeadReckoning,
         }
+    }
+
+    /// Time of the latest association, s (`None`: never since the start or the reset).
+    pub fn last_association_t(&self) -> Option<f64> {
+        self.last_association_t
     }
 
     /// Why the filter diverged, if it did.
@@ -1161,11 +1440,13 @@ impl Ekf {
             }
         }
         self.associate();
+        self.last_nis_sum = 0.0;
         for k in 0..self.scan.len() {
             let p = self.scan[k];
             if let Decision::Assign(slot) = p.decision {
                 if self.apply_observation(p.z, slot) {
                     counts.associated += 1;
+                    self.last_nis_sum += p.d2;
                     self.last_association_t = Some(t);
                     let info = &mut self.landmarks[slot];
                     info.sightings = info.sightings.saturating_add(1);
@@ -1538,6 +1819,41 @@ impl Ekf {
 }
 
 /// v^T S^-1 v for a symmetric positive-definite 2x2 S; `None` otherwise.
+enum MatrixFault {
+    NonFinite(usize),
+    Covariance(CovarianceError),
+}
+
+/// `m` (n x n, row-major) is finite, exactly symmetric and positive semi-definite (Cholesky
+/// of m + eps I, eps = 1e-12 max(1, max diag), as [`Ekf::check_covariance`]).
+fn check_matrix(m: &[f64], n: usize) -> Result<(), MatrixFault> {
+    if let Some(i) = m.iter().position(|v| !v.is_finite()) {
+        return Err(MatrixFault::NonFinite(i));
+    }
+    let mut max_diag: f64 = 1.0;
+    for r in 0..n {
+        for c in 0..r {
+            if m[r * n + c] != m[c * n + r] {
+                return Err(MatrixFault::Covariance(CovarianceError::NotSymmetric {
+                    row: r,
+                    col: c,
+                }));
+            }
+        }
+        max_diag = max_diag.max(m[r * n + r]);
+    }
+    let mut a = DMatrix::from_row_slice(n, n, m);
+    for i in 0..n {
+        a[(i, i)] += 1e-12 * max_diag;
+    }
+    match a.cholesky() {
+        Some(_) => Ok(()),
+        None => Err(MatrixFault::Covariance(
+            CovarianceError::NotPositiveDefinite,
+        )),
+    }
+}
+
 fn mahalanobis2(v: Vector2<f64>, s: Matrix2<f64>) -> Option<f64> {
     let inv = spd_inverse2(s)?;
     let d2 = v.dot(&(inv * v));

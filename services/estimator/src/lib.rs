@@ -20,8 +20,13 @@
 //!   against dead reckoning.
 //! - [`mrclam`]: converter from the UTIAS MRCLAM dataset to that log format.
 //! - [`node`]: the `estimator` process's policy, [`Node`] (odometry to a pose per sample,
-//!   the laser update and its map, NAV200 fusion, the missed odometry deadline), driven by
-//!   time and inputs; `src/main.rs` only wires the bus, the WaitSet and the clock.
+//!   the laser update and its map, NAV200 fusion, the missed odometry deadline, the start
+//!   from a checkpoint, a NAV200 fix or a given pose), driven by time and inputs;
+//!   `src/main.rs` only wires the bus, the WaitSet, the clock and the checkpoint file.
+//! - [`checkpoint`]: the checkpoint's byte format (the filter's whole state, the wheel
+//!   positions it was integrated up to, who wrote it) and its atomic file write.
+//! - [`integrity`]: the estimator's judgement of its own estimate (Tracking, Degraded,
+//!   Lost, with the reason).
 //! - For the node: [`params_from_config`] and
 //!   [`spike_params_from_config`] (the vehicle configuration to the filter's and the
 //!   extraction's parameters) and [`WheelIncrements`] (encoder positions of consecutive
@@ -58,19 +63,24 @@
 #![deny(missing_docs)]
 #![forbid(unsafe_code)]
 
+pub mod checkpoint;
 pub mod ekf;
 pub mod equations;
+pub mod integrity;
 pub mod mrclam;
 pub mod node;
 pub mod replay;
 pub mod spike;
 
 pub use ekf::{
-    Counters, CovarianceError, DivergenceReason, Ekf, EkfNewError, EkfParams, EkfStatus, FuseError,
-    LandmarkView, Observation, ObservationCounts, Operation, PredictError, PruneError, UpdateError,
+    Counters, CovarianceError, DivergenceReason, Ekf, EkfNewError, EkfParams, EkfSnapshot,
+    EkfStatus, FuseError, LandmarkRecord, LandmarkView, Observation, ObservationCounts, Operation,
+    PredictError, PruneError, RestoreError, UpdateError,
 };
+pub use integrity::{Integrity, IntegrityParams, Verdict};
 pub use node::{
-    Event, LoopCounters, MISSED_PERIODS, MapUpdate, NavOutcome, Node, NodeParams, NodeStats,
+    Event, Found, LoopCounters, MISSED_PERIODS, MapUpdate, NavOutcome, Node, NodeParams, NodeStats,
+    PoseOutcome, PoseSource, Refusal, ResumeRefusal, Start,
 };
 pub use replay::{ReplayError, ReplayParams, ReplaySummary, replay};
 pub use spike::{SpikeError, SpikeParams, SpikeReport, extract_spikes};
@@ -193,6 +203,19 @@ impl WheelIncrements {
     /// The counters so far.
     pub fn counters(&self) -> &WheelCounters {
         &self.counters
+    }
+
+    /// The reference: positions (right, left) and time of the last integrated sample (or
+    /// of the one that set the reference), `None` before the first.
+    pub fn base(&self) -> Option<([f64; 2], f64)> {
+        self.base
+    }
+
+    /// Takes `position_rad` at `t_s` as the reference (a restart continuing from a
+    /// checkpoint's wheel positions: the next sample integrates everything since).
+    pub fn resume(&mut self, position_rad: [f64; 2], t_s: f64) {
+        self.base = Some((position_rad, t_s));
+        self.deferred = 0;
     }
 
     /// One sample: wheel positions (right, left) in rad, their fault flags, and the sample's

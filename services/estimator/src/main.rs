@@ -1,23 +1,32 @@
 //! estimator: the EKF-SLAM of the vehicle as a process, a thin loop around
 //! [`agv_estimator::Node`] (whose documentation gives every rule).
 //!
-//! One WaitSet waits on WheelOdometry (with the node's odometry deadline), LaserScan and,
-//! only when `estimator.fuse_nav200` is set, NavPose. Before a scan or a fix is handled the
-//! queued odometry is, so that the filter is as recent as it can be. The node's outputs are
-//! published as they come, its events logged after each wake; a summary every 30 s.
+//! One WaitSet waits on WheelOdometry (with the node's odometry deadline), LaserScan,
+//! InitialPose and, only when `estimator.fuse_nav200` or `estimator.initialise_from_nav200`
+//! is set, NavPose. Before a scan, a fix or a given pose is handled the queued odometry is,
+//! so that the filter is as recent as it can be. The node's outputs are published as they
+//! come, its events logged after each wake; a summary every 30 s.
+//!
+//! The checkpoint (`estimator.checkpoint_path`, empty: [`checkpoint::default_path`] of the
+//! IPC domain) is read once at the start ([`Node::start`] judges it) and written after a
+//! wake whenever the node gives one ([`Node::checkpoint`], at most every
+//! `estimator.checkpoint_period_s`): a temporary file renamed over the old one, into a
+//! buffer kept across writes.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use agv_estimator::{LoopCounters, Node, NodeParams};
+use agv_estimator::checkpoint::{self, Identity, Loaded};
+use agv_estimator::{Found, LoopCounters, Node, NodeParams};
 use agv_ipc_types::clock::monotonic_ns;
 use agv_ipc_types::ipc::{
-    Bus, IpcError, Subscriber, Topic, WaitOutcome, WaitSet, WaitStrategy, Wake, shutdown_requested,
+    Bus, DOMAIN_ENV, IpcError, Subscriber, Topic, WaitOutcome, WaitSet, WaitStrategy, Wake,
+    shutdown_requested,
 };
-use agv_ipc_types::{LandmarkMap, LaserScan, NavPose, PoseEstimate, WheelOdometry};
+use agv_ipc_types::{InitialPose, LandmarkMap, LaserScan, NavPose, PoseEstimate, WheelOdometry};
 use clap::Parser;
-use tracing::{debug, error, info};
+use tracing::{debug, error, info, warn};
 
 /// The EKF-SLAM estimator.
 #[derive(Debug, Parser)]
@@ -70,7 +79,29 @@ fn main() -> ExitCode {
     let args = Args::parse();
     agv_runtime::init_logging("estimator");
     let config = agv_runtime::load_config(&args.config, "estimator");
-    let node = match Node::new(NodeParams::from_config(&config), monotonic_ns()) {
+    let domain = std::env::var(DOMAIN_ENV).ok().filter(|d| !d.is_empty());
+    let ckpt_path = match config.estimator.checkpoint_path.as_str() {
+        "" => checkpoint::default_path(domain.as_deref()),
+        p => PathBuf::from(p),
+    };
+    let identity = Identity {
+        domain: domain.unwrap_or_default(),
+        boot_id: checkpoint::boot_id(),
+        wheel_radius_m: config.vehicle.wheel_radius_m,
+        half_track_m: config.vehicle.half_track_m,
+    };
+    let loaded = checkpoint::load(&ckpt_path);
+    let unreadable;
+    let found = match &loaded {
+        Loaded::Missing => Found::Missing,
+        Loaded::Unreadable(e) => {
+            unreadable = e.to_string();
+            Found::Unreadable(&unreadable)
+        }
+        Loaded::Bytes(b) => Found::Bytes(b),
+    };
+    let params = NodeParams::from_config(&config);
+    let (node, start) = match Node::start(params, identity, monotonic_ns(), found) {
         Ok(n) => n,
         Err(e) => {
             let path = args.config.display();
@@ -78,7 +109,9 @@ fn main() -> ExitCode {
             return ExitCode::from(agv_runtime::EXIT_BAD_CONFIG as u8);
         }
     };
-    match run(&args, node) {
+    drop(loaded);
+    start.log(&ckpt_path);
+    match run(&args, node, &ckpt_path) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             error!(%e, "estimator failed");
@@ -88,18 +121,22 @@ fn main() -> ExitCode {
 }
 
 /// The loop: until SIGTERM/SIGINT, or an IPC error.
-fn run(args: &Args, mut node: Node) -> Result<(), IpcError> {
+fn run(args: &Args, mut node: Node, ckpt_path: &std::path::Path) -> Result<(), IpcError> {
     let params = *node.params();
     let bus = Bus::open("estimator")?;
     let poses = bus.publisher::<PoseEstimate>()?;
     let maps = bus.publisher::<LandmarkMap>()?;
     let odometry = bus.subscriber::<WheelOdometry>()?;
     let scans = bus.subscriber::<LaserScan>()?;
-    // NavPose is only a reference unless fusion is configured: then it is not even read.
+    let given = bus.subscriber::<InitialPose>()?;
+    // NavPose is only a reference unless fusion or a start from it is configured: then it
+    // is not even read.
     let nav = params
-        .fuse_nav200
+        .reads_nav200()
         .then(|| bus.subscriber::<NavPose>())
         .transpose()?;
+    let ckpt_tmp = checkpoint::temporary_path(ckpt_path);
+    let mut ckpt_buf = Vec::new();
     let deadline = Duration::from_secs_f64(params.odometry_deadline_s);
     let strategy = match args.spin_us {
         0 => WaitStrategy::Block,
@@ -109,13 +146,15 @@ fn run(args: &Args, mut node: Node) -> Result<(), IpcError> {
     let mut sel = ws.selector(strategy);
     let odom_id = sel.attach(&odometry, Some(deadline))?;
     let scan_id = sel.attach(&scans, None)?;
+    let given_id = sel.attach(&given, None)?;
     let nav_id = nav.as_ref().map(|n| sel.attach(n, None)).transpose()?;
     info!(
-        x = params.start.x,
-        y = params.start.y,
-        theta = params.start.theta,
+        has_pose = node.has_pose(),
         fuse_nav200 = params.fuse_nav200,
+        initialise_from_nav200 = params.initialise_from_nav200,
         odometry_deadline_ms = params.odometry_deadline_s * 1e3,
+        checkpoint = %ckpt_path.display(),
+        checkpoint_period_s = params.checkpoint_period_s,
         "estimator started"
     );
     let mut io = LoopCounters::default();
@@ -144,12 +183,22 @@ fn run(args: &Args, mut node: Node) -> Result<(), IpcError> {
                     each(nav, &mut io, |n, _| _ = node.on_nav_pose(n));
                 }
             }
+            Wake::Data(id) if id == given_id => {
+                drain_odometry(&mut node, &mut io);
+                each(&given, &mut io, |p, _| _ = node.on_initial_pose(p));
+            }
             Wake::Missed(id) if id == odom_id => {
                 let p = node.on_missed_odometry(monotonic_ns());
                 count(poses.publish(&p), &mut io.poses, &mut io.publish_errors);
             }
             _ => {}
         });
+        if node.checkpoint(monotonic_ns(), &mut ckpt_buf)
+            && let Err(e) = checkpoint::store(ckpt_path, &ckpt_tmp, &ckpt_buf)
+            && node.checkpoint_failed()
+        {
+            warn!(path = %ckpt_path.display(), %e, "checkpoint not written");
+        }
         node.drain_events().for_each(|e| e.log());
         (io.lost_odometry, io.lost_scans) = (odometry.lost(), scans.lost());
         if matches!(outcome?, WaitOutcome::Shutdown) {

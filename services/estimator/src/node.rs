@@ -35,6 +35,45 @@
 //!   `DeadReckoning` after (never `Tracking`: the pose is not being propagated), or
 //!   `Diverged`.
 //!
+//! - **InitialPose** ([`Node::on_initial_pose`]): the filter starts again at the given pose
+//!   with its covariance (all zero: `initial_pose_variance`) and an empty map, in any mode;
+//!   a non-finite pose or a covariance that is not one is refused.
+//!
+//! # Start and restart ([`Node::start`])
+//! - **No checkpoint file** (a first start): the configured start pose (`[start]`), and
+//!   the start line says so ([`Start::FirstStart`]).
+//! - **A checkpoint** ([`crate::checkpoint`]) is taken back when it decodes (magic, version,
+//!   length, CRC-32), is ours (same IPC domain, same boot, same wheel radius and half
+//!   track), is at most `estimator.checkpoint_max_age_s` old and holds a usable filter state
+//!   ([`crate::Ekf::restore`]'s checks). The node is then *resuming* until the first
+//!   odometry sample with both wheels healthy: if can-driver's odometry is the one the
+//!   checkpoint saw (its `seq` went on, by no more than the samples the time allows) and
+//!   the wheels moved no more than they can ([`crate::WheelIncrements`]' jump bound over the
+//!   gap), the motion since the checkpoint is integrated from the encoders in one step, its
+//!   unknown path shape adding [`GAP_SHAPE_SIGMA`] x the distance to the position sigma;
+//!   otherwise (can-driver restarted: positions re-baselined) the pose covariance is
+//!   inflated by the distance and the turn the vehicle could have made in the gap at its
+//!   top wheel speed, and when that distance exceeds `estimator.lost_position_sigma_m` the
+//!   checkpoint is refused ([`Event::ResumeRefused`]). Re-association is the next scan's.
+//! - **A checkpoint refused** (unreadable, corrupt, foreign, old, unusable: [`Refusal`],
+//!   with what failed): never the configured pose. With
+//!   `estimator.initialise_from_nav200` the first valid NAV200 fix is the start (its
+//!   covariance the configured NAV200 noise); otherwise, and until then, every estimate is
+//!   `Initialising` (reason `AwaitingPose`) until an [`agv_ipc_types::InitialPose`] comes.
+//!   Scans and fixes are not used meanwhile (the filter has no pose to use them with); the
+//!   wheels are followed, so the first sample after the pose integrates from it.
+//! - **Checkpoints** are written by the process ([`Node::checkpoint`] gives the bytes) at
+//!   most every `estimator.checkpoint_period_s` of filter time, only while the estimate is
+//!   Tracking, DeadReckoning or Degraded (never Lost, Diverged or Initialising: the last
+//!   good one stays).
+//!
+//! # Integrity
+//! Every estimate carries the verdict of [`crate::integrity`] (status and reason): the
+//! laser updates' innovations, association rate, landmarks per scan and skew over
+//! `estimator.integrity_window_s`, the time since the last association and the pose
+//! covariance. A change of verdict is an [`Event::StatusChanged`] (a worse one at once, a
+//! better one after [`crate::integrity::RECOVERY_HOLD_S`]).
+//!
 //! # Timing of the laser update (an approximation, on purpose)
 //!
 //! The EKF cannot go back in time: it holds one pose, the one of the last prediction. A scan
@@ -61,18 +100,29 @@
 
 use agv_config::Config;
 use agv_ipc_types::{
-    LEFT, LandmarkMap, LaserScan, MAP_MAX_LANDMARKS, NavPose, PoseEstimate, PoseStatus, RIGHT,
-    WheelOdometry,
+    InitialPose, LEFT, LandmarkMap, LaserScan, MAP_MAX_LANDMARKS, NavPose, PoseEstimate,
+    PoseReason, PoseStatus, RIGHT, WheelOdometry,
 };
 use agv_model::{DiffDrive, Pose2, Twist};
 use nalgebra::Matrix3;
 use tracing::{debug, error, info, warn};
 
+use crate::checkpoint::{self, Checkpoint, DecodeError, Identity, OdometryMark};
+use crate::integrity::{Integrity, IntegrityParams, ScanRecord, Verdict, position_sigma};
 use crate::{
-    DivergenceReason, Ekf, EkfNewError, EkfParams, EkfStatus, FuseError, Observation, PredictError,
-    SpikeError, SpikeParams, UpdateError, WheelIncrements, extract_spikes, params_from_config,
+    DivergenceReason, Ekf, EkfNewError, EkfParams, EkfSnapshot, EkfStatus, FuseError,
+    JUMP_MARGIN_RAD, JUMP_SPEED_FACTOR, Observation, PredictError, RestoreError, SpikeError,
+    SpikeParams, UpdateError, WheelIncrements, extract_spikes, params_from_config,
     spike_params_from_config,
 };
+
+/// Standard deviation added to the position after a restart, per metre driven in the gap
+/// (the wheels give the distance and the turn, not the path's shape: a gap integrated in
+/// one step is exact for a constant curvature only).
+pub const GAP_SHAPE_SIGMA: f64 = 0.1;
+/// After a restart, how many odometry samples with a faulted wheel are waited for before
+/// the checkpoint is judged without the encoders.
+pub const RESUME_WAIT_SAMPLES: u32 = 50;
 
 /// The odometry deadline in control periods (`control.period_s`).
 pub const MISSED_PERIODS: f64 = 5.0;
@@ -102,6 +152,17 @@ pub struct NodeParams {
     pub nav200_sigma_xy_m: f64,
     /// `estimator.nav200_sigma_theta_rad`: standard deviation of a fix's heading, rad.
     pub nav200_sigma_theta_rad: f64,
+    /// `control.period_s`: can-driver's odometry period, s.
+    pub control_period_s: f64,
+    /// `estimator.checkpoint_period_s`.
+    pub checkpoint_period_s: f64,
+    /// `estimator.checkpoint_max_age_s`.
+    pub checkpoint_max_age_s: f64,
+    /// `estimator.initialise_from_nav200`: without a usable checkpoint, start at the first
+    /// valid NAV200 fix (the process subscribes to NavPose for it).
+    pub initialise_from_nav200: bool,
+    /// The integrity thresholds.
+    pub integrity: IntegrityParams,
 }
 
 impl NodeParams {
@@ -121,7 +182,24 @@ impl NodeParams {
             fuse_nav200: c.estimator.fuse_nav200,
             nav200_sigma_xy_m: c.estimator.nav200_sigma_xy_m,
             nav200_sigma_theta_rad: c.estimator.nav200_sigma_theta_rad,
+            control_period_s: c.control.period_s,
+            checkpoint_period_s: c.estimator.checkpoint_period_s,
+            checkpoint_max_age_s: c.estimator.checkpoint_max_age_s,
+            initialise_from_nav200: c.estimator.initialise_from_nav200,
+            integrity: IntegrityParams::from_config(c),
         }
+    }
+
+    /// The process reads NavPose (to fuse fixes, or to start from one).
+    pub fn reads_nav200(&self) -> bool {
+        self.fuse_nav200 || self.initialise_from_nav200
+    }
+
+    /// The vehicle's top speed and turn rate at `max_wheel_speed_rad_s`, m/s and rad/s.
+    pub fn top_speed(&self) -> (f64, f64) {
+        let w = self.max_wheel_speed_rad_s.abs();
+        let v = self.ekf.wheel_radius * w;
+        (v, v / self.ekf.half_track)
     }
 
     /// The measurement covariance of a NAV200 fix: diag(sigma_xy^2, sigma_xy^2,
@@ -156,6 +234,234 @@ pub enum Event {
     /// The first NAV200 fix refused for a reason other than the outlier gate (further ones
     /// are counted).
     NavNotFused(FuseError),
+    /// The published verdict changed (to or from Degraded, Lost or Diverged).
+    StatusChanged {
+        /// The verdict before.
+        from: Verdict,
+        /// The verdict now.
+        to: Verdict,
+        /// The filter's time, s.
+        t_s: f64,
+        /// Position sigma, m.
+        sigma_m: f64,
+        /// Mean NIS over the window (NaN: no association in it).
+        mean_nis: f64,
+        /// Associated / extracted observations over the window (NaN: none extracted).
+        association_rate: f64,
+        /// Associations per scan over the window (NaN: no scan).
+        landmarks_per_scan: f64,
+    },
+    /// The checkpoint was taken back at the first odometry after the start.
+    Resumed {
+        /// From the checkpoint's odometry to this sample, s.
+        gap_s: f64,
+        /// Distance the pose moved in the gap, m (from the encoders), or the distance the
+        /// vehicle could have made (without them).
+        moved_m: f64,
+        /// The motion came from the encoders (can-driver's odometry went on).
+        from_encoders: bool,
+        /// Landmarks taken back.
+        landmarks: usize,
+        /// The pose now.
+        pose: Pose2,
+        /// Position sigma now, m.
+        sigma_m: f64,
+    },
+    /// The checkpoint accepted at the start could not be used at the first odometry.
+    ResumeRefused(ResumeRefusal),
+    /// The filter starts at a pose given from outside or a NAV200 fix.
+    Initialised {
+        /// Where the pose came from.
+        source: PoseSource,
+        /// The pose.
+        pose: Pose2,
+        /// Its `pose_id` (0 for a NAV200 fix).
+        pose_id: u32,
+    },
+    /// An InitialPose refused (the filter is unchanged).
+    InitialPoseRefused(RestoreError),
+    /// The first checkpoint that could not be written (further ones are counted).
+    CheckpointNotWritten,
+}
+
+/// Where a start pose came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PoseSource {
+    /// An InitialPose sample.
+    Given,
+    /// A valid NAV200 fix (`estimator.initialise_from_nav200`).
+    Nav200,
+}
+
+/// Why the checkpoint accepted at the start was not used at the first odometry.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ResumeRefusal {
+    /// can-driver's odometry is not the checkpoint's (restarted: `seq` went back or jumped,
+    /// or the wheels jumped), and in the gap the vehicle could have moved farther than
+    /// `estimator.lost_position_sigma_m`.
+    OdometryRestarted {
+        /// The checkpoint's odometry `seq`.
+        checkpoint_seq: u64,
+        /// This sample's.
+        seq: u64,
+        /// The gap, s.
+        gap_s: f64,
+        /// How far the vehicle could have moved in it, m.
+        worst_m: f64,
+    },
+    /// The filter refused the state.
+    Unusable(RestoreError),
+}
+
+impl core::fmt::Display for ResumeRefusal {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            ResumeRefusal::OdometryRestarted {
+                checkpoint_seq,
+                seq,
+                gap_s,
+                worst_m,
+            } => write!(
+                f,
+                "the odometry is not the checkpoint's (seq {seq} now, {checkpoint_seq} in the checkpoint, {gap_s:.2} s apart: can-driver restarted, the wheel positions re-baselined), and in that time the vehicle could have moved {worst_m:.2} m"
+            ),
+            ResumeRefusal::Unusable(e) => write!(f, "the filter state is unusable: {e}"),
+        }
+    }
+}
+
+/// What the process found at the checkpoint's path, for [`Node::start`].
+#[derive(Debug, Clone, Copy)]
+pub enum Found<'a> {
+    /// No file.
+    Missing,
+    /// A file that could not be read, with the error's text.
+    Unreadable(&'a str),
+    /// The file's bytes.
+    Bytes(&'a [u8]),
+}
+
+/// Why a checkpoint was refused at the start.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Refusal {
+    /// The file could not be read.
+    Unreadable(String),
+    /// The bytes are not a checkpoint.
+    Corrupt(DecodeError),
+    /// Written by another process set, boot or vehicle.
+    Foreign {
+        /// What differs: `IPC domain`, `boot`, `wheel radius`, `half track`.
+        what: &'static str,
+        /// The checkpoint's.
+        theirs: String,
+        /// Ours.
+        ours: String,
+    },
+    /// Older than `estimator.checkpoint_max_age_s` (or written after now).
+    Old {
+        /// Its age, s (negative: written after now).
+        age_s: f64,
+        /// The limit, s.
+        max_age_s: f64,
+    },
+    /// The filter refused the state.
+    Unusable(RestoreError),
+}
+
+impl core::fmt::Display for Refusal {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Refusal::Unreadable(e) => write!(f, "cannot be read: {e}"),
+            Refusal::Corrupt(e) => write!(f, "corrupt: {e}"),
+            Refusal::Foreign { what, theirs, ours } => {
+                write!(f, "foreign: {what} {theirs:?}, ours {ours:?}")
+            }
+            Refusal::Old { age_s, max_age_s } if *age_s < 0.0 => write!(
+                f,
+                "written {:.1} s in the future (clock or boot changed; limit {max_age_s} s)",
+                -age_s
+            ),
+            Refusal::Old { age_s, max_age_s } => write!(
+                f,
+                "too old: {age_s:.1} s, more than estimator.checkpoint_max_age_s = {max_age_s} s"
+            ),
+            Refusal::Unusable(e) => write!(f, "unusable filter state: {e}"),
+        }
+    }
+}
+
+/// How [`Node::start`] started: for the start line ([`Start::log`]).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Start {
+    /// No checkpoint at all: the configured start pose.
+    FirstStart {
+        /// The pose.
+        pose: Pose2,
+    },
+    /// A checkpoint accepted; the motion since it comes with the first odometry.
+    Resuming {
+        /// Its age, s.
+        age_s: f64,
+        /// Its pose.
+        pose: Pose2,
+        /// Its landmarks.
+        landmarks: usize,
+    },
+    /// A checkpoint refused: no pose until a NAV200 fix or an InitialPose.
+    Refused {
+        /// Why.
+        refusal: Refusal,
+        /// Waiting for a NAV200 fix too (`estimator.initialise_from_nav200`).
+        nav200: bool,
+    },
+}
+
+impl Start {
+    /// Writes the start line (info, or warn for a refusal) naming the checkpoint's `path`.
+    pub fn log(&self, path: &std::path::Path) {
+        let path = path.display();
+        match self {
+            Start::FirstStart { pose } => info!(
+                %path,
+                x = pose.x,
+                y = pose.y,
+                theta = pose.theta,
+                "first start (no checkpoint): at the configured start pose"
+            ),
+            Start::Resuming {
+                age_s,
+                pose,
+                landmarks,
+            } => info!(
+                %path,
+                age_s,
+                x = pose.x,
+                y = pose.y,
+                theta = pose.theta,
+                landmarks,
+                "checkpoint taken back: resuming from it with the motion the encoders measured since"
+            ),
+            Start::Refused { refusal, nav200 } => warn!(
+                %path,
+                %refusal,
+                "checkpoint refused: NOT starting at the configured pose; publishing Initialising until {}",
+                if *nav200 {
+                    "a valid NAV200 fix or an InitialPose"
+                } else {
+                    "an InitialPose is given"
+                }
+            ),
+        }
+    }
+}
+
+/// What [`Node::on_initial_pose`] did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PoseOutcome {
+    /// The filter starts at it.
+    Taken,
+    /// Refused; the filter is unchanged.
+    Refused(RestoreError),
 }
 
 impl Event {
@@ -178,6 +484,73 @@ impl Event {
             Event::NavNotFused(e) => {
                 warn!(%e, "NAV200 pose not fused (further ones are counted)")
             }
+            Event::StatusChanged {
+                from,
+                to,
+                t_s,
+                sigma_m,
+                mean_nis,
+                association_rate,
+                landmarks_per_scan,
+            } => {
+                let (from_s, from_r, to_s, to_r) = (from.status, from.reason, to.status, to.reason);
+                if to.severity() > from.severity() {
+                    warn!(
+                        from = ?from_s, from_reason = ?from_r, to = ?to_s, reason = ?to_r,
+                        t_s, sigma_m, mean_nis, association_rate, landmarks_per_scan,
+                        "pose status worse"
+                    )
+                } else {
+                    info!(
+                        from = ?from_s, from_reason = ?from_r, to = ?to_s, reason = ?to_r,
+                        t_s, sigma_m, mean_nis, association_rate, landmarks_per_scan,
+                        "pose status better"
+                    )
+                }
+            }
+            Event::Resumed {
+                gap_s,
+                moved_m,
+                from_encoders,
+                landmarks,
+                pose,
+                sigma_m,
+            } => info!(
+                gap_s,
+                moved_m,
+                from_encoders,
+                landmarks,
+                x = pose.x,
+                y = pose.y,
+                theta = pose.theta,
+                sigma_m,
+                "resumed from the checkpoint: the motion of the gap {}; re-associating from the next scan",
+                if *from_encoders {
+                    "integrated from the encoders"
+                } else {
+                    "unknown (odometry restarted): covariance inflated by the top speed"
+                }
+            ),
+            Event::ResumeRefused(r) => warn!(
+                refusal = %r,
+                "checkpoint not used after all: publishing Initialising until a pose is given"
+            ),
+            Event::Initialised {
+                source,
+                pose,
+                pose_id,
+            } => info!(
+                ?source,
+                pose_id,
+                x = pose.x,
+                y = pose.y,
+                theta = pose.theta,
+                "filter started at a given pose (map emptied)"
+            ),
+            Event::InitialPoseRefused(e) => warn!(%e, "InitialPose refused: filter unchanged"),
+            Event::CheckpointNotWritten => {
+                warn!("checkpoint not written (further failures are counted)")
+            }
         }
     }
 }
@@ -193,6 +566,10 @@ pub enum NavOutcome {
     Fused,
     /// Refused by the filter (outlier gate, non-finite values, diverged): counted.
     Rejected(FuseError),
+    /// The filter had no pose and starts at this fix (`estimator.initialise_from_nav200`).
+    Initialised,
+    /// The filter has no pose (resuming, or waiting for one): not used.
+    NoPose,
 }
 
 /// What a laser update gives to publish: [`Node::write_map`] writes the LandmarkMap from it.
@@ -237,6 +614,31 @@ pub struct NodeStats {
     pub max_scan_skew_ms: f64,
     /// Events not queued because the queue was full.
     pub events_dropped: u64,
+    /// Estimates published per [`PoseStatus`] code (0..=5).
+    pub status_counts: [u64; 6],
+    /// Checkpoints handed to the process to write.
+    pub checkpoints: u64,
+    /// Checkpoints the process could not write ([`Node::checkpoint_failed`]).
+    pub checkpoint_failures: u64,
+    /// Scans and NAV200 fixes not used because the filter had no pose yet.
+    pub unused_without_pose: u64,
+    /// InitialPose samples taken.
+    pub initial_poses: u64,
+}
+
+/// What the node is doing with its filter.
+#[derive(Debug)]
+enum Mode {
+    /// The filter has a pose and runs.
+    Running,
+    /// A checkpoint accepted at the start, waiting for the first usable odometry.
+    Resuming {
+        checkpoint: Box<Checkpoint>,
+        /// Samples with a faulted wheel waited for.
+        waited: u32,
+    },
+    /// No pose: waiting for an InitialPose (or a NAV200 fix).
+    AwaitingPose,
 }
 
 /// The estimator's policy around the filter: see the [module](self) documentation.
@@ -262,16 +664,21 @@ pub struct Node {
     warned_predict: bool,
     warned_scan: bool,
     warned_nav: bool,
+    warned_checkpoint: bool,
     events: Vec<Event>,
     stats: NodeStats,
-}
-
-fn pose_status(s: EkfStatus) -> PoseStatus {
-    match s {
-        EkfStatus::Tracking => PoseStatus::Tracking,
-        EkfStatus::DeadReckoning => PoseStatus::DeadReckoning,
-        EkfStatus::Diverged => PoseStatus::Diverged,
-    }
+    mode: Mode,
+    integrity: Integrity,
+    /// Filter time the filter started at (first odometry, a pose given, a resume).
+    started_t: f64,
+    /// The odometry the filter's state is integrated up to.
+    mark: Option<OdometryMark>,
+    identity: Identity,
+    snapshot: EkfSnapshot,
+    /// Filter time of the last checkpoint handed out.
+    last_checkpoint_t: Option<f64>,
+    /// After a resume: the variances to add after the gap's prediction, and its event.
+    pending_inflation: Option<([f64; 3], Event)>,
 }
 
 /// Nanosecond stamps as seconds since `base_ns` (wrapping: the difference is signed).
@@ -282,7 +689,8 @@ pub fn seconds_since(ns: u64, base_ns: u64) -> f64 {
 impl Node {
     /// A node at `params.start`, started at `start_ns` (CLOCK_MONOTONIC, ns; stamped as the
     /// origin of the estimates made before any odometry; 0 is taken as 1, since 0 means
-    /// "unset" in a header). Fails when the filter's parameters are unusable.
+    /// "unset" in a header), as on a first start, with an empty [`Identity`]. Fails when
+    /// the filter's parameters are unusable.
     pub fn new(params: NodeParams, start_ns: u64) -> Result<Self, EkfNewError> {
         let ekf = Ekf::new(params.ekf, params.start)?;
         Ok(Self {
@@ -300,10 +708,110 @@ impl Node {
             warned_predict: false,
             warned_scan: false,
             warned_nav: false,
+            warned_checkpoint: false,
             events: Vec::with_capacity(EVENT_CAPACITY),
             stats: NodeStats::default(),
+            mode: Mode::Running,
+            integrity: Integrity::new(params.integrity),
+            started_t: 0.0,
+            mark: None,
+            identity: Identity::default(),
+            snapshot: EkfSnapshot::with_capacity(params.ekf.max_landmarks),
+            last_checkpoint_t: None,
+            pending_inflation: None,
             params,
         })
+    }
+
+    /// A node as the process starts it (see the [module](self) documentation, "Start and
+    /// restart"): `identity` is who the process is (its checkpoints carry it, a checkpoint
+    /// with another is foreign), `found` what lies at the checkpoint's path, `start_ns` the
+    /// monotonic time now (the checkpoint's age). Returns the node and how it started
+    /// ([`Start::log`] writes the start line). Fails only when the filter's parameters are
+    /// unusable.
+    pub fn start(
+        params: NodeParams,
+        identity: Identity,
+        start_ns: u64,
+        found: Found<'_>,
+    ) -> Result<(Self, Start), EkfNewError> {
+        let mut node = Self::new(params, start_ns)?;
+        node.identity = identity;
+        let verdict = match found {
+            Found::Missing => {
+                return Ok((node, Start::FirstStart { pose: params.start }));
+            }
+            Found::Unreadable(e) => Err(Refusal::Unreadable(e.to_string())),
+            Found::Bytes(b) => node.judge(b, start_ns),
+        };
+        match verdict {
+            Ok(checkpoint) => {
+                let pose = checkpoint.ekf.pose().unwrap_or(params.start);
+                let start = Start::Resuming {
+                    age_s: seconds_since(start_ns, checkpoint.written_ns),
+                    pose,
+                    landmarks: checkpoint.ekf.landmarks.len(),
+                };
+                node.mode = Mode::Resuming {
+                    checkpoint: Box::new(checkpoint),
+                    waited: 0,
+                };
+                Ok((node, start))
+            }
+            Err(refusal) => {
+                node.mode = Mode::AwaitingPose;
+                let nav200 = params.initialise_from_nav200;
+                Ok((node, Start::Refused { refusal, nav200 }))
+            }
+        }
+    }
+
+    /// Decodes and checks a checkpoint at the start: ours, recent, a usable state (tried on
+    /// a copy of the filter).
+    fn judge(&self, bytes: &[u8], now_ns: u64) -> Result<Checkpoint, Refusal> {
+        let c = checkpoint::decode(bytes).map_err(Refusal::Corrupt)?;
+        let (theirs, ours) = (&c.identity, &self.identity);
+        let foreign = |what, t: String, o: String| Refusal::Foreign {
+            what,
+            theirs: t,
+            ours: o,
+        };
+        if theirs.domain != ours.domain {
+            return Err(foreign(
+                "IPC domain",
+                theirs.domain.clone(),
+                ours.domain.clone(),
+            ));
+        }
+        if theirs.boot_id != ours.boot_id {
+            return Err(foreign(
+                "boot",
+                theirs.boot_id.clone(),
+                ours.boot_id.clone(),
+            ));
+        }
+        if theirs.wheel_radius_m != ours.wheel_radius_m {
+            return Err(foreign(
+                "wheel radius",
+                theirs.wheel_radius_m.to_string(),
+                ours.wheel_radius_m.to_string(),
+            ));
+        }
+        if theirs.half_track_m != ours.half_track_m {
+            return Err(foreign(
+                "half track",
+                theirs.half_track_m.to_string(),
+                ours.half_track_m.to_string(),
+            ));
+        }
+        let age_s = seconds_since(now_ns, c.written_ns);
+        let max_age_s = self.params.checkpoint_max_age_s;
+        if !(0.0..=max_age_s).contains(&age_s) {
+            return Err(Refusal::Old { age_s, max_age_s });
+        }
+        let mut trial = self.ekf.clone();
+        trial.restore(&c.ekf, 0.0).map_err(Refusal::Unusable)?;
+        Ok(c)
     }
 
     /// The settings.
@@ -326,9 +834,19 @@ impl Node {
         &self.stats
     }
 
+    /// The integrity monitor.
+    pub fn integrity(&self) -> &Integrity {
+        &self.integrity
+    }
+
     /// The filter's time, s since the first odometry sample.
     pub fn filter_time_s(&self) -> f64 {
         self.filter_t
+    }
+
+    /// The filter has a pose (not resuming, not waiting for one).
+    pub fn has_pose(&self) -> bool {
+        matches!(self.mode, Mode::Running)
     }
 
     /// The events raised since the last drain, oldest first.
@@ -351,7 +869,13 @@ impl Node {
         }
     }
 
-    fn pose(&self, origin_ns: u64, twist: Twist, status: PoseStatus) -> PoseEstimate {
+    fn pose(
+        &mut self,
+        origin_ns: u64,
+        twist: Twist,
+        status: PoseStatus,
+        reason: PoseReason,
+    ) -> PoseEstimate {
         let pose = self.ekf.pose();
         let cov = self.ekf.pose_covariance();
         let mut s = PoseEstimate::default();
@@ -368,7 +892,46 @@ impl Node {
         s.omega = twist.omega;
         s.landmark_count = self.ekf.landmark_count() as u32;
         s.status = status.code();
+        s.reason = reason.code();
+        if let Some(c) = self.stats.status_counts.get_mut(usize::from(status.code())) {
+            *c += 1;
+        }
         s
+    }
+
+    /// The verdict of the integrity checks at the filter's time, published with its hold;
+    /// a change raises [`Event::StatusChanged`].
+    fn judge_integrity(&mut self) -> Verdict {
+        let t = self.filter_t;
+        let cov = self.ekf.pose_covariance();
+        let now = self.integrity.assess(
+            t,
+            self.ekf.status(),
+            self.ekf.last_association_t(),
+            self.started_t,
+            &cov,
+        );
+        let from = self.integrity.published();
+        let (verdict, changed) = self.integrity.publish(t, now);
+        // Tracking <-> DeadReckoning is the filter's ordinary flicker: in the estimates,
+        // not in the log.
+        let notable = |v: Verdict| v.severity() >= 2;
+        if let (true, Some(from)) = (changed, from)
+            && (notable(from) || notable(verdict))
+        {
+            let f = self.integrity.figures(t);
+            let ratio = |a: u64, b: u64| if b > 0 { a as f64 / b as f64 } else { f64::NAN };
+            self.raise(Event::StatusChanged {
+                from,
+                to: verdict,
+                t_s: t,
+                sigma_m: position_sigma(&cov),
+                mean_nis: f.mean_nis,
+                association_rate: ratio(f.associated, f.observations),
+                landmarks_per_scan: ratio(f.associated, f.scans),
+            });
+        }
+        verdict
     }
 
     /// One WheelOdometry sample, handled at `now_ns` (CLOCK_MONOTONIC; only measures the gap
@@ -383,12 +946,33 @@ impl Node {
             let gap_s = seconds_since(now_ns, since).max(0.0);
             self.raise(Event::OdometryBack { gap_s });
         }
+        if self.stats.odometry == 1 {
+            self.started_t = t;
+        }
         let w = &o.wheels;
-        let inc = self.wheels.step(
-            [w[RIGHT].position_rad, w[LEFT].position_rad],
-            [w[RIGHT].fault != 0, w[LEFT].fault != 0],
-            t,
-        );
+        let positions = [w[RIGHT].position_rad, w[LEFT].position_rad];
+        let fault = [w[RIGHT].fault != 0, w[LEFT].fault != 0];
+        if matches!(self.mode, Mode::Resuming { .. }) {
+            self.resume(o, t, base);
+        }
+        let inc = self.wheels.step(positions, fault, t);
+        if inc.integrated || inc.rebaselined {
+            self.mark = Some(OdometryMark {
+                position_rad: positions,
+                origin_ns: origin,
+                seq: o.header.seq,
+            });
+        }
+        self.filter_t = t;
+        self.last_odometry_ns = origin;
+        if !matches!(self.mode, Mode::Running) {
+            let reason = if matches!(self.mode, Mode::AwaitingPose) {
+                PoseReason::AwaitingPose
+            } else {
+                PoseReason::NoOdometry
+            };
+            return self.pose(origin, Twist::default(), PoseStatus::Initialising, reason);
+        }
         let mut twist = Twist::default();
         if inc.integrated {
             match self.ekf.predict(t, inc.dphi) {
@@ -410,9 +994,131 @@ impl Node {
                 }
             }
         }
-        self.filter_t = t;
-        self.last_odometry_ns = origin;
-        self.pose(origin, twist, pose_status(self.ekf.status()))
+        if let Some((extra, gap)) = self.pending_inflation.take() {
+            self.ekf.inflate_pose(extra);
+            let pose = self.ekf.pose();
+            let sigma_m = position_sigma(&self.ekf.pose_covariance());
+            if let Event::Resumed {
+                gap_s,
+                moved_m,
+                from_encoders,
+                landmarks,
+                ..
+            } = gap
+            {
+                self.raise(Event::Resumed {
+                    gap_s,
+                    moved_m,
+                    from_encoders,
+                    landmarks,
+                    pose,
+                    sigma_m,
+                });
+            }
+            // The gap is not a rate: the velocity of this sample is not published.
+            twist = Twist::default();
+        }
+        let verdict = self.judge_integrity();
+        self.pose(origin, twist, verdict.status, verdict.reason)
+    }
+
+    /// At the first odometry after a start from a checkpoint: takes the checkpoint back and
+    /// sets the wheels' reference so that the step that follows integrates the gap (or,
+    /// without the encoders, inflates the covariance), or refuses it. A sample with a
+    /// faulted wheel is waited past (up to [`RESUME_WAIT_SAMPLES`]).
+    fn resume(&mut self, o: &WheelOdometry, t: f64, base: u64) {
+        let Mode::Resuming { checkpoint, waited } = &mut self.mode else {
+            return;
+        };
+        let w = &o.wheels;
+        let positions = [w[RIGHT].position_rad, w[LEFT].position_rad];
+        let healthy = w.iter().all(|w| w.fault == 0 && w.position_rad.is_finite());
+        if !healthy && *waited < RESUME_WAIT_SAMPLES {
+            *waited += 1;
+            return;
+        }
+        let c = std::mem::take(checkpoint);
+        let shift = seconds_since(c.filter_base_ns, base);
+        if let Err(e) = self.ekf.restore(&c.ekf, shift) {
+            self.mode = Mode::AwaitingPose;
+            self.raise(Event::ResumeRefused(ResumeRefusal::Unusable(e)));
+            return;
+        }
+        let landmarks = c.ekf.landmarks.len();
+        let (v_max, omega_max) = self.params.top_speed();
+        let mark = c.odometry;
+        let gap_s = mark.map_or_else(
+            || seconds_since(o.header.origin_ns, c.written_ns),
+            |m| seconds_since(o.header.origin_ns, m.origin_ns),
+        );
+        let continuous = mark.filter(|m| {
+            let gap = gap_s.max(0.0);
+            let expected = gap / self.params.control_period_s.max(1e-6);
+            let seq_ok =
+                o.header.seq > m.seq && ((o.header.seq - m.seq) as f64) <= 2.0 * expected + 10.0;
+            let bound =
+                JUMP_SPEED_FACTOR * self.params.max_wheel_speed_rad_s.abs() * gap + JUMP_MARGIN_RAD;
+            let moved_ok =
+                healthy && (0..2).all(|i| (positions[i] - m.position_rad[i]).abs() <= bound);
+            gap_s >= 0.0 && seq_ok && moved_ok
+        });
+        self.integrity.clear();
+        self.started_t = t;
+        self.mode = Mode::Running;
+        self.last_checkpoint_t = None;
+        match continuous {
+            Some(m) => {
+                let t_mark = seconds_since(m.origin_ns, base);
+                self.wheels.resume(m.position_rad, t_mark);
+                let dphi = agv_model::Wheels {
+                    right: positions[0] - m.position_rad[0],
+                    left: positions[1] - m.position_rad[1],
+                };
+                let (ds, _) = self.drive.displacement(dphi);
+                let path =
+                    self.params.ekf.wheel_radius * 0.5 * (dphi.right.abs() + dphi.left.abs());
+                let moved = ds.abs();
+                let sd = GAP_SHAPE_SIGMA * path;
+                self.pending_inflation = Some((
+                    [sd * sd, sd * sd, 0.0],
+                    Event::Resumed {
+                        gap_s,
+                        moved_m: moved,
+                        from_encoders: true,
+                        landmarks,
+                        pose: Pose2::default(),
+                        sigma_m: 0.0,
+                    },
+                ));
+            }
+            None => {
+                let worst_m = v_max * gap_s.max(0.0);
+                if worst_m.is_nan() || worst_m > self.params.integrity.lost_position_sigma_m {
+                    self.mode = Mode::AwaitingPose;
+                    self.raise(Event::ResumeRefused(ResumeRefusal::OdometryRestarted {
+                        checkpoint_seq: mark.map_or(0, |m| m.seq),
+                        seq: o.header.seq,
+                        gap_s,
+                        worst_m,
+                    }));
+                    return;
+                }
+                let turn = (omega_max * gap_s.max(0.0)).min(core::f64::consts::PI);
+                // The wheels start afresh at this sample: the filter's reference is unknown.
+                self.wheels = WheelIncrements::new(self.params.max_wheel_speed_rad_s);
+                self.pending_inflation = Some((
+                    [worst_m * worst_m, worst_m * worst_m, turn * turn],
+                    Event::Resumed {
+                        gap_s,
+                        moved_m: worst_m,
+                        from_encoders: false,
+                        landmarks,
+                        pose: Pose2::default(),
+                        sigma_m: 0.0,
+                    },
+                ));
+            }
+        }
     }
 
     /// No odometry within [`NodeParams::odometry_deadline_s`], noticed at `now_ns`
@@ -425,24 +1131,141 @@ impl Node {
                 deadline_s: self.params.odometry_deadline_s,
             });
         }
-        let (origin, status) = if self.last_odometry_ns == 0 {
-            (self.start_ns, PoseStatus::Initialising)
+        let (origin, status, reason) = if matches!(self.mode, Mode::AwaitingPose) {
+            let origin = if self.last_odometry_ns == 0 {
+                self.start_ns
+            } else {
+                self.last_odometry_ns
+            };
+            (origin, PoseStatus::Initialising, PoseReason::AwaitingPose)
+        } else if self.last_odometry_ns == 0 || !matches!(self.mode, Mode::Running) {
+            (
+                self.start_ns,
+                PoseStatus::Initialising,
+                PoseReason::NoOdometry,
+            )
         } else if self.ekf.status() == EkfStatus::Diverged {
-            (self.last_odometry_ns, PoseStatus::Diverged)
+            (
+                self.last_odometry_ns,
+                PoseStatus::Diverged,
+                PoseReason::Diverged,
+            )
         } else {
-            (self.last_odometry_ns, PoseStatus::DeadReckoning)
+            (
+                self.last_odometry_ns,
+                PoseStatus::DeadReckoning,
+                PoseReason::NoOdometry,
+            )
         };
-        self.pose(origin, Twist::default(), status)
+        self.pose(origin, Twist::default(), status, reason)
+    }
+
+    /// One InitialPose, handled at the filter's time: the filter starts again there (map
+    /// emptied), whatever it was doing; its covariance all zero means the filter's initial
+    /// one.
+    pub fn on_initial_pose(&mut self, p: &InitialPose) -> PoseOutcome {
+        let pose = Pose2 {
+            x: p.x,
+            y: p.y,
+            theta: p.theta,
+        };
+        let cov = if p.covariance.iter().all(|v| *v == 0.0) {
+            let v = self.params.ekf.initial_pose_variance;
+            Matrix3::from_diagonal(&nalgebra::Vector3::new(v[0], v[1], v[2]))
+        } else {
+            Matrix3::from_row_slice(&p.covariance)
+        };
+        match self.start_at(pose, cov) {
+            Ok(()) => {
+                self.stats.initial_poses += 1;
+                self.raise(Event::Initialised {
+                    source: PoseSource::Given,
+                    pose,
+                    pose_id: p.pose_id,
+                });
+                PoseOutcome::Taken
+            }
+            Err(e) => {
+                self.raise(Event::InitialPoseRefused(e));
+                PoseOutcome::Refused(e)
+            }
+        }
+    }
+
+    fn start_at(&mut self, pose: Pose2, cov: Matrix3<f64>) -> Result<(), RestoreError> {
+        self.ekf.reset_with(pose, cov)?;
+        self.mode = Mode::Running;
+        self.pending_inflation = None;
+        self.integrity.clear();
+        self.started_t = self.filter_t;
+        self.diverged_reported = false;
+        self.last_checkpoint_t = None;
+        Ok(())
+    }
+
+    /// The checkpoint to write now, into `out` (see the [module](self) documentation):
+    /// true when `out` holds one, stamped `now_ns` (CLOCK_MONOTONIC). Not on the control
+    /// path's hot part: the process calls it after handling a wake.
+    pub fn checkpoint(&mut self, now_ns: u64, out: &mut Vec<u8>) -> bool {
+        if !matches!(self.mode, Mode::Running) {
+            return false;
+        }
+        let Some(base) = self.base_ns else {
+            return false;
+        };
+        let status = self.integrity.published().map(|v| v.status);
+        if !matches!(
+            status,
+            Some(PoseStatus::Tracking | PoseStatus::DeadReckoning | PoseStatus::Degraded)
+        ) || self.ekf.status() == EkfStatus::Diverged
+        {
+            return false;
+        }
+        if self
+            .last_checkpoint_t
+            .is_some_and(|l| self.filter_t - l < self.params.checkpoint_period_s)
+        {
+            return false;
+        }
+        self.ekf.snapshot_into(&mut self.snapshot);
+        checkpoint::encode(
+            &self.identity,
+            now_ns,
+            base,
+            self.mark.as_ref(),
+            &self.snapshot,
+            out,
+        );
+        self.last_checkpoint_t = Some(self.filter_t);
+        self.stats.checkpoints += 1;
+        true
+    }
+
+    /// The process could not write the checkpoint [`Node::checkpoint`] gave: counted, the
+    /// first one an [`Event::CheckpointNotWritten`] (the process logs the error itself).
+    pub fn checkpoint_failed(&mut self) -> bool {
+        self.stats.checkpoint_failures += 1;
+        let first = !std::mem::replace(&mut self.warned_checkpoint, true);
+        if first {
+            self.raise(Event::CheckpointNotWritten);
+        }
+        first
     }
 
     /// One LaserScan, applied at the filter's time: the map to publish
     /// ([`Node::write_map`]), or `None` when the scan was not usable.
     pub fn on_scan(&mut self, scan: &LaserScan) -> Option<MapUpdate> {
         self.stats.scans += 1;
+        if !matches!(self.mode, Mode::Running) {
+            self.stats.unused_without_pose += 1;
+            return None;
+        }
+        let mut skew_s = 0.0;
         if self.last_odometry_ns != 0 {
             let skew_ms =
                 (scan.header.origin_ns.wrapping_sub(self.last_odometry_ns) as i64) as f64 * 1e-6;
             self.stats.max_scan_skew_ms = self.stats.max_scan_skew_ms.max(skew_ms.abs());
+            skew_s = skew_ms.abs() * 1e-3;
             debug!(skew_ms, "laser update applied at the filter's time");
         }
         let extracted = extract_spikes(
@@ -460,8 +1283,12 @@ impl Node {
             return None;
         }
         self.stats.observations += self.observations.len() as u64;
+        let mut nis_sum = 0.0;
         let (associated, added) = match self.ekf.update(self.filter_t, &self.observations) {
-            Ok(c) => (c.associated, c.new_landmarks),
+            Ok(c) => {
+                nis_sum = self.ekf.last_nis_sum();
+                (c.associated, c.new_landmarks)
+            }
             Err(UpdateError::Diverged) => {
                 self.note_divergence();
                 (0, 0)
@@ -474,6 +1301,13 @@ impl Node {
         };
         self.stats.associated += associated;
         self.stats.added += added;
+        self.integrity.on_scan(ScanRecord {
+            t: self.filter_t,
+            observations: self.observations.len().min(u32::MAX as usize) as u32,
+            associated: associated.min(u64::from(u32::MAX)) as u32,
+            nis_sum,
+            skew_s,
+        });
         Some(MapUpdate {
             origin_ns: scan.header.origin_ns,
             associated,
@@ -508,6 +1342,32 @@ impl Node {
     /// One NavPose sample, applied at the filter's time: nothing to publish (the next
     /// odometry's estimate carries the fix).
     pub fn on_nav_pose(&mut self, n: &NavPose) -> NavOutcome {
+        let fix = n.valid == 1 && n.quality <= 100;
+        if matches!(self.mode, Mode::AwaitingPose) && self.params.initialise_from_nav200 && fix {
+            let pose = Pose2 {
+                x: n.x,
+                y: n.y,
+                theta: n.theta,
+            };
+            return match self.start_at(pose, self.nav_covariance) {
+                Ok(()) => {
+                    self.raise(Event::Initialised {
+                        source: PoseSource::Nav200,
+                        pose,
+                        pose_id: 0,
+                    });
+                    NavOutcome::Initialised
+                }
+                Err(_) => {
+                    self.stats.nav_invalid += 1;
+                    NavOutcome::Invalid
+                }
+            };
+        }
+        if !matches!(self.mode, Mode::Running) {
+            self.stats.unused_without_pose += 1;
+            return NavOutcome::NoPose;
+        }
         if !self.params.fuse_nav200 {
             self.stats.nav_ignored += 1;
             return NavOutcome::Disabled;
@@ -596,6 +1456,14 @@ impl Node {
             landmarks = self.ekf.landmark_count(),
             lost_odometry = io.lost_odometry,
             lost_scans = io.lost_scans,
+            status.initialising = s.status_counts[0],
+            status.tracking = s.status_counts[1],
+            status.dead_reckoning = s.status_counts[2],
+            status.diverged = s.status_counts[3],
+            status.degraded = s.status_counts[4],
+            status.lost = s.status_counts[5],
+            checkpoints = s.checkpoints,
+            checkpoint_failures = s.checkpoint_failures,
             "estimator summary"
         );
     }
@@ -646,6 +1514,17 @@ impl Node {
             filter.pose_fusions = f.pose_fusions,
             filter.pose_rejected = f.pose_rejected,
             filter.resets = f.resets,
+            filter.restores = f.restores,
+            status.initialising = s.status_counts[0],
+            status.tracking = s.status_counts[1],
+            status.dead_reckoning = s.status_counts[2],
+            status.diverged = s.status_counts[3],
+            status.degraded = s.status_counts[4],
+            status.lost = s.status_counts[5],
+            checkpoints = s.checkpoints,
+            checkpoint_failures = s.checkpoint_failures,
+            unused_without_pose = s.unused_without_pose,
+            initial_poses = s.initial_poses,
             "estimator stopped"
         );
     }
