@@ -33,6 +33,14 @@
 //! - A stop ([`Core::begin_stop`], on SIGTERM) commands target 0, waits for the wheels to
 //!   rest (at most `stop_timeout_s`), and only then sends shutdown (0x0006); wheels still
 //!   turning at the bound get quick stop instead.
+//! - The protective field ([`agv_safety`], `[safety]`) is applied last, to the wheel speeds
+//!   of every RPDO: every LaserScan ([`Core::on_scan`]) is judged against the fields sized
+//!   for the command sent and the measured wheel speeds, and every tick checks that scans
+//!   still arrive. A protective stop sends target 0 to both drives at once (the RPDOs go out
+//!   with the scan, not at the next tick), the drive's profile deceleration doing the ramp;
+//!   a warning scales both wheel speeds so that the forward speed is at most the limit,
+//!   keeping the curvature. The state is a [`SafetyField`], returned on every scan and on
+//!   every change.
 
 #![deny(missing_docs)]
 
@@ -47,9 +55,11 @@ use agv_canopen::sdo::{AbortCode, SdoSequence, SequenceAction};
 use agv_canopen::sync::SyncProducer;
 use agv_canopen::{Cia402State as CoState, Frame, Message, NmtState as CoNmt, NodeId};
 use agv_ipc_types::{
-    BusState, Cia402State, CommandMode, DriveInfo, DriveStatus, LEFT, NmtState, RIGHT,
-    WheelCommand, WheelOdometry, WheelState,
+    BusState, Cia402State, CommandMode, DriveInfo, DriveStatus, LEFT, LaserScan, NmtState, RIGHT,
+    SafetyField, WheelCommand, WheelOdometry, WheelState,
 };
+use agv_model::{DiffDrive, Twist, Wheels};
+use agv_safety::{Decision, Monitor, Motion};
 
 /// One drive's settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -108,6 +118,10 @@ pub struct Params {
     pub at_rest_rad_s: f64,
     /// Right and left drive.
     pub drives: [DriveParams; 2],
+    /// Wheel radius and half track (the forward speed of a wheel command).
+    pub wheels: DiffDrive,
+    /// The protective field; `None` when `[safety] enabled = false`.
+    pub safety: Option<agv_safety::Params>,
 }
 
 impl Params {
@@ -148,6 +162,11 @@ impl Params {
             stop_timeout_s: can.stop_timeout_s,
             at_rest_rad_s: can.at_rest_rad_s,
             drives: [drive(&can.right, "right")?, drive(&can.left, "left")?],
+            wheels: DiffDrive {
+                wheel_radius: c.vehicle.wheel_radius_m,
+                half_track: c.vehicle.half_track_m,
+            },
+            safety: c.safety.enabled.then(|| agv_safety::Params::from_config(c)),
         })
     }
 }
@@ -321,6 +340,9 @@ pub enum Event {
     Emergency(NodeId, u16),
     /// The drive master reports a stuck transition.
     Stuck(NodeId, String),
+    /// The protective field changed state (clear, warning, protective stop); the RPDOs with
+    /// the new targets went out with it.
+    Field(SafetyField),
     /// The CAN controller reported a bus problem.
     Bus(String),
 }
@@ -421,6 +443,8 @@ pub struct TickOutput {
     pub odometry: Option<WheelOdometry>,
     /// Drive status, every 10 ticks and whenever a drive's state changes.
     pub status: Option<DriveStatus>,
+    /// The protective field's state, when it changed in this tick (no scan for too long).
+    pub field: Option<SafetyField>,
 }
 
 /// The pending odometry of the last SYNC.
@@ -457,6 +481,8 @@ pub struct Core {
     stop: Option<Stop>,
     /// Every drive healthy at the last cycle (for the Stopping event).
     were_healthy: [bool; 2],
+    /// The protective field (None: disabled).
+    field: Option<Monitor>,
 }
 
 impl fmt::Debug for Core {
@@ -569,6 +595,7 @@ impl Core {
             heartbeat_due_s: f64::NEG_INFINITY,
             stop: None,
             were_healthy: [false; 2],
+            field: params.safety.map(Monitor::new),
         })
     }
 
@@ -787,18 +814,7 @@ impl Core {
         // At once only while both drives are enabled and healthy; otherwise the next cycle's
         // state machine decides what each drive is sent (a drive that stopped by itself is
         // not re-enabled by a command).
-        if self.ready() {
-            for i in 0..2 {
-                // The word of the last cycle (already guarded), with the new target.
-                let Some(cw) = self.drives[i].last_sent_cw else {
-                    continue;
-                };
-                let v = self.target_units(i, now_s);
-                if let Ok(f) = self.drives[i].config.pdos.command_frame(cw, v) {
-                    out.push(f);
-                }
-            }
-        }
+        self.send_targets(now_s, out);
     }
 
     /// Begins a controlled stop at `now_s`: from now on target 0 to every drive; once every
@@ -823,20 +839,115 @@ impl Core {
 
     /// Target velocity of drive `i` in drive units: zero unless it is safe to move.
     fn target_units(&self, i: usize, now_s: f64) -> i32 {
+        let w = self.wheel_targets(now_s)[i];
+        let d = &self.drives[i];
+        d.scale.target_velocity(w * d.sign())
+    }
+
+    /// The wheel speeds to send now, rad/s (right, left; positive rolls the vehicle
+    /// forward): the command's, zero unless it is safe to move, and last the protective
+    /// field's decision: zero in a protective stop, scaled to the forward-speed limit in a
+    /// warning (both wheels by one factor: the curvature is kept).
+    fn wheel_targets(&self, now_s: f64) -> [f64; 2] {
         let Some((cmd, at)) = self.command else {
-            return 0;
+            return [0.0; 2];
         };
         let fresh = now_s - at <= self.params.command_timeout_s;
         let run = cmd.mode() == Some(CommandMode::Run);
         if !(fresh && run && self.stop.is_none() && self.drives.iter().all(DriveCtx::healthy)) {
-            return 0;
+            return [0.0; 2];
         }
-        let d = &self.drives[i];
-        let w = cmd.wheel_speed_rad_s[i];
-        if !w.is_finite() {
-            return 0;
+        let w = cmd.wheel_speed_rad_s;
+        if !(w[RIGHT].is_finite() && w[LEFT].is_finite()) {
+            return [0.0; 2];
         }
-        d.scale.target_velocity(w * d.sign())
+        match self.field.as_ref().map(Monitor::decision) {
+            None | Some(Decision::Clear) => w,
+            Some(Decision::ProtectiveStop) => [0.0; 2],
+            Some(Decision::Warning { limit_m_s }) => {
+                let v = self.twist(w).v.abs();
+                if v > limit_m_s && v > 0.0 {
+                    let k = limit_m_s / v;
+                    [w[RIGHT] * k, w[LEFT] * k]
+                } else {
+                    w
+                }
+            }
+        }
+    }
+
+    fn twist(&self, w: [f64; 2]) -> Twist {
+        self.params.wheels.twist(Wheels {
+            right: w[RIGHT],
+            left: w[LEFT],
+        })
+    }
+
+    /// The motion the protective field is sized for: the wheel speeds sent and those the
+    /// drives measure (a drive without feedback yet counts as standing).
+    fn motion(&self, now_s: f64) -> Motion {
+        let sent = self.wheel_targets(now_s);
+        let mut measured = [0.0; 2];
+        for (i, d) in self.drives.iter().enumerate() {
+            if let Some(v) = d.feedback.velocity {
+                let w = d.sign() * d.scale.wheel_rad_s(v);
+                if w.is_finite() {
+                    measured[i] = w;
+                }
+            }
+        }
+        let rest = self.params.at_rest_rad_s;
+        let moving = sent.iter().chain(measured.iter()).any(|w| w.abs() > rest);
+        Motion {
+            commanded: self.twist(sent),
+            measured: self.twist(measured),
+            moving,
+        }
+    }
+
+    /// A laser scan arrived at `now_s`; `age_s` is how old it is (now minus its
+    /// `header.origin_ns`). The protective field judges it; when its decision changed, the
+    /// RPDOs with the new targets go out at once (when both drives are enabled). Returns the
+    /// field's state to publish (`None` when the field is disabled).
+    pub fn on_scan(
+        &mut self,
+        now_s: f64,
+        age_s: f64,
+        scan: &LaserScan,
+        out: &mut Vec<Frame>,
+    ) -> Option<SafetyField> {
+        let motion = self.motion(now_s);
+        let field = self.field.as_mut()?;
+        let before = field.state();
+        let sample = *field.on_scan(now_s, age_s, scan, motion);
+        if sample.state() != Some(before) {
+            self.push_event(Event::Field(sample));
+            self.send_targets(now_s, out);
+        }
+        Some(sample)
+    }
+
+    /// The RPDOs with the current targets, at once (only while both drives are enabled and
+    /// healthy: otherwise the next cycle's state machine decides what each drive is sent).
+    fn send_targets(&mut self, now_s: f64, out: &mut Vec<Frame>) {
+        if !self.ready() {
+            return;
+        }
+        for i in 0..2 {
+            // The word of the last cycle (already guarded), with the new target.
+            let Some(cw) = self.drives[i].last_sent_cw else {
+                continue;
+            };
+            let v = self.target_units(i, now_s);
+            if let Ok(f) = self.drives[i].config.pdos.command_frame(cw, v) {
+                out.push(f);
+            }
+        }
+    }
+
+    /// The protective field's state (`None` when disabled).
+    pub fn field(&self) -> Option<&SafetyField> {
+        self.field.as_ref().map(Monitor::sample)
     }
 
     /// `cw` unless it would switch off the power stage of drive `i` while its wheel turns
@@ -919,6 +1030,18 @@ impl Core {
         let quick_stop = self
             .command
             .is_some_and(|(c, _)| c.mode() == Some(CommandMode::QuickStop));
+        // 0. The protective field: no scan for too long while moving is a stop, judged
+        //    before any RPDO of this cycle.
+        let motion = self.motion(now_s);
+        if let Some(field) = self.field.as_mut() {
+            let before = field.state();
+            if let Some(sample) = field.on_tick(now_s, motion).copied() {
+                output.field = Some(sample);
+                if sample.state() != Some(before) {
+                    self.push_event(Event::Field(sample));
+                }
+            }
+        }
         // 1. Liveness and start-up of both drives, before any RPDO of this cycle.
         let mut lost_now = [None; 2];
         for (i, lost) in lost_now.iter_mut().enumerate() {

@@ -1,8 +1,10 @@
 //! can-driver: the SYNC clock of the vehicle and the CANopen master of its two wheel drives.
 //!
-//! One WaitSet waits on the CAN interface, the WheelCommand topic and the SYNC interval;
-//! [`agv_can_driver::Core`] does the rest. A WheelCommand goes to the drives' RPDOs as soon
-//! as it arrives; without a fresh one the drives are commanded zero velocity.
+//! One WaitSet waits on the CAN interface, the WheelCommand and LaserScan topics and the
+//! SYNC interval; [`agv_can_driver::Core`] does the rest. A WheelCommand goes to the drives'
+//! RPDOs as soon as it arrives; without a fresh one the drives are commanded zero velocity.
+//! Every LaserScan is judged by the protective field at once, and a stop goes to the drives
+//! with it; the field's state is published on `safety_field` after every scan and change.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -15,7 +17,10 @@ use agv_ipc_types::clock::monotonic_ns;
 use agv_ipc_types::ipc::{
     Bus, Publisher, WaitOutcome, WaitSet, WaitStrategy, Wake, shutdown_requested,
 };
-use agv_ipc_types::{CommandReceipt, DriveStatus, WheelCommand, WheelOdometry};
+use agv_ipc_types::{
+    CommandReceipt, DriveStatus, FieldReason, FieldState, LaserScan, SafetyField, WheelCommand,
+    WheelOdometry,
+};
 use clap::Parser;
 use tracing::{error, info, warn};
 
@@ -65,8 +70,10 @@ fn main() -> ExitCode {
         bus.publisher::<DriveStatus>(),
         bus.subscriber::<WheelCommand>(),
         bus.publisher::<CommandReceipt>(),
+        bus.subscriber::<LaserScan>(),
+        bus.publisher::<SafetyField>(),
     );
-    let (Ok(odom), Ok(status), Ok(commands), Ok(receipts)) = ports else {
+    let (Ok(odom), Ok(status), Ok(commands), Ok(receipts), Ok(scans), Ok(field)) = ports else {
         eprintln!("can-driver: cannot open the topics");
         return ExitCode::from(1);
     };
@@ -96,11 +103,33 @@ fn main() -> ExitCode {
         }
     };
     info!(%interface, period_s = params.period_s, "can-driver started");
+    match params.safety {
+        Some(s) => info!(
+            standstill_m = s.safety.protective_length_m(0.0),
+            at_0_3_m_s_m = s.safety.protective_length_m(0.3),
+            warning_extra_m = s.safety.warning_extra_m,
+            warning_speed_m_s = s.safety.warning_speed_m_s,
+            max_scan_age_s = s.safety.max_scan_age_s,
+            "protective field on: every LaserScan judged; a beam in the protective field \
+             sends target 0 to both drives, one in the warning field limits the forward \
+             speed, no scan while moving stops"
+        ),
+        None => warn!(
+            "protective field OFF ([safety] enabled = false): nothing stops the wheels for \
+             what stands in front of them"
+        ),
+    }
+    // The first state, so that a subscriber knows the field from the start.
+    if let Some(f) = core.field() {
+        let _ = field.publish(f);
+    }
     let ports = Ports {
         odom: &odom,
         status: &status,
         commands: &commands,
         receipts: &receipts,
+        scans: &scans,
+        field: &field,
     };
     // The core's one time base, for the run and for the stop.
     let clock = Instant::now();
@@ -177,6 +206,9 @@ fn controlled_stop(
         }
         if let Some(s) = t.status {
             let _ = ports.status.publish(&s);
+        }
+        if let Some(f) = t.field {
+            let _ = ports.field.publish(&f);
         }
         log_events(core);
         if core.stop_done() {
@@ -314,8 +346,47 @@ fn log_events(core: &mut Core) {
                 error!(node = n.get(), code = format!("0x{c:04X}"), "drive EMCY")
             }
             Event::Stuck(n, m) => warn!(node = n.get(), %m, "drive state machine stuck"),
+            Event::Field(f) => log_field(&f),
             Event::Bus(m) => warn!(error = %m, "CAN bus error"),
         }
+    }
+}
+
+fn log_field(f: &SafetyField) {
+    let reason = match f.reason() {
+        Some(FieldReason::BeamInProtectiveField) => "a beam in the protective field",
+        Some(FieldReason::BeamInWarningField) => "a beam in the warning field",
+        Some(FieldReason::ScanStale) => "no fresh scan while moving",
+        Some(FieldReason::NoScanYet) => "no scan yet while moving",
+        Some(FieldReason::Releasing) => "the fields clear again",
+        Some(FieldReason::Clear) => "the fields clear",
+        None => "an unknown reason",
+    };
+    let beam = if f.closest_beam == u32::MAX {
+        String::from("no echo")
+    } else {
+        format!(
+            "closest echo beam {} at {:.3} m, ({:.3}, {:.3}) m in the vehicle frame",
+            f.closest_beam, f.closest_range_m, f.closest_x_m, f.closest_y_m
+        )
+    };
+    match f.state() {
+        Some(FieldState::ProtectiveStop) => warn!(
+            stops = f.protective_stops,
+            "protective stop ({reason}; {beam}; field {:.3} m at {:.2} m/s): sent target \
+             velocity 0 to both drives",
+            f.protective_length_m,
+            f.sized_speed_m_s
+        ),
+        Some(FieldState::Warning) => info!(
+            slowdowns = f.warning_slowdowns,
+            "protective field warning ({reason}; {beam}): forward speed limited to {:.2} m/s",
+            f.speed_limit_m_s
+        ),
+        _ => info!(
+            held_s = f.held_s,
+            "protective field clear ({reason}): commands pass unchanged"
+        ),
     }
 }
 
@@ -326,6 +397,8 @@ struct Ports<'a> {
     status: &'a Publisher<DriveStatus>,
     commands: &'a agv_ipc_types::ipc::Subscriber<WheelCommand>,
     receipts: &'a Publisher<CommandReceipt>,
+    scans: &'a agv_ipc_types::ipc::Subscriber<LaserScan>,
+    field: &'a Publisher<SafetyField>,
 }
 
 /// What the loop's WaitSet callback works on: frames from the bus, commands.
@@ -335,6 +408,7 @@ struct WakeCtx<'a> {
     ports: Ports<'a>,
     can_id: agv_ipc_types::ipc::TopicId,
     cmd_id: agv_ipc_types::ipc::TopicId,
+    scan_id: agv_ipc_types::ipc::TopicId,
     clock: Instant,
     out: Vec<Frame>,
     publish_failed: bool,
@@ -376,6 +450,26 @@ impl WakeCtx<'_> {
                     };
                     r.header.origin_ns = c.header.origin_ns;
                     self.publish_failed |= self.ports.receipts.publish(&r).is_err();
+                }
+            }
+            Wake::Data(id) if id == self.scan_id => {
+                while let Ok(Some(scan)) = self.ports.scans.try_recv() {
+                    let now_ns = monotonic_ns();
+                    let now_s = self.clock.elapsed().as_secs_f64();
+                    let age_s = if scan.header.origin_ns == 0 {
+                        0.0
+                    } else {
+                        now_ns.saturating_sub(scan.header.origin_ns) as f64 / 1e9
+                    };
+                    let field = self.core.on_scan(now_s, age_s, &scan, &mut self.out);
+                    // A stop's RPDOs go out before the state is published.
+                    if !self.out.is_empty() {
+                        send_all(self.transport, self.core, &self.out);
+                        self.out.clear();
+                    }
+                    if let Some(f) = field {
+                        self.publish_failed |= self.ports.field.publish(&f).is_err();
+                    }
                 }
             }
             _ => {}
@@ -423,6 +517,8 @@ fn run(
         odom,
         status,
         commands,
+        scans,
+        field,
         ..
     } = *ports;
     let strategy = if spin_us > 0 {
@@ -441,8 +537,9 @@ fn run(
     let ids = (
         sel.attach(transport.waitable(), None),
         sel.attach(commands, None),
+        sel.attach(scans, None),
     );
-    let (Ok(can_id), Ok(cmd_id)) = ids else {
+    let (Ok(can_id), Ok(cmd_id), Ok(scan_id)) = ids else {
         eprintln!("can-driver: cannot attach to the WaitSet");
         return ExitCode::from(1);
     };
@@ -460,6 +557,7 @@ fn run(
         ports: *ports,
         can_id,
         cmd_id,
+        scan_id,
         clock,
         out: Vec::with_capacity(64),
         publish_failed: false,
@@ -499,6 +597,9 @@ fn run(
             }
             if let Some(s) = t.status {
                 ctx.publish_failed |= status.publish(&s).is_err();
+            }
+            if let Some(f) = t.field {
+                ctx.publish_failed |= field.publish(&f).is_err();
             }
             next_sync = next_sync_after(next_sync, period, Instant::now());
         }

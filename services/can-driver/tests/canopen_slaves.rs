@@ -52,6 +52,9 @@ const LOSS_BOUND_S: f64 = DEADLINE_S + PERIOD_S;
 const AT_REST_COUNTS: f64 = 0.05 * 4096.0 * 20.0 / (2.0 * std::f64::consts::PI);
 
 const CONFIG: &str = r#"schema_version = 1
+# No scanner in this rig: the protective field would hold the wheels (no scan while moving).
+[safety]
+enabled = false
 [control]
 period_s = 0.02
 command_timeout_s = 0.1

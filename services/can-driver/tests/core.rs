@@ -9,7 +9,10 @@ use agv_can_driver::{Core, Event, LossReaction, Params};
 use agv_canopen::encoder::{VelocityUnit, WheelScale};
 use agv_canopen::{Frame, NodeId};
 use agv_devices::cia402::{Drive, DriveDeviceConfig, PowerState};
-use agv_ipc_types::{CommandMode, DriveStatus, LEFT, RIGHT, WheelCommand, WheelOdometry};
+use agv_ipc_types::{
+    CommandMode, DriveStatus, FieldReason, FieldState, LEFT, LaserScan, RIGHT, SafetyField,
+    WheelCommand, WheelOdometry,
+};
 
 const DT: f64 = 0.001;
 
@@ -39,6 +42,23 @@ struct Rig {
     accel: Option<f64>,
     /// The motors' velocity, counts/s.
     velocity: [f64; 2],
+    /// The scan the laser delivers every 40 ms (25 Hz); None: the scanner is silent.
+    scan: Option<LaserScan>,
+    next_scan: f64,
+    /// Every protective field state the master returned, with its time.
+    fields: Vec<(f64, SafetyField)>,
+}
+
+/// An LMS151 scan: 541 beams over 270 deg at 0.5 deg, no echo anywhere.
+fn empty_scan() -> LaserScan {
+    LaserScan {
+        start_angle_rad: -135f64.to_radians(),
+        angle_step_rad: 0.5f64.to_radians(),
+        range_min_m: 0.05,
+        range_max_m: 50.0,
+        count: 541,
+        ..LaserScan::default()
+    }
 }
 
 /// The vehicle configuration's defaults (Table 1, the fail-safe settings of deploy/).
@@ -84,6 +104,9 @@ impl Rig {
             lose_answer: Vec::new(),
             accel: None,
             velocity: [0.0; 2],
+            scan: Some(empty_scan()),
+            next_scan: 0.0,
+            fields: Vec::new(),
         }
     }
 
@@ -179,6 +202,17 @@ impl Rig {
             }
         }
         self.deliver(master_out);
+        if self.t >= self.next_scan {
+            self.next_scan += 0.04;
+            if let Some(scan) = self.scan {
+                let mut out = Vec::new();
+                // 5 ms old: the scan's transfer and laser-driver.
+                if let Some(f) = self.core.on_scan(self.t, 0.005, &scan, &mut out) {
+                    self.fields.push((self.t, f));
+                }
+                self.deliver(out);
+            }
+        }
         if self.t >= self.next_tick {
             self.next_tick += 0.01;
             let mut out = Vec::new();
@@ -188,6 +222,9 @@ impl Rig {
             }
             if tick.status.is_some() {
                 self.status = tick.status;
+            }
+            if let Some(f) = tick.field {
+                self.fields.push((self.t, f));
             }
             self.deliver(out);
         }
@@ -385,6 +422,7 @@ fn drives_booted_before_the_master_are_still_watched() {
     }
     rig.t = 0.5;
     rig.next_tick = 0.5;
+    rig.next_scan = 0.5;
     // Until enabled, and silent at once: no periodic heartbeat ever reached the master.
     while !rig.core.ready() {
         assert!(rig.t < 3.0, "not ready: {:?}", rig.status);
@@ -872,4 +910,234 @@ fn a_restarted_master_never_switches_off_a_turning_drive_it_does_not_know_yet() 
         "enabled again once at rest: {:?}",
         rig.status
     );
+}
+
+// The protective field, applied last to the wheel command (issue 15).
+
+/// `scan` with an echo at the vehicle-frame point `(x, y)`: the paper's scanner is 0.35 m
+/// ahead of the axle centre, looking forward.
+fn with_echo(mut scan: LaserScan, x: f64, y: f64) -> LaserScan {
+    let (dx, dy) = (x - 0.35, y);
+    let i = ((dy.atan2(dx) - scan.start_angle_rad) / scan.angle_step_rad).round() as usize;
+    scan.ranges[i] = dx.hypot(dy) as f32;
+    scan
+}
+
+/// The footprint's front edge, m ahead of the axle centre (the paper's 1 m long body).
+const FRONT: f64 = 0.5;
+/// 0.3 m/s straight: the wheel speed at r = 0.09 m.
+const CRUISE_RAD_S: f64 = 0.3 / 0.09;
+
+fn last_field(rig: &Rig) -> SafetyField {
+    rig.fields.last().expect("a field state").1
+}
+
+#[test]
+fn a_beam_in_the_protective_field_sends_target_zero_to_both_drives_with_the_scan() {
+    let mut rig = Rig::new();
+    rig.run(1.0);
+    rig.drive(0.5, CRUISE_RAD_S, CRUISE_RAD_S);
+    assert!(rig.drives[RIGHT].motor(rig.t).target_velocity > 0);
+    assert_eq!(last_field(&rig).state(), Some(FieldState::Clear));
+    // Someone steps in 0.18 m ahead of the front: inside the 0.22 m field of 0.3 m/s.
+    rig.scan = Some(with_echo(empty_scan(), FRONT + 0.18, 0.0));
+    let from = rig.t;
+    rig.events.clear();
+    let stopped_at = loop {
+        rig.drive(0.01, CRUISE_RAD_S, CRUISE_RAD_S);
+        if let Some((t, f)) = rig.fields.iter().rev().find(|(t, _)| *t > from)
+            && f.state() == Some(FieldState::ProtectiveStop)
+        {
+            break *t;
+        }
+        assert!(rig.t < from + 0.1, "no stop within 2.5 scan periods");
+    };
+    // Target 0 to both drives in the same instant as the scan, not at the next tick.
+    for node in [1, 2] {
+        let first_zero = rpdos(&rig, node, from)
+            .into_iter()
+            .find(|(_, _, v)| *v == 0)
+            .expect("a zero target");
+        assert_eq!(
+            first_zero.0, stopped_at,
+            "node {node}: zero sent with the scan"
+        );
+    }
+    let f = last_field(&rig);
+    assert_eq!(f.reason(), Some(FieldReason::BeamInProtectiveField));
+    assert_eq!(f.protective_stops, 1);
+    assert!((f.closest_x_m - (FRONT + 0.18)).abs() < 0.01, "{f:?}");
+    assert!(
+        (f.protective_length_m - 0.22).abs() < 0.01,
+        "sized for 0.3 m/s: {f:?}"
+    );
+    assert!(
+        rig.events
+            .iter()
+            .any(|e| matches!(e, Event::Field(f) if f.state() == Some(FieldState::ProtectiveStop))),
+        "{:?}",
+        rig.events
+    );
+    // The controller keeps commanding: the wheels stay at 0 for the release time (the rig's
+    // wheels stop at once: the field is clear from the next scan on).
+    rig.drive(0.45, CRUISE_RAD_S, CRUISE_RAD_S);
+    for node in [1, 2] {
+        assert!(
+            rpdos(&rig, node, stopped_at)
+                .iter()
+                .all(|(_, _, v)| *v == 0)
+        );
+    }
+    assert_eq!(last_field(&rig).reason(), Some(FieldReason::Releasing));
+    // Released into a warning: the echo is 0.18 m ahead, beyond the field of the warning
+    // speed (0.1375 m at 0.15 m/s) but in the warning field, so the vehicle may approach at
+    // the warning speed.
+    rig.drive(0.2, CRUISE_RAD_S, CRUISE_RAD_S);
+    let f = last_field(&rig);
+    assert_eq!(f.state(), Some(FieldState::Warning), "{f:?}");
+    assert_eq!(f.protective_stops, 1);
+    assert_eq!(
+        rig.drives[RIGHT].motor(rig.t).target_velocity,
+        rig.scale.target_velocity(0.15 / 0.09)
+    );
+    // The person leaves: full speed after the release time (0.5 s), not before.
+    rig.scan = Some(empty_scan());
+    let left_at = rig.t;
+    rig.drive(0.4, CRUISE_RAD_S, CRUISE_RAD_S);
+    assert_eq!(
+        rig.drives[RIGHT].motor(rig.t).target_velocity,
+        rig.scale.target_velocity(0.15 / 0.09)
+    );
+    rig.drive(0.3, CRUISE_RAD_S, CRUISE_RAD_S);
+    let f = last_field(&rig);
+    assert_eq!(f.state(), Some(FieldState::Clear));
+    assert_eq!(
+        rig.drives[RIGHT].motor(rig.t).target_velocity,
+        rig.scale.target_velocity(CRUISE_RAD_S)
+    );
+    assert!(
+        f.held_s >= 0.5 && f.held_s < left_at - stopped_at,
+        "held {} s",
+        f.held_s
+    );
+    assert_eq!(f.protective_stops, 1);
+}
+
+#[test]
+fn an_echo_the_vehicle_would_hit_on_resuming_holds_the_stop() {
+    let mut rig = Rig::new();
+    rig.run(1.0);
+    rig.drive(0.5, CRUISE_RAD_S, CRUISE_RAD_S);
+    // 0.12 m ahead: inside the field of the warning speed the vehicle would resume at.
+    rig.scan = Some(with_echo(empty_scan(), FRONT + 0.12, 0.0));
+    rig.drive(0.05, CRUISE_RAD_S, CRUISE_RAD_S);
+    let stopped_at = rig.t;
+    rig.drive(3.0, CRUISE_RAD_S, CRUISE_RAD_S);
+    for node in [1, 2] {
+        assert!(
+            rpdos(&rig, node, stopped_at)
+                .iter()
+                .all(|(_, _, v)| *v == 0)
+        );
+    }
+    let f = last_field(&rig);
+    assert_eq!(f.reason(), Some(FieldReason::BeamInProtectiveField));
+    assert_eq!(f.protective_stops, 1, "one stop, no chattering");
+}
+
+#[test]
+fn a_beam_in_the_warning_field_limits_the_forward_speed_keeping_the_curvature() {
+    let mut rig = Rig::new();
+    rig.run(1.0);
+    // An arc at 0.315 m/s (4 rad/s right, 3 rad/s left).
+    rig.drive(0.3, 4.0, 3.0);
+    let (r0, l0) = (
+        rig.drives[RIGHT].motor(rig.t).target_velocity,
+        rig.drives[LEFT].motor(rig.t).target_velocity,
+    );
+    assert_eq!(r0, rig.scale.target_velocity(4.0));
+    // An echo 0.5 m ahead of the front: in the warning field (0.22 + 0.5 m), not in the
+    // protective field.
+    rig.scan = Some(with_echo(empty_scan(), FRONT + 0.5, 0.1));
+    rig.drive(0.1, 4.0, 3.0);
+    let f = last_field(&rig);
+    assert_eq!(f.state(), Some(FieldState::Warning), "{f:?}");
+    assert_eq!(f.speed_limit_m_s, 0.15);
+    assert_eq!(f.warning_slowdowns, 1);
+    let r = rig.drives[RIGHT].motor(rig.t).target_velocity;
+    let l = rig.drives[LEFT].motor(rig.t).target_velocity;
+    // Forward speed 0.15 m/s: both wheels by 0.15 / 0.315.
+    let k = 0.15 / 0.315;
+    assert_eq!(r, rig.scale.target_velocity(4.0 * k));
+    assert_eq!(
+        l,
+        -rig.scale.target_velocity(3.0 * k),
+        "the left drive is mirrored"
+    );
+    assert!(
+        (f64::from(r) / f64::from(-l) - 4.0 / 3.0).abs() < 1e-3,
+        "curvature kept: {r} / {l} (was {r0} / {l0})"
+    );
+    // A slower command than the limit passes unchanged.
+    rig.drive(0.1, 1.0, 1.0);
+    assert_eq!(
+        rig.drives[RIGHT].motor(rig.t).target_velocity,
+        rig.scale.target_velocity(1.0)
+    );
+}
+
+#[test]
+fn no_scan_while_moving_stops_and_no_scan_while_standing_does_not() {
+    let mut rig = Rig::new();
+    rig.run(1.0);
+    rig.drive(0.3, CRUISE_RAD_S, CRUISE_RAD_S);
+    // The scanner goes silent: the wheels stop once the last scan is older than 0.2 s.
+    rig.scan = None;
+    let silent_at = rig.t;
+    rig.drive(0.15, CRUISE_RAD_S, CRUISE_RAD_S);
+    assert!(rig.drives[RIGHT].motor(rig.t).target_velocity > 0);
+    rig.drive(0.15, CRUISE_RAD_S, CRUISE_RAD_S);
+    assert_eq!(rig.drives[RIGHT].motor(rig.t).target_velocity, 0);
+    assert_eq!(rig.drives[LEFT].motor(rig.t).target_velocity, 0);
+    let (t, f) = *rig
+        .fields
+        .iter()
+        .find(|(_, f)| f.state() == Some(FieldState::ProtectiveStop))
+        .unwrap();
+    assert_eq!(f.reason(), Some(FieldReason::ScanStale));
+    assert!(
+        t - silent_at < 0.2 + 0.04 + 0.011,
+        "stopped {} s after",
+        t - silent_at
+    );
+    // Scans return: released after 0.5 s of clear ones.
+    rig.scan = Some(empty_scan());
+    rig.drive(0.7, CRUISE_RAD_S, CRUISE_RAD_S);
+    assert!(rig.drives[RIGHT].motor(rig.t).target_velocity > 0);
+    // Standing (command 0, wheels at rest) without scans: no stop.
+    rig.drive(0.3, 0.0, 0.0);
+    rig.scan = None;
+    let n = rig.fields.len();
+    rig.drive(1.0, 0.0, 0.0);
+    assert!(
+        rig.fields[n..]
+            .iter()
+            .all(|(_, f)| f.state() == Some(FieldState::Clear)),
+        "{:?}",
+        &rig.fields[n..]
+    );
+    assert_eq!(last_field(&rig).reason(), Some(FieldReason::ScanStale));
+}
+
+#[test]
+fn without_the_field_commands_pass_with_no_scan_at_all() {
+    let mut p = params();
+    p.safety = None;
+    let mut rig = Rig::with(p);
+    rig.scan = Some(with_echo(empty_scan(), FRONT + 0.05, 0.0));
+    rig.run(1.0);
+    rig.drive(0.5, CRUISE_RAD_S, CRUISE_RAD_S);
+    assert!(rig.drives[RIGHT].motor(rig.t).target_velocity > 0);
+    assert!(rig.fields.is_empty());
+    assert!(rig.core.field().is_none());
 }

@@ -400,7 +400,8 @@ fn scenario(iface: &str, tag: &str) {
     let cfg = dir.join("vehicle.toml");
     std::fs::write(
         &cfg,
-        format!("schema_version = 1\n[devices.can]\ninterface = \"{bus_name}\"\nheartbeat_period_s = 0.1\n"),
+        // No scanner in this scenario: the protective field (tested below with scans) off.
+        format!("schema_version = 1\n[safety]\nenabled = false\n[devices.can]\ninterface = \"{bus_name}\"\nheartbeat_period_s = 0.1\n"),
     )
     .unwrap();
 
@@ -776,4 +777,172 @@ fn check_controlled_stop(monitor: &Monitor, drives: &Drives, term_ns: u64) {
             ms(r[off].0 - term_ns)
         );
     }
+}
+
+/// Trials of the protective stop's latency.
+const FIELD_TRIALS: usize = 60;
+
+/// The protective field in the running process (issue 15): LaserScans published on the bus
+/// as laser-driver does, while the wheels are commanded at 2 rad/s. A scan with an echo
+/// 0.05 m ahead of the vehicle's front stops both drives: target 0 in their RPDOs, taken
+/// from the bus by a third participant. Repeated [`FIELD_TRIALS`] times (the stop released
+/// by clear scans in between); prints the time from the scan's origin stamp (taken just
+/// before it was published) to the zero targets on the bus, p50 / p99: a figure, not a
+/// bound.
+#[test]
+fn a_scan_with_a_beam_in_the_protective_field_zeroes_the_targets_on_the_bus() {
+    use agv_ipc_types::{FieldReason, FieldState, LaserScan, SafetyField};
+    let domain = format!("tfld{}", std::process::id());
+    let bus_name = "user:field";
+    let dir = std::env::temp_dir().join(format!("agv-can-test-field-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mute = dir.join("mute-never");
+    let cfg = dir.join("vehicle.toml");
+    // The default field, released after 0.1 s of clear scans so the trials go quickly.
+    std::fs::write(
+        &cfg,
+        format!(
+            "schema_version = 1\n[safety]\nrelease_s = 0.1\n[devices.can]\ninterface = \
+             \"{bus_name}\"\nheartbeat_period_s = 0.1\n"
+        ),
+    )
+    .unwrap();
+    let ipc = Bus::open_in("can-field-test", Some(&domain)).unwrap();
+    let odom = ipc.subscriber::<WheelOdometry>().unwrap();
+    let fields = ipc.subscriber::<SafetyField>().unwrap();
+    let commands = ipc.publisher::<WheelCommand>().unwrap();
+    let scans = ipc.publisher::<LaserScan>().unwrap();
+    let monitor = Monitor::start(bus_name, &domain);
+    let drives = spawn_drives(&domain, bus_name, &mute);
+    let driver = Proc::spawn(
+        "can-driver",
+        Command::new(env!("CARGO_BIN_EXE_can-driver"))
+            .args(["--config", cfg.to_str().unwrap()])
+            .env(DOMAIN_ENV, &domain),
+    );
+    // An LMS151 scan (541 beams over 270 deg): no echo, or one 0.2 m straight ahead of the
+    // scanner (0.35 m ahead of the axle): 0.05 m ahead of the 1 m body's front.
+    let scan = |blocked: bool| {
+        let mut s = LaserScan {
+            start_angle_rad: -135f64.to_radians(),
+            angle_step_rad: 0.5f64.to_radians(),
+            range_min_m: 0.05,
+            range_max_m: 50.0,
+            count: 541,
+            ..LaserScan::default()
+        };
+        if blocked {
+            s.ranges[270] = 0.2;
+        }
+        s.header.origin_ns = monotonic_ns();
+        s
+    };
+    let mut next_scan = Instant::now();
+    let mut last_field = SafetyField::default();
+    let mut last_odom = WheelOdometry::default();
+    // Commands every 10 ms, clear scans every 40 ms (25 Hz).
+    let mut pump = |last_field: &mut SafetyField, last_odom: &mut WheelOdometry| {
+        commands
+            .publish(&WheelCommand {
+                wheel_speed_rad_s: [2.0, 2.0],
+                mode: CommandMode::Run.code(),
+                ..WheelCommand::default()
+            })
+            .unwrap();
+        if Instant::now() >= next_scan {
+            next_scan += Duration::from_millis(40);
+            scans.publish(&scan(false)).unwrap();
+        }
+        std::thread::sleep(Duration::from_millis(10));
+        while let Some(f) = fields.try_recv().unwrap() {
+            *last_field = *f;
+        }
+        while let Some(o) = odom.try_recv().unwrap() {
+            *last_odom = *o;
+        }
+    };
+    wait_until("both wheels turning with the field clear", || {
+        pump(&mut last_field, &mut last_odom);
+        last_field.state() == Some(FieldState::Clear)
+            && last_odom
+                .wheels
+                .iter()
+                .all(|w| w.fault == 0 && w.velocity_rad_s > 1.0)
+    });
+    let zero_after = |node: u16, from: u64| {
+        monitor
+            .since(from)
+            .into_iter()
+            .find(|(_, f)| rpdo(f, node).is_some_and(|(_, v)| v == 0))
+            .map(|(t, _)| t)
+    };
+    let moving_after = |node: u16, from: u64| {
+        monitor
+            .since(from)
+            .into_iter()
+            .any(|(_, f)| rpdo(&f, node).is_some_and(|(_, v)| v != 0))
+    };
+    let mut to_bus_us = Vec::with_capacity(FIELD_TRIALS);
+    let mut to_state_us = Vec::with_capacity(FIELD_TRIALS);
+    for trial in 0..FIELD_TRIALS {
+        // Commanded and sent non-zero targets (released from the last trial's stop).
+        let ready_from = monotonic_ns();
+        wait_until("non-zero targets to both drives", || {
+            pump(&mut last_field, &mut last_odom);
+            last_field.state() == Some(FieldState::Clear)
+                && moving_after(1, ready_from)
+                && moving_after(2, ready_from)
+        });
+        let blocked = scan(true);
+        let t0 = blocked.header.origin_ns;
+        scans.publish(&blocked).unwrap();
+        let mut zeroed = [None; 2];
+        let mut state = None;
+        wait_until("target 0 to both drives and the stop published", || {
+            std::thread::sleep(Duration::from_millis(1));
+            for (k, node) in [1u16, 2].into_iter().enumerate() {
+                if zeroed[k].is_none() {
+                    zeroed[k] = zero_after(node, t0);
+                }
+            }
+            while let Some(f) = fields.try_recv().unwrap() {
+                last_field = *f;
+                if f.header.origin_ns == t0 && f.state() == Some(FieldState::ProtectiveStop) {
+                    state = Some(*f);
+                }
+            }
+            zeroed.iter().all(Option::is_some) && state.is_some()
+        });
+        let f = state.unwrap();
+        assert_eq!(
+            f.reason(),
+            Some(FieldReason::BeamInProtectiveField),
+            "{f:?}"
+        );
+        assert_eq!(f.closest_beam, 270, "{f:?}");
+        assert_eq!(f.protective_stops as usize, trial + 1, "{f:?}");
+        let at_bus = zeroed.iter().flatten().copied().max().unwrap();
+        to_bus_us.push(at_bus.saturating_sub(t0) as f64 / 1e3);
+        to_state_us.push(f.header.stamp_ns.saturating_sub(t0) as f64 / 1e3);
+    }
+    let pct = |v: &mut Vec<f64>, p: f64| {
+        v.sort_by(f64::total_cmp);
+        v[((v.len() - 1) as f64 * p).round() as usize]
+    };
+    println!(
+        "figure: protective stop, scan published -> target 0 to both drives on the bus \
+         (user-space bus, can-driver blocking): p50 {:.0} us, p99 {:.0} us, max {:.0} us over \
+         {FIELD_TRIALS} trials; scan -> SafetyField published (after the RPDOs): p50 {:.0} \
+         us, p99 {:.0} us",
+        pct(&mut to_bus_us, 0.5),
+        pct(&mut to_bus_us, 0.99),
+        pct(&mut to_bus_us, 1.0),
+        pct(&mut to_state_us, 0.5),
+        pct(&mut to_state_us, 0.99),
+    );
+    drop(driver);
+    drop(monitor);
+    drop(drives);
+    drop((odom, fields, commands, scans, ipc));
+    shm::remove_counter(&domain);
 }
