@@ -107,6 +107,7 @@ pub fn run(args: &DemoArgs) -> ExitCode {
     }
     let mcap_opts = agv_report::mcap::McapOptions {
         laser_offset_m: run.config.vehicle.laser_offset_m,
+        field: Some(agv_report::safety::FieldGeometry::from_config(&run.config)),
         ..agv_report::mcap::McapOptions::default()
     };
     let mcap_path = args.out.join("recording.mcap");

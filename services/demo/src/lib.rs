@@ -227,11 +227,43 @@ fn prepare(opts: &Options, world: &World) -> Result<(agv_config::Config, PathBuf
     Ok((config, path))
 }
 
+/// Where the worlds live, relative to the repository root.
+pub const WORLDS_DIR: &str = "services/world/worlds";
+
+/// The world file `given` names: the path itself when it exists; otherwise a file of that
+/// name in [`WORLDS_DIR`] (`crossing`, `crossing.toml`, or a path from before the worlds
+/// moved there, such as `tests/sim/worlds/crossing.toml`). `None` when neither exists.
+pub fn resolve_world(given: &std::path::Path) -> Option<PathBuf> {
+    if given.is_file() {
+        return Some(given.to_path_buf());
+    }
+    let name = given.file_name()?;
+    let dir = std::path::Path::new(WORLDS_DIR);
+    let mut with_ext = name.to_os_string();
+    with_ext.push(".toml");
+    [dir.join(name), dir.join(with_ext)]
+        .into_iter()
+        .find(|p| p.is_file())
+}
+
 /// Runs the experiment; see the module documentation.
 pub fn run(opts: &Options) -> Result<Run, DemoError> {
     // The faults in time order: the run does them one after the other.
     let mut sorted = opts.clone();
     sorted.faults.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
+    // A world named by its file name alone is looked for among the worlds.
+    if let Some(p) = resolve_world(&opts.world)
+        && p != opts.world
+    {
+        if opts.progress {
+            eprintln!(
+                "agv demo: {} does not exist; running {}",
+                opts.world.display(),
+                p.display()
+            );
+        }
+        sorted.world = p;
+    }
     let opts = &sorted;
     let mut world = World::load(&opts.world).map_err(err)?;
     if let Some(seed) = opts.seed {

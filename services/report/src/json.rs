@@ -10,7 +10,8 @@
 
 use agv_ipc_types::{
     DriveInfo, DriveStatus, Goal, GroundTruth, Header, Landmark, LandmarkMap, LaserScan, NavPose,
-    OccupancyGrid, Path, PathPoint, PoseEstimate, WheelCommand, WheelOdometry, WheelState,
+    OccupancyGrid, Path, PathPoint, PoseEstimate, SafetyField, WalkerState, WalkerTruth,
+    WheelCommand, WheelOdometry, WheelState,
 };
 use serde_json::{Map, Value, json};
 
@@ -292,6 +293,60 @@ impl ToJson for GroundTruth {
             ("omega", f64_value(self.omega)),
             ("wheel_angle_rad", f64s(&self.wheel_angle_rad)),
             ("collision", self.collision.into()),
+        ])
+    }
+}
+
+impl ToJson for SafetyField {
+    fn to_json(&self) -> Value {
+        object(vec![
+            ("header", self.header.to_json()),
+            ("closest_range_m", f64_value(self.closest_range_m)),
+            ("closest_angle_rad", f64_value(self.closest_angle_rad)),
+            ("closest_x_m", f64_value(self.closest_x_m)),
+            ("closest_y_m", f64_value(self.closest_y_m)),
+            ("speed_limit_m_s", f64_value(self.speed_limit_m_s)),
+            ("protective_length_m", f64_value(self.protective_length_m)),
+            ("warning_length_m", f64_value(self.warning_length_m)),
+            ("sized_speed_m_s", f64_value(self.sized_speed_m_s)),
+            ("scan_age_s", f64_value(self.scan_age_s)),
+            ("held_s", f64_value(self.held_s)),
+            ("scan_seq", self.scan_seq.into()),
+            ("protective_stops", self.protective_stops.into()),
+            ("warning_slowdowns", self.warning_slowdowns.into()),
+            ("closest_beam", self.closest_beam.into()),
+            ("beams_in_protective", self.beams_in_protective.into()),
+            ("beams_in_warning", self.beams_in_warning.into()),
+            ("state", self.state.into()),
+            ("reason", self.reason.into()),
+            ("shape", self.shape.into()),
+        ])
+    }
+}
+
+impl ToJson for WalkerState {
+    fn to_json(&self) -> Value {
+        object(vec![
+            ("x", f64_value(self.x)),
+            ("y", f64_value(self.y)),
+            ("vx", f64_value(self.vx)),
+            ("vy", f64_value(self.vy)),
+            ("radius_m", f64_value(self.radius_m)),
+            ("walking", self.walking.into()),
+        ])
+    }
+}
+
+impl ToJson for WalkerTruth {
+    fn to_json(&self) -> Value {
+        object(vec![
+            ("header", self.header.to_json()),
+            ("sim_time_s", f64_value(self.sim_time_s)),
+            ("count", self.count.into()),
+            (
+                "walkers",
+                Value::Array(self.walkers().iter().map(ToJson::to_json).collect()),
+            ),
         ])
     }
 }

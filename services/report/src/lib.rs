@@ -7,8 +7,11 @@
 //!   and Foxglove's own schemas for its 3-D panel.
 //! - [`report`]: [`Report`], the figures of the run (goal error, positioning error of the
 //!   encoders, SLAM and the NAV200 against the ground truth, tracking errors, replans, the
-//!   unknown obstacle, clearance, control-chain latency) as `report.json` and a one-screen
-//!   text next to the paper's Table 2.
+//!   unknown obstacle, clearance, control-chain latency, the protective field's stops and the
+//!   closest approach to each walker) as `report.json` and a one-screen text next to the
+//!   paper's Table 2.
+//! - [`safety`]: the protective field and the walkers: stops, slowdowns, time held, closest
+//!   approach per walker, the field's outline for the plots and Foxglove.
 //! - [`plots`]: the map (Figs. 11-13), the tracking errors (Fig. 14) and the positioning
 //!   differences (Fig. 15) as SVG.
 //!
@@ -53,6 +56,7 @@ pub mod mcap;
 pub mod plots;
 pub mod recording;
 pub mod report;
+pub mod safety;
 mod svg;
 
 pub use plots::write_plots;

@@ -39,7 +39,8 @@
 //! With [`McapOptions::foxglove`], the same data also goes on channels with Foxglove's own
 //! JSON schemas, so that its 3-D panel shows them without a plug-in (field names as in
 //! Foxglove's published `jsonschema` files for `foxglove.LaserScan`, `foxglove.PoseInFrame`,
-//! `foxglove.PosesInFrame`, `foxglove.FrameTransform` and `foxglove.Grid`):
+//! `foxglove.PosesInFrame`, `foxglove.FrameTransform`, `foxglove.Grid` and
+//! `foxglove.SceneUpdate`):
 //!
 //! | topic | schema | from | frame |
 //! |---|---|---|---|
@@ -48,6 +49,8 @@
 //! | `/pose/truth`, `/pose/slam`, `/pose/nav200` | `foxglove.PoseInFrame` | ground truth, PoseEstimate, NavPose with `valid` = 1 | `map` |
 //! | `/path` | `foxglove.PosesInFrame` | each Path, headings along its segments | `map` |
 //! | `/grid` | `foxglove.Grid` | each grid written (one `uint8` field `occupancy`: 0 free, 100 occupied, 255 unknown) | `map` |
+//! | `/safety/field` | `foxglove.SceneUpdate` | each SafetyField: the protective (red, thick while stopped), warning (amber) and turning-on-the-spot outlines ([`crate::safety::FieldGeometry`], [`McapOptions::field`]), entity `field` | `base_link` |
+//! | `/walkers` | `foxglove.SceneUpdate` | each WalkerTruth: a 1.7 m cylinder of each walker's bounding radius, entity `walker-I` | `map` |
 //!
 //! Foxglove's `timestamp` is the sample's sensor time, `header.origin_ns` (the truth's
 //! `stamp_ns`), so the transform looked up for a scan is the SLAM pose of that time.
@@ -56,8 +59,8 @@ use std::io::{self, Write};
 
 use agv_ipc_types::service::*;
 use agv_ipc_types::{
-    DriveStatus, Goal, GroundTruth, LandmarkMap, LaserScan, NavPose, OccupancyGrid, Path,
-    PoseEstimate, WheelCommand, WheelOdometry,
+    DriveStatus, FieldState, Goal, GroundTruth, LandmarkMap, LaserScan, NavPose, OccupancyGrid,
+    Path, PoseEstimate, SafetyField, WalkerTruth, WheelCommand, WheelOdometry,
 };
 use serde_json::{Value, json};
 
@@ -569,6 +572,9 @@ pub struct McapOptions {
     /// Distance D of the laser scanner forward of base_link, m (the base_link -> laser
     /// transform). The paper's vehicle: 0.35 m.
     pub laser_offset_m: f64,
+    /// The protective field's geometry, to draw its outline on `/safety/field` (Foxglove);
+    /// `None`: the paper's vehicle with `[safety]`'s defaults.
+    pub field: Option<crate::safety::FieldGeometry>,
 }
 
 impl Default for McapOptions {
@@ -578,6 +584,7 @@ impl Default for McapOptions {
             dedupe_grids: true,
             grid_min_interval_s: 1.0,
             laser_offset_m: 0.35,
+            field: None,
         }
     }
 }
@@ -595,6 +602,8 @@ enum Item<'a> {
     Cmd(&'a WheelCommand),
     Drive(&'a DriveStatus),
     Grid(&'a crate::recording::GridRecord),
+    Field(&'a SafetyField),
+    Walkers(&'a WalkerTruth),
     Receipt(u64, u64),
 }
 
@@ -621,6 +630,87 @@ fn fox_transform(ns: u64, parent: &str, child: &str, x: f64, y: f64, theta: f64)
         "translation": { "x": f64_value(x), "y": f64_value(y), "z": 0.0 },
         "rotation": { "x": 0.0, "y": 0.0, "z": f64_value(s), "w": f64_value(c) },
     })
+}
+
+fn fox_color(r: f64, g: f64, b: f64, a: f64) -> Value {
+    json!({ "r": r, "g": g, "b": b, "a": a })
+}
+
+fn fox_points(points: &[[f64; 2]]) -> Value {
+    Value::Array(
+        points
+            .iter()
+            .map(|&[x, y]| json!({ "x": f64_value(x), "y": f64_value(y), "z": 0.05 }))
+            .collect(),
+    )
+}
+
+/// One `foxglove.SceneEntity` with only `lines` and `cylinders`.
+fn fox_entity(ns: u64, frame: &str, id: &str, lines: Vec<Value>, cylinders: Vec<Value>) -> Value {
+    json!({
+        "timestamp": fox_time(ns), "frame_id": frame, "id": id,
+        "lifetime": { "sec": 0, "nsec": 0 }, "frame_locked": true, "metadata": [],
+        "arrows": [], "cubes": [], "spheres": [], "cylinders": cylinders, "lines": lines,
+        "triangles": [], "texts": [], "models": [],
+    })
+}
+
+/// A closed outline (`LINE_LOOP`) in its entity's frame.
+fn fox_loop(points: &[[f64; 2]], color: Value, thickness: f64) -> Value {
+    json!({
+        "type": 1, "pose": fox_pose(0.0, 0.0, 0.0), "thickness": thickness,
+        "scale_invariant": false, "points": fox_points(points), "color": color,
+        "colors": [], "indices": [],
+    })
+}
+
+/// The protective field's outlines of `f` in base_link, as one `foxglove.SceneUpdate`
+/// entity `field` (replaced by each update): protective red (solid when stopped), warning
+/// amber, turning-on-the-spot circle red.
+fn fox_field(f: &SafetyField, g: &crate::safety::FieldGeometry) -> Value {
+    let o = g.outlines(f);
+    let stopped = f.holds();
+    let warn = f.state() == Some(FieldState::Warning);
+    let red = fox_color(0.9, 0.1, 0.1, if stopped { 1.0 } else { 0.6 });
+    let amber = fox_color(1.0, 0.65, 0.0, if warn { 1.0 } else { 0.5 });
+    let mut lines = vec![
+        fox_loop(&o.warning, amber, 0.02),
+        fox_loop(
+            &o.protective,
+            red.clone(),
+            if stopped { 0.05 } else { 0.02 },
+        ),
+    ];
+    if let Some(t) = &o.turning {
+        lines.push(fox_loop(t, red, 0.02));
+    }
+    let t = f.header.stamp_ns;
+    json!({ "deletions": [], "entities": [fox_entity(t, "base_link", "field", lines, vec![])] })
+}
+
+/// The walkers of `s` in map, as one `foxglove.SceneUpdate`: a cylinder of each walker's
+/// bounding radius (1.7 m tall), entity `walker-I`.
+fn fox_walkers(s: &WalkerTruth) -> Value {
+    let t = s.header.stamp_ns;
+    let entities: Vec<Value> = s
+        .walkers()
+        .iter()
+        .enumerate()
+        .map(|(i, w)| {
+            let d = 2.0 * w.radius_m;
+            let pose = json!({
+                "position": { "x": f64_value(w.x), "y": f64_value(w.y), "z": 0.85 },
+                "orientation": { "x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0 },
+            });
+            let cylinder = json!({
+                "pose": pose, "size": { "x": f64_value(d), "y": f64_value(d), "z": 1.7 },
+                "bottom_scale": 1.0, "top_scale": 1.0,
+                "color": fox_color(0.2, 0.4, 1.0, 0.8),
+            });
+            fox_entity(t, "map", &format!("walker-{i}"), vec![], vec![cylinder])
+        })
+        .collect();
+    json!({ "deletions": [], "entities": entities })
 }
 
 /// Base64 (RFC 4648, with padding), for `foxglove.Grid`'s `data` in JSON.
@@ -684,6 +774,34 @@ fn foxglove_schema(name: &str) -> Value {
             "timestamp": time, "frame_id": { "type": "string" },
             "poses": { "type": "array", "items": fox_pose_schema() },
         }),
+        "foxglove.SceneUpdate" => {
+            let color = json!({ "type": "object", "properties": {
+                "r": { "type": "number" }, "g": { "type": "number" },
+                "b": { "type": "number" }, "a": { "type": "number" } } });
+            let line = json!({ "type": "object", "properties": {
+                "type": { "type": "integer" }, "pose": fox_pose_schema(),
+                "thickness": { "type": "number" }, "scale_invariant": { "type": "boolean" },
+                "points": { "type": "array", "items": vec3.clone() }, "color": color.clone(),
+                "colors": { "type": "array", "items": color.clone() },
+                "indices": { "type": "array", "items": { "type": "integer" } } } });
+            let cylinder = json!({ "type": "object", "properties": {
+                "pose": fox_pose_schema(), "size": vec3.clone(),
+                "bottom_scale": { "type": "number" }, "top_scale": { "type": "number" },
+                "color": color } });
+            let any = json!({ "type": "array", "items": { "type": "object" } });
+            let entity = json!({ "type": "object", "properties": {
+                "timestamp": time.clone(), "frame_id": { "type": "string" },
+                "id": { "type": "string" }, "lifetime": time.clone(),
+                "frame_locked": { "type": "boolean" }, "metadata": any.clone(),
+                "arrows": any.clone(), "cubes": any.clone(), "spheres": any.clone(),
+                "cylinders": { "type": "array", "items": cylinder },
+                "lines": { "type": "array", "items": line },
+                "triangles": any.clone(), "texts": any.clone(), "models": any } });
+            json!({
+                "deletions": { "type": "array", "items": { "type": "object" } },
+                "entities": { "type": "array", "items": entity },
+            })
+        }
         _ => json!({
             "timestamp": time, "frame_id": { "type": "string" }, "pose": fox_pose_schema(),
             "column_count": { "type": "integer", "minimum": 0 },
@@ -702,7 +820,7 @@ fn foxglove_schema(name: &str) -> Value {
 
 /// Channel ids of the recording's file.
 struct Channels {
-    plain: [u16; 11],
+    plain: [u16; PLAIN.len()],
     latency: u16,
     fox: Option<FoxChannels>,
 }
@@ -715,9 +833,11 @@ struct FoxChannels {
     nav: u16,
     path: u16,
     grid: u16,
+    field: u16,
+    walkers: u16,
 }
 
-const PLAIN: [(&str, &str); 11] = [
+const PLAIN: [(&str, &str); 13] = [
     (GROUND_TRUTH, "agv.v1.GroundTruth"),
     (WHEEL_ODOMETRY, "agv.v1.WheelOdometry"),
     (POSE_ESTIMATE, "agv.v1.PoseEstimate"),
@@ -729,10 +849,12 @@ const PLAIN: [(&str, &str); 11] = [
     (WHEEL_COMMAND, "agv.v1.WheelCommand"),
     (DRIVE_STATUS, "agv.v1.DriveStatus"),
     (OCCUPANCY_GRID, "agv.v1.OccupancyGrid"),
+    (SAFETY_FIELD, "agv.v1.SafetyField"),
+    (WALKER_TRUTH, "agv.v1.WalkerTruth"),
 ];
 
 /// Examples (arrays of one element) from which each plain channel's schema is derived.
-fn plain_examples() -> [Value; 11] {
+fn plain_examples() -> [Value; PLAIN.len()] {
     let scan = LaserScan {
         count: 1,
         ..LaserScan::default()
@@ -748,6 +870,10 @@ fn plain_examples() -> [Value; 11] {
     let mut grid = Box::<OccupancyGrid>::default();
     grid.width = 1;
     grid.height = 1;
+    let walkers = WalkerTruth {
+        count: 1,
+        ..WalkerTruth::default()
+    };
     [
         GroundTruth::default().to_json(),
         WheelOdometry::default().to_json(),
@@ -760,6 +886,8 @@ fn plain_examples() -> [Value; 11] {
         WheelCommand::default().to_json(),
         DriveStatus::default().to_json(),
         grid.to_json(),
+        SafetyField::default().to_json(),
+        walkers.to_json(),
     ]
 }
 
@@ -773,7 +901,7 @@ fn add_channels<W: Write>(
     opts: &McapOptions,
 ) -> Result<Channels, McapError> {
     let examples = plain_examples();
-    let mut plain = [0u16; 11];
+    let mut plain = [0u16; PLAIN.len()];
     for (i, ((topic, name), example)) in PLAIN.iter().zip(examples.iter()).enumerate() {
         let schema = w.add_schema(name, "jsonschema", &json_bytes(&schema_of(name, example)))?;
         plain[i] = w.add_channel(schema, topic, "json", &[])?;
@@ -794,6 +922,7 @@ fn add_channels<W: Write>(
         let pose_s = schema("foxglove.PoseInFrame")?;
         let poses_s = schema("foxglove.PosesInFrame")?;
         let grid_s = schema("foxglove.Grid")?;
+        let scene_s = schema("foxglove.SceneUpdate")?;
         Some(FoxChannels {
             tf: w.add_channel(tf_s, "/tf", "json", &[])?,
             scan: w.add_channel(scan_s, "/scan", "json", &[])?,
@@ -802,6 +931,8 @@ fn add_channels<W: Write>(
             nav: w.add_channel(pose_s, "/pose/nav200", "json", &[])?,
             path: w.add_channel(poses_s, "/path", "json", &[])?,
             grid: w.add_channel(grid_s, "/grid", "json", &[])?,
+            field: w.add_channel(scene_s, "/safety/field", "json", &[])?,
+            walkers: w.add_channel(scene_s, "/walkers", "json", &[])?,
         })
     } else {
         None
@@ -843,6 +974,8 @@ pub fn write_recording<W: Write>(
     take!(wheel_command, Cmd);
     take!(drive_status, Drive);
     take!(occupancy_grid, Grid);
+    take!(safety_field, Field);
+    take!(walker_truth, Walkers);
     for r in &rec.command_receipts {
         items.push((
             r.order,
@@ -859,6 +992,7 @@ pub fn write_recording<W: Write>(
         0.0
     };
     let mut receipt_seq = 0u32;
+    let field_geometry = opts.field.unwrap_or_default();
     for (_, recv, item) in items {
         let seq = |h: &agv_ipc_types::Header| h.seq as u32;
         match item {
@@ -1081,6 +1215,44 @@ pub fn write_recording<W: Write>(
                     });
                     w.write_message(
                         f.grid,
+                        seq(&s.header),
+                        recv,
+                        s.header.stamp_ns,
+                        &json_bytes(&m),
+                    )?;
+                }
+            }
+            Item::Field(s) => {
+                w.write_message(
+                    ch.plain[11],
+                    seq(&s.header),
+                    recv,
+                    s.header.stamp_ns,
+                    &json_bytes(&s.to_json()),
+                )?;
+                if let Some(f) = &ch.fox {
+                    let m = fox_field(s, &field_geometry);
+                    w.write_message(
+                        f.field,
+                        seq(&s.header),
+                        recv,
+                        s.header.stamp_ns,
+                        &json_bytes(&m),
+                    )?;
+                }
+            }
+            Item::Walkers(s) => {
+                w.write_message(
+                    ch.plain[12],
+                    seq(&s.header),
+                    recv,
+                    s.header.stamp_ns,
+                    &json_bytes(&s.to_json()),
+                )?;
+                if let Some(f) = &ch.fox {
+                    let m = fox_walkers(s);
+                    w.write_message(
+                        f.walkers,
                         seq(&s.header),
                         recv,
                         s.header.stamp_ns,

@@ -5,7 +5,10 @@
 //!   (circles) and the estimator's landmarks from the last LandmarkMap (crosses); the first
 //!   and the replanned paths; the true, SLAM, encoder and NAV200 tracks; the vehicle's
 //!   footprint at a few instants, where it replanned and where it came closest to an
-//!   obstacle; start and goal; a legend, metric axes and a scale bar.
+//!   obstacle; start and goal; a legend, metric axes and a scale bar. With walkers or a
+//!   protective field recorded: each walker's true track (and its footprint at the closest
+//!   approach, with the vehicle's), and the protective (red) and warning (amber) fields where
+//!   the first protective stops began and at each walker's closest approach.
 //! - `tracking.svg` (like Fig. 14): e1, e2 and e3 over time while tracking, with the replans
 //!   and the goal marked.
 //! - `positioning.svg` (like Fig. 15): x, y and heading differences of SLAM, encoder and
@@ -34,6 +37,9 @@ const NAV: &str = "#d62790";
 const FIRST_PLAN: &str = "#ff8c00";
 const REPLAN: &str = "#7b3fbf";
 const UNKNOWN: &str = "#d62728";
+const WALKER: &str = "#1769aa";
+const PROTECTIVE: &str = "#d11a1a";
+const WARNING: &str = "#f08c00";
 
 /// Writes `map.svg`, `tracking.svg` and `positioning.svg` into `dir` (created if missing).
 pub fn write_plots(dir: &Path, rec: &Recording, world: &World, report: &Report) -> io::Result<()> {
@@ -225,6 +231,17 @@ pub fn map_svg(rec: &Recording, world: &World, report: &Report) -> String {
     ));
     if let Some(c) = report.min_clearance_m {
         sub.push(format!("min clearance {c:.2} m"));
+    }
+    if report.safety.samples > 0 {
+        sub.push(format!(
+            "{} protective stop{}",
+            report.safety.protective_stops,
+            if report.safety.protective_stops == 1 {
+                ""
+            } else {
+                "s"
+            }
+        ));
     }
     if let Some(r) = report
         .positioning
@@ -464,6 +481,127 @@ pub fn map_svg(rec: &Recording, world: &World, report: &Report) -> String {
             2.0,
             &format!(r#"fill="{NAV}" opacity="0.85""#),
         );
+    }
+
+    // Walkers and the protective field.
+    let walkers = crate::safety::WalkerTrack::from(rec);
+    for (i, w) in world.walkers.iter().enumerate() {
+        let track: Vec<(f64, f64)> = if walkers.is_empty() {
+            w.path.iter().map(|p| view.p(p.x, p.y)).collect()
+        } else {
+            let pts = walkers.track(i);
+            let mut out: Vec<(f64, f64)> = Vec::with_capacity(pts.len());
+            for p in pts {
+                let q = view.p(p.x, p.y);
+                if out
+                    .last()
+                    .is_none_or(|l: &(f64, f64)| (l.0 - q.0).hypot(l.1 - q.1) >= 0.6)
+                {
+                    out.push(q);
+                }
+            }
+            out
+        };
+        s.polyline(
+            &track,
+            &format!(r#"stroke="{WALKER}" stroke-width="2" stroke-dasharray="2 3" marker-end="url(#arrow)""#),
+        );
+        if let Some(first) = w.path.first() {
+            s.text(
+                view.p(first.x, first.y).0 + 8.0,
+                view.p(first.x, first.y).1 + 4.0,
+                11.0,
+                "start",
+                &format!(r#"fill="{WALKER}" font-weight="bold" stroke="white" stroke-width="3" paint-order="stroke""#),
+                w.name.as_deref().unwrap_or("walker"),
+            );
+        }
+    }
+    let geometry = report.params.field;
+    let draw_fields = |s: &mut Svg, f: &agv_ipc_types::SafetyField, pose: Pose2| {
+        let o = geometry.outlines(f);
+        let px = |pts: &[[f64; 2]]| -> Vec<(f64, f64)> {
+            crate::safety::to_world(pts, pose)
+                .iter()
+                .map(|&[x, y]| view.p(x, y))
+                .collect()
+        };
+        s.polygon(
+            &px(&o.warning),
+            &format!(
+                r#"fill="{WARNING}" fill-opacity="0.08" stroke="{WARNING}" stroke-width="1.4""#
+            ),
+        );
+        s.polygon(
+            &px(&o.protective),
+            &format!(r#"fill="{PROTECTIVE}" fill-opacity="0.12" stroke="{PROTECTIVE}" stroke-width="1.6""#),
+        );
+        if let Some(t) = &o.turning {
+            s.polygon(
+                &px(t),
+                &format!(
+                    r#"fill="none" stroke="{PROTECTIVE}" stroke-width="1.2" stroke-dasharray="3 2""#
+                ),
+            );
+        }
+    };
+    let field_at = |t_ns: u64| -> Option<&agv_ipc_types::SafetyField> {
+        // The state in force at t: the last sample stamped at or before it.
+        rec.safety_field
+            .iter()
+            .rev()
+            .find(|f| f.sample.header.stamp_ns <= t_ns)
+            .or_else(|| rec.safety_field.first())
+            .map(|f| &f.sample)
+    };
+    let mut drawn = 0;
+    let mut prev_stop = false;
+    for f in &rec.safety_field {
+        let stop = f.sample.state() == Some(agv_ipc_types::FieldState::ProtectiveStop);
+        if stop
+            && !prev_stop
+            && drawn < 3
+            && let Some(p) = truth.at(f.sample.header.stamp_ns, u64::MAX)
+        {
+            draw_fields(&mut s, &f.sample, p);
+            drawn += 1;
+        }
+        prev_stop = stop;
+    }
+    for w in &report.safety.walkers {
+        let (Some(t_s), Some(v), Some(xy)) = (w.t_s, w.vehicle, w.walker_xy_m) else {
+            continue;
+        };
+        let t = (t0 as i128 + (t_s * 1e9) as i128).max(0) as u64;
+        if let Some(f) = field_at(t) {
+            draw_fields(&mut s, f, v.pose());
+        }
+        let pts: Vec<(f64, f64)> = footprint
+            .corners(v.pose())
+            .iter()
+            .map(|&(x, y)| view.p(x, y))
+            .collect();
+        s.polygon(&pts, r##"fill="none" stroke="#a0307f" stroke-width="1.6""##);
+        if let Some(walker) = world.walkers.get(w.index) {
+            let shape = walker.footprint.translated(Vec2::new(xy[0], xy[1]));
+            s.polygon(
+                &shape_outline(&shape, &view),
+                &format!(
+                    r#"fill="{WALKER}" fill-opacity="0.5" stroke="{WALKER}" stroke-width="1.6""#
+                ),
+            );
+        }
+        if let Some(d) = w.closest_approach_m {
+            let (cx, cy) = view.p(xy[0], xy[1]);
+            s.text(
+                cx + 10.0,
+                cy - 10.0,
+                11.0,
+                "start",
+                &format!(r#"fill="{WALKER}" font-weight="bold" stroke="white" stroke-width="3" paint-order="stroke""#),
+                &format!("{:.2} m at {t_s:.1} s", d),
+            );
+        }
     }
 
     // Estimated landmarks (last map): crosses.
@@ -789,6 +927,48 @@ pub fn map_svg(rec: &Recording, world: &World, report: &Report) -> String {
         },
         "start, goal (arrow: heading)",
     );
+    if !world.walkers.is_empty() {
+        entry(
+            &mut s,
+            &mut ly,
+            &|s: &mut Svg, x: f64, y: f64| {
+                s.line(
+                    (x - 14.0, y),
+                    (x + 14.0, y),
+                    &format!(r#"stroke="{WALKER}" stroke-width="2" stroke-dasharray="2 3""#),
+                );
+                s.circle(
+                    (x + 8.0, y),
+                    5.0,
+                    &format!(r#"fill="{WALKER}" fill-opacity="0.5" stroke="{WALKER}""#),
+                );
+            },
+            "walker: true track, at the closest approach",
+        );
+    }
+    if !rec.safety_field.is_empty() {
+        entry(
+            &mut s,
+            &mut ly,
+            &|s: &mut Svg, x: f64, y: f64| {
+                s.rect(
+                    x - 14.0,
+                    y - 6.0,
+                    28.0,
+                    12.0,
+                    &format!(r#"fill="{WARNING}" fill-opacity="0.08" stroke="{WARNING}" stroke-width="1.4""#),
+                );
+                s.rect(
+                    x - 14.0,
+                    y - 6.0,
+                    16.0,
+                    12.0,
+                    &format!(r#"fill="{PROTECTIVE}" fill-opacity="0.12" stroke="{PROTECTIVE}" stroke-width="1.6""#),
+                );
+            },
+            "protective / warning field (stop, closest)",
+        );
+    }
     // Scale bar under the legend.
     let bar = if dx > 15.0 { 5.0 } else { 1.0 };
     let (bx, by) = (lx + 2.0, ly + 14.0);

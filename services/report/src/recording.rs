@@ -7,8 +7,8 @@
 //!
 //! # Memory
 //!
-//! Small samples (ground truth, odometry, poses, NAV200, goals, commands, drive status) are
-//! kept as they are. The large ones are kept *trimmed*, without the unused capacity of their
+//! Small samples (ground truth and the walkers' truth, odometry, poses, NAV200, goals,
+//! commands, drive status, the protective field's state) are kept as they are. The large ones are kept *trimmed*, without the unused capacity of their
 //! fixed arrays, and can be expanded back into the shared-memory sample (entries past `count`
 //! zero, padding zero), so nothing a reader may look at is lost:
 //!
@@ -25,7 +25,7 @@
 use agv_ipc_types::{
     DriveStatus, GRID_MAX_CELLS, Goal, GroundTruth, Header, LASER_MAX_BEAMS, Landmark, LandmarkMap,
     LaserScan, MAP_MAX_LANDMARKS, NavPose, OccupancyGrid, PATH_MAX_POINTS, Path, PathPoint,
-    PoseEstimate, WheelCommand, WheelOdometry,
+    PoseEstimate, SafetyField, WalkerTruth, WheelCommand, WheelOdometry,
 };
 
 /// One sample as received, with its receive time and its place in the receive order.
@@ -357,6 +357,10 @@ pub enum TopicSample<'a> {
     DriveStatus(&'a DriveStatus),
     /// `agv/v1/occupancy_grid`.
     OccupancyGrid(&'a OccupancyGrid),
+    /// `agv/v1/safety_field`.
+    SafetyField(&'a SafetyField),
+    /// `agv/v1/walker_truth`.
+    WalkerTruth(&'a WalkerTruth),
 }
 
 /// A recorded run. See the [module documentation](self).
@@ -376,6 +380,8 @@ pub struct Recording {
     pub(crate) wheel_command: Vec<Stamped<WheelCommand>>,
     pub(crate) drive_status: Vec<Stamped<DriveStatus>>,
     pub(crate) occupancy_grid: Vec<Stamped<GridRecord>>,
+    pub(crate) safety_field: Vec<Stamped<SafetyField>>,
+    pub(crate) walker_truth: Vec<Stamped<WalkerTruth>>,
     pub(crate) command_receipts: Vec<CommandReceiptRecord>,
 }
 
@@ -418,6 +424,8 @@ impl Recording {
             TopicSample::WheelCommand(s) => self.push_wheel_command(recv_ns, s),
             TopicSample::DriveStatus(s) => self.push_drive_status(recv_ns, s),
             TopicSample::OccupancyGrid(s) => self.push_occupancy_grid(recv_ns, s),
+            TopicSample::SafetyField(s) => self.push_safety_field(recv_ns, s),
+            TopicSample::WalkerTruth(s) => self.push_walker_truth(recv_ns, s),
         }
     }
 
@@ -490,6 +498,18 @@ impl Recording {
         self.occupancy_grid.push(r);
     }
 
+    /// Records a [`SafetyField`].
+    pub fn push_safety_field(&mut self, recv_ns: u64, s: &SafetyField) {
+        let r = self.stamp(recv_ns, *s);
+        self.safety_field.push(r);
+    }
+
+    /// Records a [`WalkerTruth`].
+    pub fn push_walker_truth(&mut self, recv_ns: u64, s: &WalkerTruth) {
+        let r = self.stamp(recv_ns, *s);
+        self.walker_truth.push(r);
+    }
+
     /// Records can-driver's receipt of one wheel command: the command's `header.origin_ns`
     /// and the time can-driver took it (`CLOCK_MONOTONIC` ns).
     pub fn push_command_receipt(&mut self, origin_ns: u64, received_ns: u64) {
@@ -559,6 +579,16 @@ impl Recording {
         &self.occupancy_grid
     }
 
+    /// `agv/v1/safety_field`, in receive order.
+    pub fn safety_field(&self) -> &[Stamped<SafetyField>] {
+        &self.safety_field
+    }
+
+    /// `agv/v1/walker_truth`, in receive order.
+    pub fn walker_truth(&self) -> &[Stamped<WalkerTruth>] {
+        &self.walker_truth
+    }
+
     /// can-driver's receipts of the wheel commands: (command origin, received), in receive order.
     pub fn command_receipts(&self) -> &[CommandReceiptRecord] {
         &self.command_receipts
@@ -604,7 +634,9 @@ impl Recording {
             goal,
             wheel_command,
             drive_status,
-            occupancy_grid
+            occupancy_grid,
+            safety_field,
+            walker_truth
         );
         for r in &self.command_receipts {
             see(r.received_ns);
@@ -627,6 +659,8 @@ impl Recording {
             (WHEEL_COMMAND, self.wheel_command.len()),
             (DRIVE_STATUS, self.drive_status.len()),
             (OCCUPANCY_GRID, self.occupancy_grid.len()),
+            (SAFETY_FIELD, self.safety_field.len()),
+            (WALKER_TRUTH, self.walker_truth.len()),
             ("command_receipts", self.command_receipts.len()),
         ]
     }

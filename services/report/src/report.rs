@@ -23,7 +23,12 @@
 //!   or it was not occupied in the first grid of the same geometry. Without any recorded
 //!   grid: a replan caused by a LaserScan (`unknown_obstacle.source` says which).
 //! - **`min_clearance_m`**: the smallest `agv_world::clearance` (footprint to the nearest wall,
-//!   obstacle or pole, true geometry) over all true poses.
+//!   obstacle or pole, true geometry) over all true poses, and the smallest distance to a
+//!   walker (`safety.walkers[i].closest_approach_m`) if smaller (`min_clearance.walker` then
+//!   names it).
+//! - **`safety`**: the protective field's stops, slowdowns and time held, from the recorded
+//!   SafetyField samples, and the closest approach to each walker; defined in
+//!   [`crate::safety`].
 //! - **`positioning`**: encoder, SLAM and NAV200 against the truth (the paper's Table 2
 //!   compares with the NAV200; here the truth is known): per axis the RMS and the largest
 //!   absolute difference, estimate minus truth, in the world frame. SLAM: PoseEstimate (not
@@ -69,6 +74,9 @@ pub struct ReportParams {
     /// The planner's inflation radius, m (footprint circumradius plus clearance), for telling
     /// a cell blocked by the given map from one the laser marked.
     pub inflation_radius_m: f64,
+    /// The protective field's geometry, for drawing it; `None`: the paper's vehicle with
+    /// `[safety]`'s defaults.
+    pub field: Option<crate::safety::FieldGeometry>,
 }
 
 impl Default for ReportParams {
@@ -81,6 +89,7 @@ impl Default for ReportParams {
             start: None,
             max_truth_gap_s: 0.25,
             inflation_radius_m: 0.5f64.hypot(0.3),
+            field: None,
         }
     }
 }
@@ -103,6 +112,7 @@ impl ReportParams {
             half_track_m: v.half_track_m,
             start: None,
             inflation_radius_m: footprint.circumradius() + config.planner.clearance_m,
+            field: Some(crate::safety::FieldGeometry::from_config(config)),
             ..ReportParams::default()
         }
     }
@@ -120,7 +130,7 @@ pub struct PoseOut {
 }
 
 impl PoseOut {
-    fn of(p: Pose2) -> Self {
+    pub(crate) fn of(p: Pose2) -> Self {
         PoseOut {
             x_m: p.x,
             y_m: p.y,
@@ -315,6 +325,8 @@ pub struct ClearanceOut {
     pub t_s: f64,
     /// The true pose there.
     pub pose: PoseOut,
+    /// The walker it was closest to (its index in the world), `None` for a still object.
+    pub walker: Option<usize>,
 }
 
 /// The time base of the report.
@@ -343,6 +355,8 @@ pub struct ParamsUsed {
     pub max_truth_gap_s: f64,
     /// Inflation radius for the unknown-obstacle test, m.
     pub inflation_radius_m: f64,
+    /// The protective field's geometry the plots draw it with.
+    pub field: crate::safety::FieldGeometry,
 }
 
 /// The figures of one run. See the [module documentation](self) for each definition.
@@ -386,6 +400,9 @@ pub struct Report {
     pub unknown_obstacle: UnknownObstacle,
     /// Where the closest approach happened.
     pub min_clearance: Option<ClearanceOut>,
+    /// The protective field (can-driver's SafetyField) and the closest approach to each
+    /// walker.
+    pub safety: crate::safety::SafetyOut,
     /// The time base.
     pub time: TimeBase,
     /// Samples recorded per topic.
@@ -685,19 +702,43 @@ impl Report {
         if best.is_none() && !truth.is_empty() {
             notes.push("the world has no obstacle: min_clearance_m is null".into());
         }
-        let min_clearance = best.map(|(c, t, p)| ClearanceOut {
-            clearance_m: c,
-            t_s: rel_s(t, t0),
-            pose: PoseOut::of(p),
-        });
-        let collision = rec.ground_truth.iter().any(|s| s.sample.collision != 0);
-
-        // Positioning.
         let max_gap_ns = if params.max_truth_gap_s.is_finite() && params.max_truth_gap_s > 0.0 {
             (params.max_truth_gap_s * 1e9).min(u64::MAX as f64) as u64
         } else {
             0
         };
+        let mut min_clearance = best.map(|(c, t, p)| ClearanceOut {
+            clearance_m: c,
+            t_s: rel_s(t, t0),
+            pose: PoseOut::of(p),
+            walker: None,
+        });
+        // The walkers: the protective field's figures and the closest approach to each.
+        let walker_track = crate::safety::WalkerTrack::from(rec);
+        let safety = crate::safety::compute(
+            rec,
+            world,
+            &truth,
+            &walker_track,
+            t0,
+            max_gap_ns,
+            &mut notes,
+        );
+        for w in &safety.walkers {
+            if let (Some(d), Some(t_s), Some(pose)) = (w.closest_approach_m, w.t_s, w.vehicle)
+                && min_clearance.as_ref().is_none_or(|c| d < c.clearance_m)
+            {
+                min_clearance = Some(ClearanceOut {
+                    clearance_m: d,
+                    t_s,
+                    pose,
+                    walker: Some(w.index),
+                });
+            }
+        }
+        let collision = rec.ground_truth.iter().any(|s| s.sample.collision != 0);
+
+        // Positioning.
         let (start, start_from) = match params.start {
             Some(p) => (p, "params"),
             None => (world.start, "world"),
@@ -908,6 +949,7 @@ impl Report {
             plans,
             unknown_obstacle,
             min_clearance,
+            safety,
             time,
             counts: rec
                 .counts()
@@ -921,6 +963,7 @@ impl Report {
                 encoder_start_from: start_from,
                 max_truth_gap_s: params.max_truth_gap_s,
                 inflation_radius_m: params.inflation_radius_m,
+                field: params.field.unwrap_or_default(),
             },
             notes,
         }
@@ -1023,13 +1066,49 @@ impl Report {
             opt(self.min_clearance_m, 1.0, 3),
             self.min_clearance
                 .as_ref()
-                .map_or(String::new(), |c| format!(" at {:.1} s", c.t_s)),
+                .map_or(String::new(), |c| format!(
+                    " at {:.1} s{}",
+                    c.t_s,
+                    c.walker.map_or(String::new(), |i| format!(" (walker {i})"))
+                )),
             if self.collision {
                 "COLLISION"
             } else {
                 "no collision"
             }
         );
+        let f = &self.safety;
+        if f.samples > 0 || !f.walkers.is_empty() {
+            let walkers: Vec<String> = f
+                .walkers
+                .iter()
+                .map(|w| {
+                    format!(
+                        "walker {}{} {} m{}",
+                        w.index,
+                        w.name
+                            .as_deref()
+                            .map_or(String::new(), |n| format!(" \"{n}\"")),
+                        opt(w.closest_approach_m, 1.0, 3),
+                        w.t_s.map_or(String::new(), |t| format!(" at {t:.1} s"))
+                    )
+                })
+                .collect();
+            let _ = writeln!(
+                s,
+                "Safety    {} protective stop{} (held {:.1} s), {} warning slowdown{}{}",
+                f.protective_stops,
+                if f.protective_stops == 1 { "" } else { "s" },
+                f.time_held_s,
+                f.warning_slowdowns,
+                if f.warning_slowdowns == 1 { "" } else { "s" },
+                if walkers.is_empty() {
+                    String::new()
+                } else {
+                    format!("; closest approach: {}", walkers.join(", "))
+                }
+            );
+        }
         let t = &self.tracking;
         let _ = writeln!(
             s,

@@ -157,6 +157,12 @@ fn nonsense_does_not_panic() {
                 max_truth_gap_s: -1.0,
                 inflation_radius_m: f64::INFINITY,
                 start: None,
+                field: Some(agv_report::safety::FieldGeometry {
+                    front_m: nan,
+                    rear_m: f64::INFINITY,
+                    half_width_m: -1.0,
+                    turning_radius_m: nan,
+                }),
             },
         ] {
             let r = Report::compute(&rec, w, &params);

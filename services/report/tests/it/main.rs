@@ -4,6 +4,7 @@ mod empty;
 mod figures;
 mod mcap_file;
 mod plots;
+mod safety;
 mod sim_run;
 mod synthetic;
 
