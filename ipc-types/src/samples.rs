@@ -589,6 +589,9 @@ code_enum! {
         GoalReached = 2,
         /// Pose or path older than its deadline: stopped.
         Stale = 3,
+        /// Held by the protective field (can-driver's [`SafetyField`] in a protective stop):
+        /// stopped, the reference held, resuming from rest on the release.
+        Held = 4,
     }
 }
 

@@ -9,7 +9,7 @@ use crate::law::{
 use crate::params::{Params, ParamsError};
 use crate::reference::{LoadedPath, ReferencePath, ReferenceSample, SetPathError};
 
-/// What the controller is doing (carried in every [`Command`]; the same four states as
+/// What the controller is doing (carried in every [`Command`]; the same five states as
 /// `agv_ipc_types::TrackingState`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum State {
@@ -23,6 +23,10 @@ pub enum State {
     GoalReached,
     /// The pose (or the path, or the clock) cannot be trusted: zero wheel speeds at once.
     Stale,
+    /// The protective field holds the vehicle ([`Controller::hold`]): zero wheel speeds at
+    /// once, the reference held; on the release ([`Controller::resume`]) the reference starts
+    /// again from rest at the vehicle.
+    Held,
 }
 
 /// Something [`Controller::step`] noticed about its inputs. The step still returns a safe
@@ -372,6 +376,43 @@ impl Controller {
             self.last_now_s = Some(now_s);
         }
         self.stop(fault)
+    }
+
+    /// Held at `now_s` by the protective field (can-driver already sends target 0): zero
+    /// wheel speeds at once, [`State::Held`], the reference held where it is and not
+    /// advanced, nothing integrated; the next step's time step counts from `now_s` (when
+    /// finite). At the goal the goal stays reached.
+    pub fn hold(&mut self, now_s: f64) -> Command {
+        if now_s.is_finite() {
+            self.last_now_s = Some(now_s);
+        }
+        self.last_wheels = Wheels::default();
+        self.reference.hold();
+        self.state = State::Held;
+        Command {
+            state: State::Held,
+            plan_id: self.plan_id,
+            ..Command::default()
+        }
+    }
+
+    /// The protective field released the vehicle: the next step anchors the reference
+    /// again at the point of the path closest to the vehicle, from rest (the vehicle braked
+    /// past where the reference was held: resuming from there would back it up), and the
+    /// wheel speeds ramp up from zero through the acceleration limit: no step in the
+    /// command. Nothing to do at the goal or without a path.
+    pub fn resume(&mut self) {
+        if self.reference.is_loaded() && !self.goal_reached {
+            self.reference.unanchor();
+            self.carry_speed = 0.0;
+        }
+    }
+
+    /// Caps the reference's forward speed (the protective field's warning limit, m/s;
+    /// `None`: the configured speed). The wheel speeds follow through the acceleration
+    /// limit.
+    pub fn set_speed_limit(&mut self, limit_m_s: Option<f64>) {
+        self.reference.set_speed_cap(limit_m_s);
     }
 
     /// Zero command at once: [`State::Stale`].

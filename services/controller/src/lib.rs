@@ -11,7 +11,7 @@
 //! [`Controller::new`] (parameters, validated) -> [`Controller::set_path`] (points, goal
 //! heading, plan id, stamp; on every (re)plan) -> [`Controller::step`] (now, pose, pose
 //! stamp) every control period, returning a [`Command`]: wheel speeds, V, omega, e1..e3,
-//! the Lyapunov function, the reference, the [`State`] (Idle, Tracking, GoalReached, Stale)
+//! the Lyapunov function, the reference, the [`State`] (Idle, Tracking, GoalReached, Stale, Held)
 //! and the plan id. `step` never panics and never returns a NaN; a bad input is reported in
 //! [`Command::fault`] and, if it makes the pose or path untrustworthy, stops the vehicle.
 //!
@@ -73,7 +73,9 @@ pub use law::{
     Gains, TrackingError, control_law, limit_wheel_acceleration, limit_wheel_speeds, lyapunov,
     tracking_error,
 };
-pub use node::{Node, NodeStats, PathOutcome, PoseFlow, Reply, position_sigma, tracking_state};
+pub use node::{
+    FieldChange, Node, NodeStats, PathOutcome, PoseFlow, Reply, position_sigma, tracking_state,
+};
 pub use params::{Params, ParamsError};
 pub use reference::{
     Anchor, LoadedPath, PATH_CAPACITY, PieceKind, ReferencePath, ReferenceSample, SetPathError,

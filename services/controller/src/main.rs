@@ -2,7 +2,8 @@
 //! [`agv_controller::Node`] (whose module documentation gives the rules).
 //!
 //! One WaitSet waits on PoseEstimate (deadline `control.pose_timeout_s`: a missed one ticks
-//! the node) and Path. Of several queued poses only the newest is stepped (the older ones are
+//! the node), Path and SafetyField (can-driver's protective field: held, released, speed
+//! limit). Of several queued poses only the newest is stepped (the older ones are
 //! superseded and counted); a path that came with a pose is applied first. On SIGTERM/SIGINT
 //! the node's last Stop command is published. State changes and paths are logged at info
 //! (rare), the cycle at debug; nothing allocates per cycle.
@@ -11,13 +12,15 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use agv_controller::{Node, NodeStats, PathOutcome, PoseFlow, Reply, params_from_config};
+use agv_controller::{
+    FieldChange, Node, NodeStats, PathOutcome, PoseFlow, Reply, params_from_config,
+};
 use agv_ipc_types::clock::monotonic_ns;
 use agv_ipc_types::ipc::{
     Bus, Publisher, Received, Subscriber, Topic, WaitOutcome, WaitSet, WaitStrategy, Wake,
     shutdown_requested,
 };
-use agv_ipc_types::{Path, PoseEstimate, WheelCommand};
+use agv_ipc_types::{Path, PoseEstimate, SafetyField, WheelCommand};
 use clap::Parser;
 use tracing::{debug, error, info, warn};
 
@@ -91,6 +94,38 @@ fn take_path(node: &mut Node, paths: &Subscriber<Path>, io: &mut Io) {
     }
 }
 
+fn take_fields(node: &mut Node, fields: &Subscriber<SafetyField>, io: &mut Io) {
+    loop {
+        match fields.try_recv() {
+            Ok(Some(f)) => match node.on_field(monotonic_ns(), &f) {
+                Some(FieldChange::Held) => warn!(
+                    stops = f.protective_stops,
+                    reason = f.reason,
+                    "protective stop: holding (zero command, reference held)"
+                ),
+                Some(FieldChange::Released) => info!(
+                    held_s = f.held_s,
+                    "protective stop released: resuming from rest at the vehicle"
+                ),
+                Some(FieldChange::SpeedLimit(Some(v))) => {
+                    info!(
+                        limit_m_s = v,
+                        "protective field warning: reference speed capped"
+                    )
+                }
+                Some(FieldChange::SpeedLimit(None)) => info!("reference speed cap lifted"),
+                None => {}
+            },
+            Ok(None) => return,
+            Err(e) => {
+                io.receive_errors += 1;
+                debug!(%e, "receive failed");
+                return;
+            }
+        }
+    }
+}
+
 fn log_stats(s: &NodeStats, io: &Io, lost_poses: u64, what: &str) {
     info!(
         poses = s.poses,
@@ -100,6 +135,7 @@ fn log_stats(s: &NodeStats, io: &Io, lost_poses: u64, what: &str) {
         refused_paths = s.refused_paths,
         commands = io.commands,
         missed_deadlines = s.missed_deadlines,
+        field_holds = s.field_holds,
         goal_uncertain = s.goal_uncertain,
         speed_limited = s.speed_limited,
         accel_limited = s.accel_limited,
@@ -146,6 +182,7 @@ fn run(mut node: Node, deadline: Duration, spin_us: u64) -> Result<(), String> {
         .subscriber::<PoseEstimate>()
         .map_err(|e| e.to_string())?;
     let paths = bus.subscriber::<Path>().map_err(|e| e.to_string())?;
+    let fields = bus.subscriber::<SafetyField>().map_err(|e| e.to_string())?;
     let ws = WaitSet::new().map_err(|e| e.to_string())?;
     let mut sel = ws.selector(match spin_us {
         0 => WaitStrategy::Block,
@@ -155,6 +192,7 @@ fn run(mut node: Node, deadline: Duration, spin_us: u64) -> Result<(), String> {
         .attach(&poses, Some(deadline))
         .map_err(|e| e.to_string())?;
     let path_id = sel.attach(&paths, None).map_err(|e| e.to_string())?;
+    let field_id = sel.attach(&fields, None).map_err(|e| e.to_string())?;
     info!(
         pose_deadline_ms = deadline.as_secs_f64() * 1e3,
         "controller started"
@@ -162,18 +200,21 @@ fn run(mut node: Node, deadline: Duration, spin_us: u64) -> Result<(), String> {
     let mut io = Io::default();
     // A path published before this process started raised no event this WaitSet saw.
     take_path(&mut node, &paths, &mut io);
+    take_fields(&mut node, &fields, &mut io);
     let mut last_summary = Instant::now();
     while !shutdown_requested() {
         let outcome = sel.wait(Duration::from_millis(500), |wake| match wake {
             Wake::Data(id) if id == pose_id => {
-                // A new path that came with this pose applies to it.
+                // A new path or field state that came with this pose applies to it.
                 take_path(&mut node, &paths, &mut io);
+                take_fields(&mut node, &fields, &mut io);
                 if let Some(p) = newest(&poses, &mut io) {
                     let r = node.on_pose(monotonic_ns(), &p);
                     publish(&out, &mut io, &r);
                 }
             }
             Wake::Data(id) if id == path_id => take_path(&mut node, &paths, &mut io),
+            Wake::Data(id) if id == field_id => take_fields(&mut node, &fields, &mut io),
             Wake::Missed(id) if id == pose_id => {
                 if let Some(r) = node.on_tick(monotonic_ns()) {
                     publish(&out, &mut io, &r);

@@ -28,6 +28,15 @@
 //!   command in state Stale when the newest pose is older than `pose_timeout_s` or there
 //!   never was one (the can-driver also stops on its own after `control.command_timeout_s`).
 //! - **Shutdown** ([`Node::on_shutdown`]): a last Stop command.
+//! - **SafetyField** ([`Node::on_field`], can-driver's protective field): in a protective
+//!   stop (or a state this build does not know) the vehicle is held: every pose gives a
+//!   Stop command with zero wheel speeds in state Held ([`Controller::hold`]), the
+//!   reference neither advances nor integrates anything. On the release the reference is
+//!   anchored again at the vehicle and starts from rest, the wheels ramp up through the
+//!   acceleration limit ([`Controller::resume`]): no step in the command. In a warning the
+//!   reference's forward speed is capped at the field's limit (can-driver scales the wheels
+//!   to it anyway; capped here the reference does not run away from the slowed vehicle,
+//!   which would then rush to catch up when the warning ends).
 //!
 //! The command: mode `Run` while the state is Tracking, `Stop` when Idle, Stale or at the
 //! goal; the tracking state; e1, e2, e3; v and omega; the wheel speeds in rad/s [right, left]
@@ -41,8 +50,8 @@
 //! stopping or coming back, a path loaded or refused) is returned for the process to log.
 
 use agv_ipc_types::{
-    CommandMode, LEFT, Path, PathStatus, PoseEstimate, PoseStatus, RIGHT, TrackingState,
-    WheelCommand,
+    CommandMode, FieldState, LEFT, Path, PathStatus, PoseEstimate, PoseStatus, RIGHT, SafetyField,
+    TrackingState, WheelCommand,
 };
 use agv_model::Pose2;
 
@@ -69,6 +78,19 @@ pub struct NodeStats {
     pub speed_limited: u64,
     /// Commands whose wheel speeds the acceleration limit held back.
     pub accel_limited: u64,
+    /// Protective stops that held the vehicle.
+    pub field_holds: u64,
+}
+
+/// The protective field's hold changing (worth one log line each).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FieldChange {
+    /// A protective stop: the vehicle is held.
+    Held,
+    /// The stop was released: the reference starts again from rest at the vehicle.
+    Released,
+    /// The reference's forward speed is capped at this (m/s; `None`: the cap is lifted).
+    SpeedLimit(Option<f64>),
 }
 
 /// Poses stopping or coming back (worth one log line each, not one per cycle).
@@ -140,6 +162,10 @@ pub struct Node {
     state: Option<State>,
     late: bool,
     stats: NodeStats,
+    /// Held by the protective field.
+    held: bool,
+    /// The warning speed limit in force, m/s.
+    speed_limit: Option<f64>,
 }
 
 impl Node {
@@ -153,7 +179,39 @@ impl Node {
             state: None,
             late: false,
             stats: NodeStats::default(),
+            held: false,
+            speed_limit: None,
         })
+    }
+
+    /// True while the protective field holds the vehicle.
+    pub fn held(&self) -> bool {
+        self.held
+    }
+
+    /// can-driver's protective field state at `now_ns` (see the module's rules). No command:
+    /// the next pose is stepped (or held) with it. Returns what changed.
+    pub fn on_field(&mut self, _now_ns: u64, f: &SafetyField) -> Option<FieldChange> {
+        let hold = f.holds();
+        let limit = match f.state() {
+            Some(FieldState::Warning) if f.speed_limit_m_s >= 0.0 => Some(f.speed_limit_m_s),
+            _ => None,
+        };
+        let limit_changed = limit != self.speed_limit;
+        if limit_changed {
+            self.speed_limit = limit;
+            self.ctl.set_speed_limit(limit);
+        }
+        if hold != self.held {
+            self.held = hold;
+            if hold {
+                self.stats.field_holds += 1;
+                return Some(FieldChange::Held);
+            }
+            self.ctl.resume();
+            return Some(FieldChange::Released);
+        }
+        (limit_changed && !hold).then_some(FieldChange::SpeedLimit(limit))
     }
 
     /// The controller.
@@ -234,6 +292,8 @@ impl Node {
                 sigma_m
             };
             self.ctl.halt(now_s, StepFault::PoseUncertain { sigma_m })
+        } else if self.held {
+            self.ctl.hold(now_s)
         } else {
             let cmd = self.ctl.step_uncertain(now_s, pose, stamp_s, sigma_m);
             self.stats.goal_uncertain += u64::from(cmd.goal_uncertain);
@@ -322,13 +382,14 @@ pub fn position_sigma(covariance: &[f64; 9]) -> f64 {
     (mean + half_diff.hypot(b)).sqrt()
 }
 
-/// The [`TrackingState`] of a [`State`] (the same four states).
+/// The [`TrackingState`] of a [`State`] (the same five states).
 pub fn tracking_state(s: State) -> TrackingState {
     match s {
         State::Idle => TrackingState::Idle,
         State::Tracking => TrackingState::Tracking,
         State::GoalReached => TrackingState::GoalReached,
         State::Stale => TrackingState::Stale,
+        State::Held => TrackingState::Held,
     }
 }
 

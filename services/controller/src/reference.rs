@@ -243,6 +243,8 @@ pub struct ReferencePath {
     goal_turn_start: f64,
     length: f64,
     at: Progress,
+    /// Cap on the forward speed of the reference, m/s (infinite: none).
+    speed_cap_m_s: f64,
 }
 
 /// Where the reference is: piece, distance into it, path speed.
@@ -267,6 +269,7 @@ impl ReferencePath {
             pieces: vec![Piece::default(); piece_capacity(params.corner_steps)].into_boxed_slice(),
             n_pieces: 0,
             anchored: false,
+            speed_cap_m_s: f64::INFINITY,
             rest_pose: Pose2::default(),
             goal_turn_start: 0.0,
             length: 0.0,
@@ -548,7 +551,7 @@ impl ReferencePath {
             at.finished = true;
             return (at, 0.0);
         };
-        let allowed = piece.profile(at.u, a);
+        let allowed = piece.profile(at.u, a).min(self.cap(piece));
         let v_new = allowed.min(at.speed + a * dt).max(0.0);
         let mut ds = 0.5 * (at.speed + v_new) * dt;
         let mut distance = 0.0;
@@ -575,10 +578,41 @@ impl ReferencePath {
             }
         }
         at.speed = match pieces.get(at.index) {
-            Some(p) if !at.finished => v_new.min(p.profile(at.u, a)),
+            Some(p) if !at.finished => v_new.min(p.profile(at.u, a)).min(self.cap(p)),
             _ => 0.0,
         };
         (at, distance)
+    }
+
+    /// The path-parameter speed the forward-speed cap allows on `piece` (turns in place,
+    /// with no forward motion, are not capped).
+    fn cap(&self, piece: &Piece) -> f64 {
+        if piece.lin.abs() > 0.0 {
+            self.speed_cap_m_s / piece.lin.abs()
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// Caps the reference's forward speed at `cap_m_s` (m/s; `None`, NaN or negative: no
+    /// cap), from the next advance on: a speed above it drops to it at once (the
+    /// controller's wheel acceleration limit smooths the wheels). The protective field's
+    /// warning limit, so that the reference does not run away from a vehicle the field
+    /// slows down.
+    pub fn set_speed_cap(&mut self, cap_m_s: Option<f64>) {
+        self.speed_cap_m_s = match cap_m_s {
+            Some(c) if c >= 0.0 => c,
+            _ => f64::INFINITY,
+        };
+    }
+
+    /// Forgets where the reference is, keeping the path: the next
+    /// [`anchor`](Self::anchor) starts it again at the point closest to the vehicle then.
+    pub fn unanchor(&mut self) {
+        if self.anchored {
+            self.anchored = false;
+            self.at = Progress::default();
+        }
     }
 
     /// Holds the reference where it is, at rest (used when the controller stops on a stale

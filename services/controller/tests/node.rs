@@ -2,13 +2,15 @@
 //! commanded wheel speeds, PoseEstimates made from it with the chain's latency, paths and
 //! ticks at chosen times. The process's rules: stale, untrusted and missing poses stop the
 //! vehicle at once; a path replaced mid-run is followed from the next pose; nothing is
-//! integrated while stopped.
+//! integrated while stopped; the protective field holds the vehicle, which resumes from
+//! rest without a step, and caps its speed in a warning.
 
 use agv_controller::{
-    Node, Params, PathOutcome, PoseFlow, Reply, State, StepFault, position_sigma,
+    FieldChange, Node, Params, PathOutcome, PoseFlow, Reply, State, StepFault, position_sigma,
 };
 use agv_ipc_types::{
-    CommandMode, LEFT, Path, PathPoint, PathStatus, PoseEstimate, PoseStatus, RIGHT, TrackingState,
+    CommandMode, FieldState, LEFT, Path, PathPoint, PathStatus, PoseEstimate, PoseStatus, RIGHT,
+    SafetyField, TrackingState,
 };
 use agv_model::{Pose2, Wheels, integrate_twist};
 
@@ -415,4 +417,126 @@ fn position_sigma_is_the_major_axis_of_the_position_ellipse() {
     // The heading's variance plays no part.
     assert_eq!(position_sigma(&[0.0; 9]), 0.0);
     assert!(position_sigma(&[f64::INFINITY, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]).is_nan());
+}
+
+fn field(state: FieldState, limit_m_s: f64) -> SafetyField {
+    SafetyField {
+        state: state.code(),
+        speed_limit_m_s: limit_m_s,
+        ..SafetyField::default()
+    }
+}
+
+#[test]
+fn a_protective_stop_holds_the_vehicle_and_it_resumes_from_rest_without_a_step() {
+    let mut rig = Rig::new();
+    rig.path(&straight(1));
+    let r = rig.run(3.0);
+    assert!(r.sample.v > 0.25, "at speed: {r:?}");
+    let t = rig.t;
+    assert_eq!(
+        rig.node
+            .on_field(t, &field(FieldState::ProtectiveStop, 0.0)),
+        Some(FieldChange::Held)
+    );
+    assert!(rig.node.held());
+    let r = rig.cycle();
+    assert_eq!(r.command.state, State::Held, "{r:?}");
+    assert_eq!(r.sample.tracking(), Some(TrackingState::Held));
+    assert_eq!(r.sample.mode(), Some(CommandMode::Stop));
+    assert_eq!(r.sample.wheel_speed_rad_s, [0.0, 0.0]);
+    assert_eq!(r.changed_from, Some(Some(State::Tracking)));
+    // The drives brake the vehicle 8 cm past where it was when the stop came.
+    rig.pose.x += 0.08;
+    let before = rig.progress();
+    for _ in 0..200 {
+        let t = rig.t;
+        // can-driver publishes the state after every scan: repeated states change nothing.
+        assert_eq!(
+            rig.node
+                .on_field(t, &field(FieldState::ProtectiveStop, 0.0)),
+            None
+        );
+        let r = rig.cycle();
+        assert_eq!(r.command.state, State::Held);
+        assert_eq!((r.sample.e1, r.sample.e2, r.sample.e3), (0.0, 0.0, 0.0));
+    }
+    assert_eq!(
+        rig.progress(),
+        before,
+        "the reference did not advance while held"
+    );
+    assert_eq!(rig.node.controller().reference().unwrap().v, 0.0);
+    assert_eq!(rig.node.stats().field_holds, 1);
+    // Released: from rest at the vehicle (not backing up to the held reference), the
+    // wheels ramping up through the acceleration limit.
+    let t = rig.t;
+    assert_eq!(
+        rig.node.on_field(t, &field(FieldState::Clear, -1.0)),
+        Some(FieldChange::Released)
+    );
+    let step = rig.params.max_wheel_accel_rad_s2 * PERIOD_NS as f64 * 1e-9;
+    let mut last = Wheels::default();
+    let mut first = true;
+    for _ in 0..300 {
+        let r = rig.cycle();
+        assert_eq!(r.command.state, State::Tracking, "{r:?}");
+        if first {
+            first = false;
+            let anchored = rig.node.controller().reference().unwrap().pose.x;
+            assert!(
+                (anchored - rig.pose.x).abs() < 0.01,
+                "anchored again at {anchored} m, the vehicle at {} m",
+                rig.pose.x
+            );
+        }
+        let w = wheels(&r);
+        assert!(
+            (w.right - last.right).abs() <= step + 1e-9
+                && (w.left - last.left).abs() <= step + 1e-9,
+            "a step in the command: {last:?} -> {w:?}"
+        );
+        assert!(r.sample.v >= -1e-9, "backing up: {r:?}");
+        last = w;
+    }
+    assert!(last.right > 3.0, "back at speed: {last:?}");
+}
+
+#[test]
+fn a_warning_caps_the_reference_speed_so_the_vehicle_does_not_rush_after_it() {
+    let mut rig = Rig::new();
+    rig.path(&straight(1));
+    rig.run(3.0);
+    let t = rig.t;
+    assert_eq!(
+        rig.node.on_field(t, &field(FieldState::Warning, 0.15)),
+        Some(FieldChange::SpeedLimit(Some(0.15)))
+    );
+    let r = rig.run(2.0);
+    assert!((r.sample.v - 0.15).abs() < 0.01, "{r:?}");
+    assert!(r.sample.e1.abs() < 0.02, "the reference slowed too: {r:?}");
+    let t = rig.t;
+    assert_eq!(
+        rig.node.on_field(t, &field(FieldState::Clear, -1.0)),
+        Some(FieldChange::SpeedLimit(None))
+    );
+    // Back to the reference speed, never above it (nothing to catch up).
+    let mut top: f64 = 0.0;
+    for _ in 0..300 {
+        top = top.max(rig.cycle().sample.v);
+    }
+    assert!(top <= 0.3 + 0.01, "rushed at {top} m/s");
+    assert!(top > 0.29, "{top}");
+}
+
+#[test]
+fn a_field_state_this_build_does_not_know_holds() {
+    let mut rig = Rig::new();
+    rig.path(&straight(1));
+    rig.run(1.0);
+    let mut f = field(FieldState::Clear, -1.0);
+    f.state = 42;
+    let t = rig.t;
+    assert_eq!(rig.node.on_field(t, &f), Some(FieldChange::Held));
+    assert_eq!(rig.cycle().command.state, State::Held);
 }
