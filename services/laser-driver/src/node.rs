@@ -324,7 +324,8 @@ impl Event {
                 warn!(address = %address, error = %e, "telegram does not parse, skipped")
             }
             Event::NotConverted(e) => warn!(address = %address, error = %e, "scan not published"),
-            Event::NotPublished { error, count: 1 } => warn!(address = %address,
+            Event::NotPublished { error, count: 1 } => warn!(
+                address = %address,
                 %error,
                 "cannot publish LaserScan: scan dropped (further ones at debug level; totals in \
                  the summary)"
@@ -335,7 +336,8 @@ impl Event {
             Event::Failed {
                 failure,
                 retry_in_s,
-            } => warn!(address = %address,
+            } => warn!(
+                address = %address,
                 kind = failure.kind(),
                 reason = %failure,
                 retry_in_s,
@@ -349,7 +351,8 @@ impl Event {
 
 fn log_summary(address: &str, s: &Summary, what: &str) {
     let (n, d) = (&s.stats, &s.deframer);
-    info!(address = %address,
+    info!(
+        address = %address,
         connected = s.connected,
         connections = n.connections,
         scans = n.scans,

@@ -233,14 +233,14 @@ impl Event {
     pub fn log(&self, port: &str) {
         match self {
             Event::Started(c) => info!(
-                port,
+                port = %port,
                 line = %c.line,
                 byte_order = %c.poller.byte_order,
                 poll_period_s = c.poller.poll_period_s,
                 reply_timeout_s = c.poller.reply_timeout_s,
                 "nav200-reader started"
             ),
-            Event::Opened { line } => info!(port, line = %line, "serial port open"),
+            Event::Opened { line } => info!(port = %port, line = %line, "serial port open"),
             Event::OpenFailed {
                 error,
                 repeated: false,
@@ -249,9 +249,9 @@ impl Event {
                 "cannot open the NAV200 serial port {port}: {error}; retrying with back-off (up \
                  to every {max_delay_s} s)"
             ),
-            Event::OpenFailed { error, .. } => debug!(port, %error, "still cannot open"),
+            Event::OpenFailed { error, .. } => debug!(port = %port, %error, "still cannot open"),
             Event::Failed { error, retry_in_s } => warn!(
-                port,
+                port = %port,
                 reason = %error,
                 retry_in_s,
                 "NAV200 serial port failed; closed, re-opening"
@@ -259,22 +259,24 @@ impl Event {
             Event::Device {
                 event: event @ PollerEvent::PositioningMode,
                 ..
-            } => info!(port, "{event}"),
+            } => info!(port = %port, "{event}"),
             Event::Device { event, first: true } => {
                 warn!(
-                    port,
+                    port = %port,
                     "{event} (more of these at debug level; totals in the summary)"
                 );
             }
-            Event::Device { event, .. } => debug!(port, "{event}"),
-            Event::Answering { timeouts } => info!(port, timeouts, "NAV200 answering again"),
+            Event::Device { event, .. } => debug!(port = %port, "{event}"),
+            Event::Answering { timeouts } => {
+                info!(port = %port, timeouts, "NAV200 answering again")
+            }
             Event::NotPublished { error, count: 1 } => warn!(
-                port,
+                port = %port,
                 %error,
                 "cannot publish NavPose (further failures at debug level; counted in the summary)"
             ),
             Event::NotPublished { error, count } => {
-                debug!(port, %error, count, "cannot publish NavPose");
+                debug!(port = %port, %error, count, "cannot publish NavPose");
             }
             Event::Summary(s) => log_summary(port, s, "nav200-reader summary"),
             Event::Stopped(s) => log_summary(port, s, "nav200-reader stopped"),
@@ -285,7 +287,7 @@ impl Event {
 fn log_summary(port: &str, s: &Summary, what: &str) {
     let c = &s.counters;
     info!(
-        port,
+        port = %port,
         open = s.open,
         positioning = s.positioning,
         requests = c.requests,
