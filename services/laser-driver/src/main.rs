@@ -26,6 +26,8 @@ struct Args {
 
 /// Longest a read or an idle wait takes, so that ticks and a stop request are seen promptly.
 const MAX_WAIT: Duration = Duration::from_millis(50);
+/// A request that cannot be written in this time (the scanner reads nothing) fails the link.
+const WRITE_TIMEOUT: Duration = Duration::from_millis(500);
 
 /// What carries out the node's effects: the socket, the publisher, the log.
 struct Io<'a> {
@@ -58,7 +60,8 @@ impl Io<'_> {
     }
 }
 
-/// Resolves `address` and connects within `timeout_s`, reads waiting at most [`MAX_WAIT`].
+/// Resolves `address` and connects within `timeout_s`; reads wait at most [`MAX_WAIT`], a
+/// write that cannot complete in [`WRITE_TIMEOUT`] fails the link.
 fn connect(address: &str, timeout_s: f64) -> Result<(TcpStream, SocketAddr), LinkError> {
     let peer = address
         .to_socket_addrs()
@@ -70,6 +73,7 @@ fn connect(address: &str, timeout_s: f64) -> Result<(TcpStream, SocketAddr), Lin
     let _ = stream.set_nodelay(true);
     stream
         .set_read_timeout(Some(MAX_WAIT))
+        .and_then(|()| stream.set_write_timeout(Some(WRITE_TIMEOUT)))
         .map_err(LinkError::Setup)?;
     Ok((stream, peer))
 }

@@ -99,7 +99,7 @@ pub enum LinkError {
     NoAddress,
     /// The connection could not be made (refused, unreachable, timed out).
     Connect(io::Error),
-    /// The socket's options (read timeout) could not be set.
+    /// The socket's options (read and write timeouts) could not be set.
     Setup(io::Error),
     /// The scanner closed the connection.
     Closed,
@@ -120,7 +120,7 @@ impl fmt::Display for LinkError {
             LinkError::Resolve(e) => write!(f, "cannot resolve the address: {e}"),
             LinkError::NoAddress => f.write_str("the address resolves to no address"),
             LinkError::Connect(e) => write!(f, "cannot connect: {e}"),
-            LinkError::Setup(e) => write!(f, "cannot set the read timeout: {e}"),
+            LinkError::Setup(e) => write!(f, "cannot set the socket's timeouts: {e}"),
             LinkError::Closed => f.write_str("the scanner closed the connection"),
             LinkError::Read(e) => write!(f, "read failed: {e}"),
             LinkError::Write { request, source } => {
