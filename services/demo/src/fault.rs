@@ -90,6 +90,9 @@ pub struct AppliedFault {
 pub const AT_REST_M_S: f64 = 0.005;
 /// ... and this true turn rate, rad/s.
 pub const AT_REST_RAD_S: f64 = 0.01;
+/// A stop (or a zero command) later than this after the fault is not the fault's: the
+/// vehicle drove through it (and stopped later for another reason, the goal say), s.
+pub const STOP_WINDOW_S: f64 = 5.0;
 /// The vehicle counts as moving again above this true speed, m/s (or turn rate, rad/s).
 pub const MOVING_M_S: f64 = 0.02;
 
@@ -100,9 +103,11 @@ pub struct Outcome {
     /// The vehicle was moving when the fault was done.
     pub moving_at_fault: bool,
     /// From the fault to the vehicle at rest (true speed and turn rate below
-    /// [`AT_REST_M_S`] / [`AT_REST_RAD_S`]), s; `None`: it did not stop.
+    /// [`AT_REST_M_S`] / [`AT_REST_RAD_S`]), s; `None`: it did not stop within
+    /// [`STOP_WINDOW_S`] (it drove through the fault).
     pub stopped_after_s: Option<f64>,
-    /// From the fault to the controller's first all-zero wheel command, s; `None`: none (a
+    /// From the fault to the controller's first all-zero wheel command, s; `None`: none
+    /// within [`STOP_WINDOW_S`] (a
     /// dead controller, or one that did not stop: can-driver's own command timeout then
     /// zeroes the drives).
     pub zero_command_after_s: Option<f64>,
@@ -121,8 +126,9 @@ pub fn analyse(rec: &agv_report::Recording, goal_ns: u64, fault_ns: u64) -> Outc
     let before = truth.iter().rev().find(|t| t.recv_ns <= fault_ns);
     let moving = |v: f64, w: f64| v.abs() > MOVING_M_S || w.abs() > MOVING_M_S;
     let moving_at_fault = before.is_some_and(|t| moving(t.sample.v, t.sample.omega));
+    let window_end = fault_ns.saturating_add((STOP_WINDOW_S * 1e9) as u64);
     let stop = truth.iter().find(|t| {
-        t.recv_ns >= fault_ns
+        (fault_ns..=window_end).contains(&t.recv_ns)
             && t.sample.v.abs() < AT_REST_M_S
             && t.sample.omega.abs() < AT_REST_RAD_S
     });
@@ -136,7 +142,9 @@ pub fn analyse(rec: &agv_report::Recording, goal_ns: u64, fault_ns: u64) -> Outc
     let zero_command_after_s = rec
         .wheel_command()
         .iter()
-        .find(|c| c.recv_ns >= fault_ns && c.sample.wheel_speed_rad_s == [0.0, 0.0])
+        .find(|c| {
+            (fault_ns..=window_end).contains(&c.recv_ns) && c.sample.wheel_speed_rad_s == [0.0, 0.0]
+        })
         .map(|c| s(c.recv_ns, fault_ns));
     let mut estimator_timeline = Vec::new();
     let mut last: Option<(u8, u8)> = None;
@@ -237,6 +245,30 @@ mod test {
         assert_eq!(o.stopped_after_s, None);
         assert_eq!(o.zero_command_after_s, None);
         assert_eq!(o.moving_again_after_s, None);
+    }
+
+    /// A stop later than [`STOP_WINDOW_S`] after the fault is not the fault's.
+    #[test]
+    fn a_late_stop_is_not_the_faults() {
+        let ms = 1_000_000u64;
+        let mut rec = agv_report::Recording::new();
+        for i in 0..800u64 {
+            let t = i * 10 * ms;
+            let v = if t < 7_000 * ms { 0.3 } else { 0.0 };
+            rec.push_ground_truth(
+                t,
+                &GroundTruth {
+                    v,
+                    ..GroundTruth::default()
+                },
+            );
+        }
+        assert_eq!(analyse(&rec, 0, 1_000 * ms).stopped_after_s, None);
+        let o = analyse(&rec, 0, 3_000 * ms);
+        assert!(
+            o.stopped_after_s.is_some_and(|s| (s - 4.0).abs() < 0.011),
+            "{o:?}"
+        );
     }
 
     #[test]
