@@ -28,7 +28,9 @@
 //! # Stopping
 //! The shared-memory contract has no "cancel goal": the vehicle is stopped by a new goal at
 //! its own position, ahead by the braking distance at the current speed
-//! (`v^2 / 2 a_max`), so the controller brings it to rest there (`cancelOrder`, `startPause`).
+//! (`v^2 / 2 a_max`, the heading likewise), so the controller brings it to rest there
+//! (`cancelOrder`, `startPause`). A `cancelOrder` is `RUNNING` until the controller reports
+//! that goal reached or the vehicle has been at rest for 1 s, then `FINISHED`.
 
 use agv_ipc_types::{
     Goal, Path, PathStatus, PoseEstimate, PoseStatus, TrackingState, WheelCommand,
@@ -125,6 +127,8 @@ pub struct Params {
     pub goal_heading_tolerance_rad: f64,
     /// Deceleration assumed for the stopping point, m/s^2.
     pub max_deceleration_m_s2: f64,
+    /// Angular deceleration assumed for the heading at rest, rad/s^2.
+    pub max_angular_deceleration_rad_s2: f64,
     /// The first goal id to use (a new one per goal; chosen by the caller so that a restarted
     /// adapter does not reuse the planner's current one).
     pub first_goal_id: u32,
@@ -139,6 +143,9 @@ const DRIVING_OMEGA_RAD_S: f64 = 0.02;
 const MAX_ACTION_STATES: usize = 64;
 /// Errors kept.
 const MAX_ERRORS: usize = 16;
+/// After a stop, the vehicle at rest this long counts as stopped (if the controller did not
+/// report the stop goal reached first), s.
+const REST_S: f64 = 1.0;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct PoseSnap {
@@ -176,6 +183,8 @@ struct Stop {
     first_plan: Option<u32>,
     /// The cancelOrder waiting for the vehicle to rest.
     cancel_action: Option<String>,
+    /// Since when the vehicle is at rest, s.
+    rest_since: Option<f64>,
 }
 
 /// Why an order was rejected.
@@ -618,13 +627,14 @@ impl Core {
             self.driving = driving;
             event = true;
         }
-        if !driving
-            && self
-                .stop
-                .as_ref()
-                .is_some_and(|s| s.cancel_action.is_some())
-        {
-            event |= self.stop_done();
+        if let Some(s) = self.stop.as_mut() {
+            if driving {
+                s.rest_since = None;
+            } else if s.cancel_action.is_some()
+                && now.mono_s - *s.rest_since.get_or_insert(now.mono_s) >= REST_S
+            {
+                event |= self.stop_done();
+            }
         }
         if let Some(t) = &self.target
             && !t.exact
@@ -793,11 +803,15 @@ impl Core {
         let Some(p) = self.pose else {
             return false;
         };
-        let d = if p.driving() {
-            p.v * p.v.abs() / (2.0 * self.p.max_deceleration_m_s2.max(0.1))
+        let (d, turn) = if p.driving() {
+            (
+                p.v * p.v.abs() / (2.0 * self.p.max_deceleration_m_s2.max(0.1)),
+                p.omega * p.omega.abs() / (2.0 * self.p.max_angular_deceleration_rad_s2.max(0.1)),
+            )
         } else {
-            0.0
+            (0.0, 0.0)
         };
+        let theta = (p.theta + turn).sin().atan2((p.theta + turn).cos());
         let tol = (
             self.p.goal_position_tolerance_m,
             self.p.goal_heading_tolerance_rad,
@@ -805,7 +819,7 @@ impl Core {
         let goal = self.new_goal(
             p.x + d * p.theta.cos(),
             p.y + d * p.theta.sin(),
-            p.theta,
+            theta,
             tol.0,
             tol.1,
         );
@@ -813,6 +827,7 @@ impl Core {
             goal_id: goal.goal_id,
             first_plan: None,
             cancel_action,
+            rest_since: None,
         });
         out.goal = Some(goal);
         true
@@ -1106,14 +1121,12 @@ impl Core {
                 self.edges.clear();
                 self.target = None;
                 self.errors.retain(|e| e.error_type != "noRouteError");
-                let moving = self.pose.is_some_and(|p| p.driving());
-                if moving {
+                // RUNNING until at rest (for REST_S, or the stop goal reached): even a vehicle
+                // at rest this instant may be between two motions.
+                if self.stop_vehicle(Some(id.to_string()), out) {
                     self.set_action(id, kind, ActionStatus::Running, None);
-                    self.stop_vehicle(Some(id.to_string()), out);
                 } else {
-                    // At rest: hold here (a goal for the planner may still be in force).
-                    self.stop_vehicle(None, out);
-                    done(self, "order cancelled (the vehicle was at rest)");
+                    done(self, "order cancelled (no pose: nothing to stop)");
                 }
             }
             "startPause" => {

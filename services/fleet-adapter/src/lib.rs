@@ -44,6 +44,9 @@ pub fn params(config: &Config, fleet: &Fleet, first_goal_id: u32) -> Params {
         goal_position_tolerance_m: config.controller.goal_position_tolerance_m,
         goal_heading_tolerance_rad: config.controller.goal_heading_tolerance_rad,
         max_deceleration_m_s2: v.max_wheel_accel_rad_s2 * v.wheel_radius_m,
+        // Wheels decelerating oppositely at a: the body turns at a / b.
+        max_angular_deceleration_rad_s2: v.max_wheel_accel_rad_s2 * v.wheel_radius_m
+            / v.half_track_m,
         first_goal_id: first_goal_id.max(1),
         factsheet: factsheet(config, fleet),
     }
@@ -61,6 +64,9 @@ pub const INSTANT_ACTIONS: &[&str] = &[
 
 /// The factsheet (without its header) from the vehicle configuration.
 ///
+/// `agvActions[].blockingTypes` is left out: the official 2.1.0 schema declares it an array
+/// with a string `enum`, which no array satisfies (a validator rejects every value).
+///
 /// The vehicle configuration has no height and no load handling: `heightMax` is 0 (not
 /// known) and there are no load sets. There is no battery monitor: the type description
 /// says so (and `state.information` carries `batteryNotMonitored`).
@@ -77,7 +83,6 @@ pub fn factsheet(config: &Config, fleet: &Fleet) -> Value {
             let mut action = json!({
                 "actionType": a,
                 "actionScopes": ["INSTANT"],
-                "blockingTypes": ["NONE", "SOFT", "HARD"],
             });
             if *a == "initPosition" {
                 action["actionDescription"] = json!(

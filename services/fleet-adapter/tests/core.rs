@@ -21,6 +21,7 @@ fn params() -> Params {
         goal_position_tolerance_m: 0.03,
         goal_heading_tolerance_rad: 0.05,
         max_deceleration_m_s2: 0.72,
+        max_angular_deceleration_rad_s2: 2.4,
         first_goal_id: 100,
         factsheet: json!({"typeSpecification": {}}),
     }
@@ -455,6 +456,13 @@ fn cancel_order_stops_the_vehicle_and_finishes_once_it_rests() {
     assert_eq!(st["orderId"], "o1", "the order id stays");
     s.x = stop.x;
     s.pose(0.0);
+    assert_eq!(
+        s.core.action_status("c1"),
+        Some(ActionStatus::Running),
+        "at rest for a moment only"
+    );
+    s.t += 1.0;
+    s.pose(0.0);
     assert_eq!(s.core.action_status("c1"), Some(ActionStatus::Finished));
     assert_eq!(s.state()["driving"], false);
     // Nothing to cancel now: FAILED with an error.
@@ -470,6 +478,19 @@ fn cancel_order_stops_the_vehicle_and_finishes_once_it_rests() {
     s.order(&o);
     assert_eq!(s.state()["orderId"], "o2");
     assert!(s.state()["errors"].as_array().unwrap().is_empty());
+}
+
+#[test]
+fn cancel_order_finishes_when_the_controller_reaches_the_stop_goal() {
+    let mut s = Sim::new();
+    s.order(&three_nodes("o1"));
+    s.plan_and(TrackingState::Tracking);
+    s.pose(0.3);
+    s.actions(&[("c1", "cancelOrder")]);
+    assert_eq!(s.core.action_status("c1"), Some(ActionStatus::Running));
+    s.plan_and(TrackingState::GoalReached);
+    assert_eq!(s.core.action_status("c1"), Some(ActionStatus::Finished));
+    assert_eq!(s.state()["lastNodeId"], "n0", "the stop goal is no node");
 }
 
 #[test]

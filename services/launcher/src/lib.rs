@@ -189,7 +189,47 @@ impl Profile {
     pub fn find(dir: &Path, name: &str) -> Result<Self, LaunchError> {
         Self::load(&dir.join(format!("{name}.toml")))
     }
+
+    /// Adds the VDA 5050 fleet adapter ([`FLEET_ADAPTER`]) as the last process when the
+    /// vehicle configuration `config_text` has a `[fleet]` table and the profile does not list
+    /// it itself. `broker` (`host:port`, from `agv run --broker` or `--set broker=...`)
+    /// overrides `fleet.broker` through [`FLEET_BROKER_ENV`]. Returns whether it was added; a
+    /// configuration that is not TOML adds nothing (the configuration check reports it).
+    pub fn add_fleet_adapter(&mut self, config_text: &str, broker: Option<&str>) -> bool {
+        let has_fleet = toml::from_str::<toml::Table>(config_text)
+            .is_ok_and(|t| t.get("fleet").is_some_and(toml::Value::is_table));
+        if !has_fleet || self.process.iter().any(|p| p.name == FLEET_ADAPTER) {
+            return false;
+        }
+        let mut env = BTreeMap::new();
+        if let Some(b) = broker {
+            env.insert(FLEET_BROKER_ENV.to_string(), b.to_string());
+        }
+        self.process.push(ProcessSpec {
+            name: FLEET_ADAPTER.into(),
+            command: FLEET_ADAPTER.into(),
+            args: vec!["--config".into(), "{config}".into()],
+            ready_log: "fleet adapter started".into(),
+            ready_after_s: 0.0,
+            ready_timeout_s: default_timeout(),
+            restart: Restart::OnFailure,
+            restart_backoff_s: default_backoff(),
+            max_restarts: default_max_restarts(),
+            stable_after_s: default_stable_after(),
+            cpu: Vec::new(),
+            realtime_priority: 0,
+            publishes: vec![agv_ipc_types::service::GOAL.into()],
+            env,
+        });
+        true
+    }
 }
+
+/// Name (and executable) of the VDA 5050 fleet adapter's process.
+pub const FLEET_ADAPTER: &str = "fleet-adapter";
+
+/// The environment variable that overrides the fleet adapter's broker (`host:port`).
+pub const FLEET_BROKER_ENV: &str = "AGV_FLEET_BROKER";
 
 fn expand(s: &str, vars: &BTreeMap<String, String>) -> String {
     let mut out = s.to_string();
@@ -760,6 +800,47 @@ stable_after_s = {stable}
             "name = \"x\"\nconfig = \"c\"\n[[process]]\nname = \"a\"\ncommand = \"true\"\n[[process]]\nname = \"a\"\ncommand = \"true\"\n",
         );
         assert!(Profile::load(&p).unwrap_err().0.contains("duplicate"));
+    }
+
+    #[test]
+    fn the_fleet_adapter_is_added_only_for_a_configuration_with_a_fleet_table() {
+        let base = Profile {
+            name: "p".into(),
+            description: String::new(),
+            config: "c.toml".into(),
+            process: vec![ProcessSpec {
+                name: "a".into(),
+                command: "true".into(),
+                args: vec![],
+                ready_log: String::new(),
+                ready_after_s: 0.0,
+                ready_timeout_s: 1.0,
+                restart: Restart::Never,
+                restart_backoff_s: 0.5,
+                max_restarts: 0,
+                stable_after_s: 10.0,
+                cpu: vec![],
+                realtime_priority: 0,
+                publishes: vec![],
+                env: BTreeMap::new(),
+            }],
+        };
+        let mut p = base.clone();
+        assert!(!p.add_fleet_adapter("schema_version = 1\n[vehicle]\n", Some("h:1")));
+        assert!(!p.add_fleet_adapter("not toml [", None));
+        assert_eq!(p, base);
+        let with = "schema_version = 1\n[fleet]\nserial_number = \"sim-1\"\n";
+        assert!(p.add_fleet_adapter(with, Some("127.0.0.1:18830")));
+        let f = p.process.last().unwrap();
+        assert_eq!(f.name, FLEET_ADAPTER);
+        assert_eq!(f.args, ["--config", "{config}"]);
+        assert_eq!(
+            f.env.get(FLEET_BROKER_ENV).map(String::as_str),
+            Some("127.0.0.1:18830")
+        );
+        // Not twice.
+        assert!(!p.add_fleet_adapter(with, None));
+        assert_eq!(p.process.len(), 2);
     }
 
     #[test]

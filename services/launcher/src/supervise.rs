@@ -173,6 +173,28 @@ pub fn run(
     if let Some(d) = domain {
         env.insert(agv_ipc_types::ipc::DOMAIN_ENV.to_string(), d.to_string());
     }
+    // A configuration with [fleet] runs the VDA 5050 fleet adapter too; `broker` (from
+    // `--set broker=HOST:PORT` or `agv run --broker`) overrides its fleet.broker.
+    let mut profile = profile.clone();
+    let profile = &mut profile;
+    let config = vars.get("config").unwrap_or(&profile.config).clone();
+    let broker = vars.get("broker").map(String::as_str);
+    match std::fs::read_to_string(&config) {
+        Ok(text) => {
+            if profile.add_fleet_adapter(&text, broker) {
+                eprintln!(
+                    "agv run: {config} has [fleet]: fleet-adapter runs too{}",
+                    broker.map_or(String::new(), |b| format!(" (broker {b})"))
+                );
+            } else if let Some(b) = broker {
+                eprintln!(
+                    "agv run: broker {b} given, but {config} has no [fleet]: no fleet adapter runs"
+                );
+            }
+        }
+        Err(e) => eprintln!("agv run: {config}: cannot read it for [fleet]: {e}"),
+    }
+    let profile = &*profile;
     // Our own node: watches the topics and installs the SIGINT/SIGTERM handling.
     let bus = Bus::open_in("agv-launcher", domain).map_err(|e| LaunchError(e.to_string()))?;
     let mut ages = TopicAges::new(&bus)?;
