@@ -880,7 +880,8 @@ pub struct Ekf {
     /// False once a Joseph update wrote a non-finite entry (checked by `check_blocks`).
     p_finite: bool,
     counters: Counters,
-    /// Sum of the normalised innovations squared of the last update's associations.
+    /// Sum of the normalised innovations squared of the last update's associated and
+    /// ambiguous observations.
     last_nis_sum: f64,
     // Workspaces, sized in `new` for the cap.
     scan: Vec<Pending>,
@@ -1115,8 +1116,11 @@ impl Ekf {
     }
 
     /// Sum of the normalised innovations squared (v^T S^-1 v, on the predicted state) of
-    /// the observations the last [`Ekf::update`] associated; its mean is 2 for a
-    /// consistent filter (2 degrees of freedom).
+    /// the observations of the last [`Ekf::update`] that were near a landmark: the
+    /// associated ones, and the ambiguous ones (beyond the gate but short of
+    /// [`EkfParams::new_landmark_chi2`], to their nearest landmark; they are what an
+    /// inconsistent filter produces, and the gate alone would hide them). Its mean over
+    /// `associated + ambiguous` is about 2 for a consistent filter (2 degrees of freedom).
     pub fn last_nis_sum(&self) -> f64 {
         self.last_nis_sum
     }
@@ -1474,7 +1478,10 @@ impl Ekf {
                         }
                     }
                 }
-                Decision::Ambiguous => counts.ambiguous += 1,
+                Decision::Ambiguous => {
+                    counts.ambiguous += 1;
+                    self.last_nis_sum += p.d2.min(self.params.new_landmark_chi2);
+                }
                 Decision::Rejected(r) => counts.reject(r),
                 Decision::Assign(_) | Decision::Unassigned => {}
             }

@@ -10,11 +10,12 @@
 //!    NaN or above `lost_position_sigma_m`: `Lost` (`Covariance`).
 //! 3. No landmark associated for `lost_after_s` (since the filter started if never):
 //!    `Lost` (`NoLandmarkUpdate`).
-//! 4. The mean NIS of the window's associations (at least [`MIN_ASSOCIATIONS`]) above
+//! 4. The mean NIS of the window's observations near a landmark (associated, and ambiguous:
+//!    beyond the gate but short of a new landmark; at least [`MIN_ASSOCIATIONS`]) above
 //!    `nis_lost`: `Lost` (`Innovation`); above `nis_degraded`: `Degraded` (`Innovation`).
 //! 5. Position sigma above `degraded_position_sigma_m`: `Degraded` (`Covariance`).
-//! 6. Associated / extracted observations over the window (at least
-//!    [`MIN_ASSOCIATIONS`] observations) below `min_association_rate`: `Degraded`
+//! 6. Associated / (observations that did not start a landmark) over the window (at least
+//!    [`MIN_ASSOCIATIONS`] of them) below `min_association_rate`: `Degraded`
 //!    (`AssociationRate`).
 //! 7. Associations per scan over the window (at least [`MIN_SCANS`] scans) below
 //!    `min_landmarks_per_scan`: `Degraded` (`FewLandmarks`).
@@ -93,11 +94,15 @@ impl IntegrityParams {
 pub struct ScanRecord {
     /// The filter's time of the update, s.
     pub t: f64,
-    /// Observations extracted.
+    /// Observations that were not a new landmark: associated, ambiguous (near a landmark
+    /// but beyond the gate) or rejected. A new landmark is the map growing, not a failure
+    /// to associate.
     pub observations: u32,
     /// Observations associated with a landmark.
     pub associated: u32,
-    /// Sum of their NIS.
+    /// Observations near a landmark but beyond the gate (their NIS is in `nis_sum`).
+    pub ambiguous: u32,
+    /// Sum of the NIS of the associated and the ambiguous observations.
     pub nis_sum: f64,
     /// |scan stamp - filter time|, s.
     pub skew_s: f64,
@@ -138,11 +143,13 @@ impl Verdict {
 pub struct WindowFigures {
     /// Scans in the window.
     pub scans: u64,
-    /// Observations extracted.
+    /// Observations that were not a new landmark.
     pub observations: u64,
     /// Observations associated.
     pub associated: u64,
-    /// Mean NIS of the associations (NaN without any).
+    /// Observations near a landmark but beyond the gate.
+    pub ambiguous: u64,
+    /// Mean NIS of the associated and ambiguous observations (NaN without any).
     pub mean_nis: f64,
     /// Largest skew, s.
     pub max_skew_s: f64,
@@ -218,11 +225,13 @@ impl Integrity {
             f.scans += 1;
             f.observations += u64::from(r.observations);
             f.associated += u64::from(r.associated);
+            f.ambiguous += u64::from(r.ambiguous);
             nis += r.nis_sum;
             f.max_skew_s = f.max_skew_s.max(r.skew_s);
         }
-        f.mean_nis = if f.associated > 0 {
-            nis / f.associated as f64
+        let near = f.associated + f.ambiguous;
+        f.mean_nis = if near > 0 {
+            nis / near as f64
         } else {
             f64::NAN
         };
@@ -253,7 +262,7 @@ impl Integrity {
             return v(PoseStatus::Lost, PoseReason::NoLandmarkUpdate);
         }
         let f = self.figures(t);
-        if f.associated >= MIN_ASSOCIATIONS {
+        if f.associated + f.ambiguous >= MIN_ASSOCIATIONS {
             if f.mean_nis > p.nis_lost {
                 return v(PoseStatus::Lost, PoseReason::Innovation);
             }
@@ -358,6 +367,7 @@ mod test {
                 t,
                 observations: 4,
                 associated: 3,
+                ambiguous: 0,
                 nis_sum: 6.0,
                 skew_s: 0.02,
             });

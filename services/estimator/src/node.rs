@@ -246,7 +246,8 @@ pub enum Event {
         sigma_m: f64,
         /// Mean NIS over the window (NaN: no association in it).
         mean_nis: f64,
-        /// Associated / extracted observations over the window (NaN: none extracted).
+        /// Associated / (observations that did not start a landmark) over the window (NaN:
+        /// none).
         association_rate: f64,
         /// Associations per scan over the window (NaN: no scan).
         landmarks_per_scan: f64,
@@ -624,6 +625,13 @@ pub struct NodeStats {
     pub unused_without_pose: u64,
     /// InitialPose samples taken.
     pub initial_poses: u64,
+    /// Observations near a landmark but beyond the gate (ambiguous).
+    pub ambiguous: u64,
+    /// Sum of the NIS of every associated and ambiguous observation (the mean is
+    /// `nis_sum / (associated + ambiguous)`).
+    pub nis_sum: f64,
+    /// Estimates published per [`PoseReason`] code (0..=9).
+    pub reason_counts: [u64; 10],
 }
 
 /// What the node is doing with its filter.
@@ -894,6 +902,9 @@ impl Node {
         s.status = status.code();
         s.reason = reason.code();
         if let Some(c) = self.stats.status_counts.get_mut(usize::from(status.code())) {
+            *c += 1;
+        }
+        if let Some(c) = self.stats.reason_counts.get_mut(usize::from(reason.code())) {
             *c += 1;
         }
         s
@@ -1283,10 +1294,14 @@ impl Node {
             return None;
         }
         self.stats.observations += self.observations.len() as u64;
-        let mut nis_sum = 0.0;
+        let (mut nis_sum, mut ambiguous, mut not_new) = (0.0, 0, 0);
         let (associated, added) = match self.ekf.update(self.filter_t, &self.observations) {
             Ok(c) => {
                 nis_sum = self.ekf.last_nis_sum();
+                ambiguous = c.ambiguous;
+                not_new = c.associated + c.ambiguous + c.rejected;
+                self.stats.nis_sum += nis_sum;
+                self.stats.ambiguous += c.ambiguous;
                 (c.associated, c.new_landmarks)
             }
             Err(UpdateError::Diverged) => {
@@ -1301,10 +1316,12 @@ impl Node {
         };
         self.stats.associated += associated;
         self.stats.added += added;
+        let small = |v: u64| v.min(u64::from(u32::MAX)) as u32;
         self.integrity.on_scan(ScanRecord {
             t: self.filter_t,
-            observations: self.observations.len().min(u32::MAX as usize) as u32,
-            associated: associated.min(u64::from(u32::MAX)) as u32,
+            observations: small(not_new),
+            associated: small(associated),
+            ambiguous: small(ambiguous),
             nis_sum,
             skew_s,
         });
@@ -1525,6 +1542,9 @@ impl Node {
             checkpoint_failures = s.checkpoint_failures,
             unused_without_pose = s.unused_without_pose,
             initial_poses = s.initial_poses,
+            mean_nis = s.nis_sum / (s.associated + s.ambiguous).max(1) as f64,
+            ambiguous = s.ambiguous,
+            reasons = ?s.reason_counts,
             "estimator stopped"
         );
     }

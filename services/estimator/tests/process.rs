@@ -24,6 +24,19 @@ const POLE_RADIUS: f64 = 0.04;
 fn write_config(name: &str, text: &str) -> PathBuf {
     let dir = agv_testkit::temp_dir(&format!("estimator-test-{name}"));
     let path = dir.join(format!("{name}.toml"));
+    // The checkpoint in the test's directory, not in the temporary directory's default.
+    let ckpt = format!(
+        "checkpoint_path = \"{}\"\n",
+        dir.join("estimator.ckpt").display()
+    );
+    // At the end of an [estimator] table (its keys keep their line numbers), or a new one.
+    let text = match text.find("[estimator]\n") {
+        Some(at) => {
+            let end = text[at..].find("\n[").map_or(text.len(), |e| at + e + 1);
+            format!("{}{ckpt}{}", &text[..end], &text[end..])
+        }
+        None => format!("{text}[estimator]\n{ckpt}"),
+    };
     std::fs::write(&path, text).unwrap();
     path
 }
