@@ -325,6 +325,33 @@ impl Fields {
         }
     }
 
+    /// The fields a published [`SafetyField`](agv_ipc_types::SafetyField) was judged on,
+    /// for viewers and plots: sized for its `sized_speed_m_s` forward (the sample does not
+    /// say whether the vehicle reversed), with the turning field when its shape says so.
+    pub fn of_sample(p: &Params, f: &agv_ipc_types::SafetyField) -> Self {
+        let turning = f.shape() == Some(agv_ipc_types::FieldShape::TurnOnSpot);
+        let v = if f.sized_speed_m_s.is_finite() {
+            f.sized_speed_m_s.abs()
+        } else {
+            0.0
+        };
+        let omega = if turning {
+            p.safety.turn_rate_rad_s.max(0.0) * 2.0 + 1.0
+        } else {
+            0.0
+        };
+        let twist = Twist { v, omega };
+        Self::for_motion(
+            p,
+            Motion {
+                commanded: twist,
+                measured: twist,
+                moving: v > 0.0 || turning,
+            },
+            None,
+        )
+    }
+
     /// True when `p` lies in the protective field (travel or turning).
     pub fn in_protective(&self, p: Point) -> bool {
         self.travel.contains(p) || self.turning.is_some_and(|t| t.contains(p))

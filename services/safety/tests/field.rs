@@ -431,3 +431,19 @@ fn the_mount_places_the_beams() {
     assert!(s.closest_angle_rad.abs() < 1e-9);
     assert_eq!(m.decision(), Decision::Warning { limit_m_s: 0.15 });
 }
+
+#[test]
+fn a_published_state_gives_back_the_fields_it_was_judged_on() {
+    let p = params();
+    let scan = with_echo(empty_scan(), &p, 0.3, 0.6);
+    for motion in [straight(0.3), straight(0.0), spot_turn(0.5)] {
+        let mut m = Monitor::new(p);
+        let s = *m.on_scan(0.0, 0.01, &scan, motion);
+        let f = Fields::of_sample(&p, &s);
+        let judged = m.fields(motion);
+        assert!((f.protective_length_m - s.protective_length_m).abs() < 1e-12);
+        assert_eq!(f.travel, judged.travel);
+        assert_eq!(f.warning, judged.warning);
+        assert_eq!(f.turning, judged.turning, "{motion:?}");
+    }
+}
