@@ -183,7 +183,12 @@ pub fn format_field(f: &SafetyField, now_ns: u64) -> String {
         f.protective_stops,
         f.warning_slowdowns,
         f.held_s,
-        age(f.header.origin_ns),
+        // Before the first scan the publisher set origin_ns to its own stamp.
+        if f.scan_age_s < 0.0 {
+            "-".to_string()
+        } else {
+            age(f.header.origin_ns)
+        },
         age(f.header.stamp_ns),
     )
 }
@@ -247,6 +252,12 @@ pub fn status(args: &StatusArgs) -> ExitCode {
         }
         Err(e) => {
             eprintln!("agv status: {e}");
+            // Processes started otherwise (systemd units) still publish the field's state.
+            if !args.json
+                && let Some(f) = field_state(domain, Duration::from_millis(300))
+            {
+                print!("{}", format_field(&f, monotonic_ns()));
+            }
             ExitCode::from(EXIT_FAILURE)
         }
     }

@@ -551,6 +551,7 @@ fn run(
     let period = Duration::from_secs_f64(period_s);
     let lead = Duration::from_micros(sync_lead_us).min(period / 2);
     let mut next_sync = Instant::now() + period;
+    let mut ticks: u64 = 0;
     let mut ctx = WakeCtx {
         core,
         transport,
@@ -600,6 +601,13 @@ fn run(
             }
             if let Some(f) = t.field {
                 ctx.publish_failed |= field.publish(&f).is_err();
+            }
+            // A subscriber that started after the last field state (`agv status`, a
+            // restarted controller) gets it now, not only with the next scan; every 10th
+            // cycle, after the SYNC went out.
+            ticks = ticks.wrapping_add(1);
+            if ticks.is_multiple_of(10) {
+                ctx.publish_failed |= field.update_connections().is_err();
             }
             next_sync = next_sync_after(next_sync, period, Instant::now());
         }
