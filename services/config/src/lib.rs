@@ -249,8 +249,8 @@ pub struct Estimator {
     pub min_association_rate: f64,
     /// Mean landmarks associated per scan over the window below which the pose is Degraded.
     pub min_landmarks_per_scan: f64,
-    /// Largest |scan stamp - filter time| over the window above which the pose is Degraded,
-    /// s.
+    /// |scan stamp - filter time| above which a scan is late, s; a quarter of the window's
+    /// scans late makes the pose Degraded.
     pub max_scan_skew_s: f64,
     /// Position standard deviation (largest axis) above which the pose is Degraded, m.
     pub degraded_position_sigma_m: f64,

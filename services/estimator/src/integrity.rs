@@ -19,8 +19,8 @@
 //!    (`AssociationRate`).
 //! 7. Associations per scan over the window (at least [`MIN_SCANS`] scans) below
 //!    `min_landmarks_per_scan`: `Degraded` (`FewLandmarks`).
-//! 8. The largest |scan stamp - filter time| in the window above `max_scan_skew_s`:
-//!    `Degraded` (`ScanSkew`).
+//! 8. At least [`LATE_SCAN_FRACTION`] of the window's scans (at least [`MIN_SCANS`]) with
+//!    |scan stamp - filter time| above `max_scan_skew_s`: `Degraded` (`ScanSkew`).
 //! 9. No association within the filter's `dead_reckoning_after_s`: `DeadReckoning`
 //!    (`NoLandmarkUpdate`), the status's old meaning.
 //! 10. Otherwise `Tracking`.
@@ -47,6 +47,10 @@ pub const MIN_ASSOCIATIONS: u64 = 5;
 pub const MIN_SCANS: u64 = 3;
 /// A better verdict is published once it has held this long, s.
 pub const RECOVERY_HOLD_S: f64 = 0.5;
+/// The scans are late when at least this fraction of the window's scans are more than
+/// `max_scan_skew_s` from the filter's time: one late scan (a scheduling hiccup) is not a
+/// machine that cannot keep up.
+pub const LATE_SCAN_FRACTION: f64 = 0.25;
 
 /// The thresholds (from `[estimator]`: [`IntegrityParams::from_config`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -153,6 +157,8 @@ pub struct WindowFigures {
     pub mean_nis: f64,
     /// Largest skew, s.
     pub max_skew_s: f64,
+    /// Scans whose skew exceeds `max_scan_skew_s`.
+    pub late_scans: u64,
 }
 
 /// The largest standard deviation of the x-y block of a pose covariance, m (NaN when the
@@ -228,6 +234,7 @@ impl Integrity {
             f.ambiguous += u64::from(r.ambiguous);
             nis += r.nis_sum;
             f.max_skew_s = f.max_skew_s.max(r.skew_s);
+            f.late_scans += u64::from(r.skew_s > self.params.max_scan_skew_s);
         }
         let near = f.associated + f.ambiguous;
         f.mean_nis = if near > 0 {
@@ -282,7 +289,7 @@ impl Integrity {
         {
             return v(PoseStatus::Degraded, PoseReason::FewLandmarks);
         }
-        if f.max_skew_s > p.max_scan_skew_s {
+        if f.scans >= MIN_SCANS && f.late_scans as f64 >= LATE_SCAN_FRACTION * f.scans as f64 {
             return v(PoseStatus::Degraded, PoseReason::ScanSkew);
         }
         if ekf == EkfStatus::DeadReckoning {

@@ -273,6 +273,11 @@ fn late_scans_degrade_the_pose_until_they_are_on_time_again() {
     // 50 ms is within max_scan_skew_s (0.1 s).
     r.go(2.0, Laser::Late(50));
     assert_eq!(r.sequence().last(), Some(&(S::Tracking, R::Nominal)));
+    // One late scan among punctual ones is a hiccup, not a machine that cannot keep up.
+    let n = r.timeline.len();
+    r.go(0.04, Laser::Late(300));
+    r.go(2.0, Laser::Poles);
+    assert_eq!(r.timeline.len(), n, "{:?}", &r.timeline[n..]);
 }
 
 #[test]
