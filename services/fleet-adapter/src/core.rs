@@ -26,14 +26,15 @@
 //! stops the order's progress with a `noRouteError`.
 //!
 //! # Stopping
-//! The shared-memory contract has no "cancel goal": the vehicle is stopped by a new goal at
-//! its own position, ahead by the braking distance at the current speed
-//! (`v^2 / 2 a_max`, the heading likewise), so the controller brings it to rest there
-//! (`cancelOrder`, `startPause`). A `cancelOrder` is `RUNNING` until the controller reports
-//! that goal reached or the vehicle has been at rest for 1 s, then `FINISHED`.
+//! The shared-memory contract has no "cancel goal". The vehicle is stopped (`cancelOrder`,
+//! `startPause`) by a goal at ([`STOP_GOAL_XY`], [`STOP_GOAL_XY`]), outside any grid: the
+//! planner refuses it for good (`Path` status `InvalidEndpoints`), the controller drops its
+//! path and stops, can-driver ramps the wheels to rest. A `cancelOrder` is `RUNNING` until
+//! the vehicle has been at rest for 0.5 s, then `FINISHED`.
 
 use agv_ipc_types::{
-    Goal, Path, PathStatus, PoseEstimate, PoseStatus, TrackingState, WheelCommand,
+    FieldReason, FieldState, Goal, InitialPose, Path, PathStatus, PoseEstimate, PoseStatus,
+    SafetyField, TrackingState, WheelCommand,
 };
 use serde_json::Value;
 
@@ -94,6 +95,8 @@ pub struct Output {
     pub publish: Vec<Publication>,
     /// A goal for the planner (the header is the caller's to stamp).
     pub goal: Option<Goal>,
+    /// A pose for the estimator (`initPosition`).
+    pub initial_pose: Option<InitialPose>,
 }
 
 /// The time of a call: monotonic seconds for the logic, Unix milliseconds for the
@@ -125,10 +128,6 @@ pub struct Params {
     pub goal_position_tolerance_m: f64,
     /// Goal heading tolerance where a node gives none, rad.
     pub goal_heading_tolerance_rad: f64,
-    /// Deceleration assumed for the stopping point, m/s^2.
-    pub max_deceleration_m_s2: f64,
-    /// Angular deceleration assumed for the heading at rest, rad/s^2.
-    pub max_angular_deceleration_rad_s2: f64,
     /// The first goal id to use (a new one per goal; chosen by the caller so that a restarted
     /// adapter does not reuse the planner's current one).
     pub first_goal_id: u32,
@@ -145,7 +144,14 @@ const MAX_ACTION_STATES: usize = 64;
 const MAX_ERRORS: usize = 16;
 /// After a stop, the vehicle at rest this long counts as stopped (if the controller did not
 /// report the stop goal reached first), s.
-const REST_S: f64 = 1.0;
+const REST_S: f64 = 0.5;
+/// x and y of the stop goal, m: outside any grid.
+pub const STOP_GOAL_XY: f64 = 1.0e9;
+/// `initPosition` is FINISHED when the estimator's pose is this near the given one (m, rad)...
+const INIT_XY_M: f64 = 0.1;
+const INIT_THETA_RAD: f64 = 0.1;
+/// ...and FAILED when it is not within this, s.
+const INIT_TIMEOUT_S: f64 = 5.0;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct PoseSnap {
@@ -185,6 +191,15 @@ struct Stop {
     cancel_action: Option<String>,
     /// Since when the vehicle is at rest, s.
     rest_since: Option<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+struct InitRun {
+    action_id: String,
+    x: f64,
+    y: f64,
+    theta: f64,
+    since_s: f64,
 }
 
 /// Why an order was rejected.
@@ -264,6 +279,9 @@ pub struct Core {
     next_goal_id: u32,
     target: Option<Target>,
     stop: Option<Stop>,
+    init: Option<InitRun>,
+    field_violation: bool,
+    next_init_id: u32,
     next_state_s: f64,
     next_vis_s: f64,
     stats: Stats,
@@ -300,6 +318,9 @@ impl Core {
             next_goal_id,
             target: None,
             stop: None,
+            init: None,
+            field_violation: false,
+            next_init_id: 1,
             stats: Stats::default(),
         }
     }
@@ -459,7 +480,7 @@ impl Core {
             information: &self.information,
             safety_state: SafetyState {
                 e_stop: "NONE",
-                field_violation: false,
+                field_violation: self.field_violation,
             },
         };
         serde_json::to_vec(&msg).unwrap_or_default()
@@ -627,6 +648,42 @@ impl Core {
             self.driving = driving;
             event = true;
         }
+        if let Some(i) = &self.init {
+            let dtheta = (snap.theta - i.theta)
+                .sin()
+                .atan2((snap.theta - i.theta).cos());
+            let id = i.action_id.clone();
+            if initialized
+                && (snap.x - i.x).hypot(snap.y - i.y) <= INIT_XY_M
+                && dtheta.abs() <= INIT_THETA_RAD
+            {
+                self.init = None;
+                self.set_action(
+                    &id,
+                    "initPosition",
+                    ActionStatus::Finished,
+                    Some("the estimator is at the given pose".into()),
+                );
+                event = true;
+            } else if now.mono_s - i.since_s > INIT_TIMEOUT_S {
+                self.init = None;
+                self.set_action(
+                    &id,
+                    "initPosition",
+                    ActionStatus::Failed,
+                    Some(format!(
+                        "the estimator did not take the pose within {INIT_TIMEOUT_S} s"
+                    )),
+                );
+                self.add_error(
+                    "initPositionFailed",
+                    "WARNING",
+                    format!("initPosition: the estimator's pose did not come within {INIT_XY_M} m of the given one in {INIT_TIMEOUT_S} s"),
+                    vec![("actionId".into(), id)],
+                );
+                event = true;
+            }
+        }
         if let Some(s) = self.stop.as_mut() {
             if driving {
                 s.rest_since = None;
@@ -645,6 +702,19 @@ impl Core {
             event = true;
         }
         if event {
+            self.push_state(now, &mut out);
+        }
+        out
+    }
+
+    /// A `SafetyField` from can-driver: `safetyState.fieldViolation` while a beam is in the
+    /// protective field (a stop for a stale scan is no field violation).
+    pub fn on_safety(&mut self, now: Now, field: &SafetyField) -> Output {
+        let mut out = Output::default();
+        let violated = field.state == FieldState::ProtectiveStop.code()
+            && field.reason == FieldReason::BeamInProtectiveField.code();
+        if violated != self.field_violation {
+            self.field_violation = violated;
             self.push_state(now, &mut out);
         }
         out
@@ -798,31 +868,13 @@ impl Core {
         }
     }
 
-    /// Stops the vehicle where it can: a goal ahead by the braking distance.
+    /// Stops the vehicle where it is: a goal no grid holds, which the planner refuses for
+    /// good (`InvalidEndpoints`), on which the controller drops its path and stops.
     fn stop_vehicle(&mut self, cancel_action: Option<String>, out: &mut Output) -> bool {
-        let Some(p) = self.pose else {
+        if self.pose.is_none() {
             return false;
-        };
-        let (d, turn) = if p.driving() {
-            (
-                p.v * p.v.abs() / (2.0 * self.p.max_deceleration_m_s2.max(0.1)),
-                p.omega * p.omega.abs() / (2.0 * self.p.max_angular_deceleration_rad_s2.max(0.1)),
-            )
-        } else {
-            (0.0, 0.0)
-        };
-        let theta = (p.theta + turn).sin().atan2((p.theta + turn).cos());
-        let tol = (
-            self.p.goal_position_tolerance_m,
-            self.p.goal_heading_tolerance_rad,
-        );
-        let goal = self.new_goal(
-            p.x + d * p.theta.cos(),
-            p.y + d * p.theta.sin(),
-            theta,
-            tol.0,
-            tol.1,
-        );
+        }
+        let goal = self.new_goal(STOP_GOAL_XY, STOP_GOAL_XY, 0.0, 0.0, 0.0);
         self.stop = Some(Stop {
             goal_id: goal.goal_id,
             first_plan: None,
@@ -1170,20 +1222,7 @@ impl Core {
                 out.publish.push(f);
                 done(self, "factsheet sent");
             }
-            "initPosition" => {
-                self.set_action(
-                    id,
-                    kind,
-                    ActionStatus::Failed,
-                    Some("not supported yet: the shared-memory contract has no topic to set the estimator's pose".into()),
-                );
-                self.add_error(
-                    "actionNotSupported",
-                    "WARNING",
-                    "initPosition: this build cannot set the estimator's pose (no such topic in the shared-memory contract)".into(),
-                    vec![("actionId".into(), id.into()), ("actionType".into(), kind.into())],
-                );
-            }
+            "initPosition" => self.init_position(now, a, out),
             other => {
                 self.set_action(
                     id,
@@ -1202,6 +1241,68 @@ impl Core {
                 );
             }
         }
+    }
+}
+
+impl Core {
+    /// `initPosition`: x, y, theta, mapId, lastNodeId; the pose goes to the estimator.
+    fn init_position(&mut self, now: Now, a: &Action, out: &mut Output) {
+        let id = a.action_id.as_str();
+        let fail = |s: &mut Self, why: String| {
+            s.set_action(id, "initPosition", ActionStatus::Failed, Some(why.clone()));
+            s.add_error(
+                "validationError",
+                "WARNING",
+                format!("initPosition: {why}"),
+                vec![("actionId".into(), id.into())],
+            );
+        };
+        if self.order_in_progress() {
+            return fail(self, "an order is in progress (cancel it first)".into());
+        }
+        let num = |k: &str| {
+            a.parameter(k)
+                .and_then(serde_json::Value::as_f64)
+                .filter(|v| v.is_finite())
+        };
+        let (Some(x), Some(y), Some(theta)) = (num("x"), num("y"), num("theta")) else {
+            return fail(
+                self,
+                "the parameters x, y and theta (numbers) are required".into(),
+            );
+        };
+        let map = a.parameter("mapId").and_then(serde_json::Value::as_str);
+        if map != Some(self.p.map_id.as_str()) {
+            return fail(
+                self,
+                format!("mapId {map:?}: the vehicle is on {:?}", self.p.map_id),
+            );
+        }
+        if let Some(node) = a
+            .parameter("lastNodeId")
+            .and_then(serde_json::Value::as_str)
+        {
+            self.last_node_id = node.to_string();
+            self.last_node_seq = 0;
+            self.last_node_xy = Some((x, y));
+        }
+        let pose_id = self.next_init_id;
+        self.next_init_id = self.next_init_id.wrapping_add(1).max(1);
+        out.initial_pose = Some(InitialPose {
+            x,
+            y,
+            theta,
+            pose_id,
+            ..InitialPose::default()
+        });
+        self.init = Some(InitRun {
+            action_id: id.to_string(),
+            x,
+            y,
+            theta,
+            since_s: now.mono_s,
+        });
+        self.set_action(id, "initPosition", ActionStatus::Running, None);
     }
 }
 

@@ -33,7 +33,6 @@ pub fn topic(fleet: &Fleet, channel: Channel) -> String {
 /// The core's parameters from the vehicle configuration and its `[fleet]` table.
 /// `first_goal_id` should differ from the ids of an earlier run (e.g. from the wall clock).
 pub fn params(config: &Config, fleet: &Fleet, first_goal_id: u32) -> Params {
-    let v = &config.vehicle;
     Params {
         manufacturer: fleet.manufacturer.clone(),
         serial_number: fleet.serial_number.clone(),
@@ -43,10 +42,6 @@ pub fn params(config: &Config, fleet: &Fleet, first_goal_id: u32) -> Params {
         default_deviation_xy_m: fleet.default_deviation_xy_m,
         goal_position_tolerance_m: config.controller.goal_position_tolerance_m,
         goal_heading_tolerance_rad: config.controller.goal_heading_tolerance_rad,
-        max_deceleration_m_s2: v.max_wheel_accel_rad_s2 * v.wheel_radius_m,
-        // Wheels decelerating oppositely at a: the body turns at a / b.
-        max_angular_deceleration_rad_s2: v.max_wheel_accel_rad_s2 * v.wheel_radius_m
-            / v.half_track_m,
         first_goal_id: first_goal_id.max(1),
         factsheet: factsheet(config, fleet),
     }
@@ -86,14 +81,14 @@ pub fn factsheet(config: &Config, fleet: &Fleet) -> Value {
             });
             if *a == "initPosition" {
                 action["actionDescription"] = json!(
-                    "not supported yet: answered FAILED (no topic to set the estimator's pose)"
+                    "sets the estimator's pose (it starts again there with an empty landmark map); FINISHED once its pose is within 0.1 m / 0.1 rad of the given one; not while an order is in progress"
                 );
                 action["actionParameters"] = json!([
                     {"key": "x", "valueDataType": "FLOAT", "isOptional": false},
                     {"key": "y", "valueDataType": "FLOAT", "isOptional": false},
                     {"key": "theta", "valueDataType": "FLOAT", "isOptional": false},
                     {"key": "mapId", "valueDataType": "STRING", "isOptional": false},
-                    {"key": "lastNodeId", "valueDataType": "STRING", "isOptional": false},
+                    {"key": "lastNodeId", "valueDataType": "STRING", "isOptional": true},
                 ]);
             }
             action

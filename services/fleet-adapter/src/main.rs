@@ -4,9 +4,9 @@
 //! The MQTT connection (rumqttc's sync client) runs in its own thread, which hands the
 //! broker's events to this loop over a channel and reconnects with back-off
 //! (`fleet.reconnect_min_s` doubling up to `fleet.reconnect_max_s`). The loop, every 10 ms,
-//! takes those events, the newest PoseEstimate and every Path and WheelCommand, hands each to
-//! the core with the time, publishes what it returns (MQTT while connected; the Goal on the
-//! shared memory always) and ticks it. On SIGTERM/SIGINT it publishes `OFFLINE` and
+//! takes those events, the newest PoseEstimate and every Path, SafetyField and WheelCommand,
+//! hands each to the core with the time, publishes what it returns (MQTT while connected; the
+//! Goal and the InitialPose on the shared memory always) and ticks it. On SIGTERM/SIGINT it publishes `OFFLINE` and
 //! disconnects cleanly; if it dies, the broker publishes the last will `CONNECTIONBROKEN`.
 //!
 //! The broker is `fleet.broker`, or `--broker` / `AGV_FLEET_BROKER` (how `agv run --broker`
@@ -22,7 +22,7 @@ use agv_config::Config;
 use agv_config::fleet::{Fleet, split_broker};
 use agv_fleet_adapter::{Channel, Core, Now, Output, topic};
 use agv_ipc_types::ipc::{Bus, Publisher, Subscriber, shutdown_requested};
-use agv_ipc_types::{Goal, Path, PoseEstimate, WheelCommand};
+use agv_ipc_types::{Goal, InitialPose, Path, PoseEstimate, SafetyField, WheelCommand};
 use clap::Parser;
 use crossbeam_channel::{Receiver, Sender};
 use rumqttc::{
@@ -209,6 +209,7 @@ struct Ports<'a> {
     fleet: &'a Fleet,
     client: Client,
     goals: Publisher<Goal>,
+    initial_poses: Publisher<InitialPose>,
     connected: bool,
     io: Io,
 }
@@ -228,6 +229,18 @@ impl Ports<'_> {
                     );
                 }
                 Err(e) => warn!(%e, goal_id = g.goal_id, "Goal not published"),
+            }
+        }
+        if let Some(p) = out.initial_pose {
+            match self.initial_poses.publish(&p) {
+                Ok(_) => info!(
+                    pose_id = p.pose_id,
+                    x = p.x,
+                    y = p.y,
+                    theta = p.theta,
+                    "initPosition: InitialPose published"
+                ),
+                Err(e) => warn!(%e, "InitialPose not published"),
             }
         }
         if !self.connected {
@@ -278,6 +291,8 @@ fn run(config: &Config, fleet: &Fleet) -> Result<(), String> {
     let commands = bus
         .subscriber::<WheelCommand>()
         .map_err(|e| e.to_string())?;
+    let initial_poses = bus.publisher::<InitialPose>().map_err(|e| e.to_string())?;
+    let fields = bus.subscriber::<SafetyField>().map_err(|e| e.to_string())?;
     // Goal ids from the wall clock (0.1 s units): a restarted adapter does not reuse the id
     // the planner holds (it would ignore the goal).
     let first_goal_id = (now(t0).unix_ms / 100) as u32;
@@ -310,6 +325,7 @@ fn run(config: &Config, fleet: &Fleet) -> Result<(), String> {
         fleet,
         client,
         goals,
+        initial_poses,
         connected: false,
         io: Io::default(),
     };
@@ -373,6 +389,9 @@ fn run(config: &Config, fleet: &Fleet) -> Result<(), String> {
         let mut outs = Vec::new();
         drain(&paths, &mut ports.io, |p| {
             outs.push(core.on_path(now(t0), p))
+        });
+        drain(&fields, &mut ports.io, |f| {
+            outs.push(core.on_safety(now(t0), f))
         });
         drain(&commands, &mut ports.io, |c| {
             let out = core.on_command(now(t0), c);

@@ -3,7 +3,7 @@
 //! messages. The vehicle is played by the test: it answers each Goal with a Path of that
 //! goal and, when it "arrives", a WheelCommand GoalReached and a PoseEstimate at the goal.
 
-use agv_fleet_adapter::core::{Channel, Core, Now, Output, Params};
+use agv_fleet_adapter::core::{Channel, Core, Now, Output, Params, STOP_GOAL_XY};
 use agv_fleet_adapter::messages::ActionStatus;
 use agv_ipc_types::{
     Goal, Path, PathStatus, PoseEstimate, PoseStatus, TrackingState, WheelCommand,
@@ -20,8 +20,6 @@ fn params() -> Params {
         default_deviation_xy_m: 0.5,
         goal_position_tolerance_m: 0.03,
         goal_heading_tolerance_rad: 0.05,
-        max_deceleration_m_s2: 0.72,
-        max_angular_deceleration_rad_s2: 2.4,
         first_goal_id: 100,
         factsheet: json!({"typeSpecification": {}}),
     }
@@ -445,23 +443,32 @@ fn cancel_order_stops_the_vehicle_and_finishes_once_it_rests() {
     assert_eq!(s.core.action_status("c1"), Some(ActionStatus::Running));
     let stop = *s.goals.last().unwrap();
     assert_eq!(s.goals.len(), 2, "a stop goal");
-    let ahead = stop.x - 2.5;
-    assert!(
-        ahead > 0.0 && ahead < 0.2,
-        "stop ahead by the braking distance: {ahead}"
+    assert_eq!(
+        (stop.x, stop.y),
+        (STOP_GOAL_XY, STOP_GOAL_XY),
+        "a goal no grid holds: the planner refuses it, the controller stops"
     );
     let st = s.state().clone();
     assert!(st["nodeStates"].as_array().unwrap().is_empty());
     assert!(st["edgeStates"].as_array().unwrap().is_empty());
     assert_eq!(st["orderId"], "o1", "the order id stays");
-    s.x = stop.x;
+    s.x = 2.55;
     s.pose(0.0);
     assert_eq!(
         s.core.action_status("c1"),
         Some(ActionStatus::Running),
         "at rest for a moment only"
     );
-    s.t += 1.0;
+    s.t += 0.3;
+    s.pose(0.05);
+    s.t += 0.3;
+    s.pose(0.0);
+    assert_eq!(
+        s.core.action_status("c1"),
+        Some(ActionStatus::Running),
+        "moving again in between: at rest for a moment only"
+    );
+    s.t += 0.5;
     s.pose(0.0);
     assert_eq!(s.core.action_status("c1"), Some(ActionStatus::Finished));
     assert_eq!(s.state()["driving"], false);
@@ -474,7 +481,7 @@ fn cancel_order_stops_the_vehicle_and_finishes_once_it_rests() {
     );
     // A new order from where it stopped is accepted.
     let mut o = three_nodes("o2");
-    o["nodes"][0]["nodePosition"]["x"] = json!(stop.x);
+    o["nodes"][0]["nodePosition"]["x"] = json!(2.55);
     s.order(&o);
     assert_eq!(s.state()["orderId"], "o2");
     assert!(s.state()["errors"].as_array().unwrap().is_empty());
@@ -545,12 +552,10 @@ fn instant_actions_report_their_state() {
     s.actions(&[
         ("a1", "stateRequest"),
         ("a2", "factsheetRequest"),
-        ("a3", "initPosition"),
         ("a4", "dance"),
     ]);
     assert_eq!(s.core.action_status("a1"), Some(ActionStatus::Finished));
     assert_eq!(s.core.action_status("a2"), Some(ActionStatus::Finished));
-    assert_eq!(s.core.action_status("a3"), Some(ActionStatus::Failed));
     assert_eq!(s.core.action_status("a4"), Some(ActionStatus::Failed));
     assert!(s.log[n..].iter().any(|(c, _)| *c == Channel::Factsheet));
     let st = s.state();
@@ -560,7 +565,7 @@ fn instant_actions_report_their_state() {
         .iter()
         .map(|e| e["errorType"].as_str().unwrap())
         .collect();
-    assert_eq!(types, ["actionNotSupported", "actionNotSupported"]);
+    assert_eq!(types, ["actionNotSupported"]);
     let bad = s.core.on_instant_actions(s.now(), b"[]");
     s.take(bad);
     assert_eq!(
@@ -598,4 +603,94 @@ fn state_is_periodic_and_visualization_runs_at_its_rate() {
         .map(|(_, v)| v["headerId"].as_u64().unwrap())
         .collect();
     assert!(hs.windows(2).all(|w| w[1] == w[0] + 1));
+}
+
+fn init_position(s: &mut Sim, id: &str, params: Value) -> Output {
+    let msg = json!({
+        "headerId": 1, "timestamp": "2026-12-18T07:00:00.00Z", "version": "2.1.0",
+        "manufacturer": "agv-gateway", "serialNumber": "sim-1",
+        "actions": [{"actionId": id, "actionType": "initPosition", "blockingType": "HARD",
+                     "actionParameters": params}]
+    });
+    s.core
+        .on_instant_actions(s.now(), msg.to_string().as_bytes())
+}
+
+fn params_of(x: f64, y: f64, theta: f64, map: &str) -> Value {
+    json!([{"key": "x", "value": x}, {"key": "y", "value": y}, {"key": "theta", "value": theta},
+           {"key": "mapId", "value": map}, {"key": "lastNodeId", "value": "home"}])
+}
+
+fn three_nodes_at(id: &str, x: f64, y: f64) -> Value {
+    let mut o = three_nodes(id);
+    o["nodes"][0]["nodePosition"]["x"] = json!(x);
+    o["nodes"][0]["nodePosition"]["y"] = json!(y);
+    o
+}
+
+#[test]
+fn init_position_sets_the_estimator_pose_and_finishes_when_the_estimator_is_there() {
+    let mut s = Sim::new();
+    let out = init_position(&mut s, "i1", params_of(3.0, -1.0, 0.5, "paper-hall"));
+    let p = out.initial_pose.expect("an InitialPose");
+    assert_eq!((p.x, p.y, p.theta), (3.0, -1.0, 0.5));
+    s.take(out);
+    assert_eq!(s.core.action_status("i1"), Some(ActionStatus::Running));
+    assert_eq!(s.state()["lastNodeId"], "home");
+    // Still the old pose: running.
+    s.pose(0.0);
+    assert_eq!(s.core.action_status("i1"), Some(ActionStatus::Running));
+    (s.x, s.y, s.theta) = (3.01, -1.0, 0.5);
+    s.pose(0.0);
+    assert_eq!(s.core.action_status("i1"), Some(ActionStatus::Finished));
+    // One the estimator never takes fails after its time.
+    let out = init_position(&mut s, "i2", params_of(5.0, -1.0, 0.0, "paper-hall"));
+    s.take(out);
+    s.t += 6.0;
+    s.pose(0.0);
+    assert_eq!(s.core.action_status("i2"), Some(ActionStatus::Failed));
+    // Another map, a missing parameter: failed, no pose sent.
+    for (id, params) in [
+        ("i3", params_of(1.0, 1.0, 0.0, "other-hall")),
+        ("i4", json!([{"key": "x", "value": 1.0}])),
+    ] {
+        let out = init_position(&mut s, id, params);
+        assert!(out.initial_pose.is_none(), "{id}");
+        s.take(out);
+        assert_eq!(s.core.action_status(id), Some(ActionStatus::Failed), "{id}");
+    }
+    // Not during an order.
+    let (x, y) = (s.x, s.y);
+    s.order(&three_nodes_at("o1", x, y));
+    assert_eq!(s.state()["orderId"], "o1");
+    let out = init_position(&mut s, "i5", params_of(1.0, 1.0, 0.0, "paper-hall"));
+    assert!(out.initial_pose.is_none());
+    s.take(out);
+    assert_eq!(s.core.action_status("i5"), Some(ActionStatus::Failed));
+}
+
+#[test]
+fn a_beam_in_the_protective_field_is_a_field_violation() {
+    use agv_ipc_types::{FieldReason, FieldState, SafetyField};
+    let mut s = Sim::new();
+    let field = |state: FieldState, reason: FieldReason| SafetyField {
+        state: state.code(),
+        reason: reason.code(),
+        ..SafetyField::default()
+    };
+    let stop = field(
+        FieldState::ProtectiveStop,
+        FieldReason::BeamInProtectiveField,
+    );
+    let out = s.core.on_safety(s.now(), &stop);
+    s.take(out);
+    assert_eq!(s.state()["safetyState"]["fieldViolation"], true);
+    let stale = field(FieldState::ProtectiveStop, FieldReason::ScanStale);
+    let out = s.core.on_safety(s.now(), &stale);
+    s.take(out);
+    assert_eq!(
+        s.state()["safetyState"]["fieldViolation"],
+        false,
+        "a stale scan is no field violation"
+    );
 }

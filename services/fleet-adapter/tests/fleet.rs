@@ -514,6 +514,30 @@ fn vda5050_master_drives_the_simulated_vehicle_by_order() {
         stopped_at.1
     );
 
+    // initPosition: the estimator starts again at the given pose (0.5 m off its estimate,
+    // so that FINISHED means the estimator took it; nothing drives after this).
+    let theta = st["agvPosition"]["theta"].as_f64().expect("theta");
+    let (x, y) = xy(&st);
+    let x = x + 0.5;
+    let t_init = master.publish(
+        "instantActions",
+        json!({"actions": [{"actionId": "i1", "actionType": "initPosition", "blockingType": "HARD",
+            "actionParameters": [{"key": "x", "value": x}, {"key": "y", "value": y},
+                {"key": "theta", "value": theta}, {"key": "mapId", "value": "paper-hall"},
+                {"key": "lastNodeId", "value": "here"}]}]}),
+    );
+    let (st, t_taken) = master.action_status("i1", "FINISHED", 15.0);
+    assert_eq!(st["lastNodeId"], "here", "{st}");
+    let at = xy(&st);
+    assert!(
+        (at.0 - x).hypot(at.1 - y) < 0.1,
+        "the estimator is not at the given pose: {st}"
+    );
+    println!(
+        "figure: initPosition -> FINISHED (the estimator at the pose) after {:.2} s",
+        t_taken - t_init
+    );
+
     // SIGKILL of the adapter: the broker publishes the last will; the launcher restarts it.
     let pid = pid_of(&runtime, "fleet-adapter");
     let t_kill = master.mark();
