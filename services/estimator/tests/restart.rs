@@ -108,6 +108,8 @@ fn a_killed_estimator_resumes_within_5_cm_of_the_truth() {
         .terminate_on_drop(Duration::from_secs(10))
     };
     let laser_addr = format!("127.0.0.1:{port}");
+    // The CoLa-A server too on a free port: its default (2111) may be another test's.
+    let cola_a = format!("127.0.0.1:{}", free_port());
     let _sim = spawn(
         "agv-sim",
         &[
@@ -117,6 +119,8 @@ fn a_killed_estimator_resumes_within_5_cm_of_the_truth() {
             &cfg_s,
             "--laser-cola-b",
             &laser_addr,
+            "--laser-cola-a",
+            &cola_a,
             "--duration",
             "120",
         ],
