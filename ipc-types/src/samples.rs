@@ -889,6 +889,79 @@ impl WalkerTruth {
     }
 }
 
+code_enum! {
+    /// A fault the simulator does to its emulated hardware ([`RigFault`]).
+    RigFaultKind {
+        /// A drive's CAN transceiver cut: it sends and hears nothing, its own state machine
+        /// running on.
+        DriveSilent = 1,
+        /// The LMS151 closed its client's TCP connection.
+        ScannerDrop = 2,
+        /// The NAV200 answers with random bytes.
+        Nav200Garbage = 3,
+    }
+}
+
+code_enum! {
+    /// What a [`RigFault`] sample reports.
+    RigFaultPhase {
+        /// The fault began at `sim_time_s`.
+        Started = 1,
+        /// The fault ended at `sim_time_s` (the link is back).
+        Ended = 2,
+        /// Drive silent: at `sim_time_s` both emulated drives command their motors 0 (the
+        /// target each drive acts on: the RPDO's 0x60FF it heard, its own command timeout or
+        /// its quick stop), `after_s` after the fault began.
+        WheelsCommandedZero = 3,
+    }
+}
+
+/// A fault of the simulator's emulated hardware, at its start, its end and (drive silent)
+/// when both wheels were commanded 0 at the drives. The rig's own topic, for the fault
+/// campaign's evaluation: no navigation process reads it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("agv::v1::RigFault")]
+#[repr(C)]
+pub struct RigFault {
+    /// Common header; `stamp_ns` is when the simulator did or saw it.
+    pub header: Header,
+    /// Simulated time of the event in s since the simulator started.
+    pub sim_time_s: f64,
+    /// From the fault's start to this event, s (0 for `Started`).
+    pub after_s: f64,
+    /// The fault's planned duration, s (0: a one-off event, such as a dropped connection).
+    pub duration_s: f64,
+    /// Per drive (right, left), from the fault's start to that drive commanding its motor
+    /// 0, s; NaN while it has not (or the fault is not a drive's).
+    pub drive_zero_after_s: [f64; 2],
+    /// Index of the fault in the simulator's schedule (the order it was given in).
+    pub index: u32,
+    /// [`RigFaultKind`] code.
+    pub kind: u8,
+    /// [`RigFaultPhase`] code.
+    pub phase: u8,
+    /// Drive silent: the silent drives, bit 0 right, bit 1 left; 0 otherwise.
+    pub drives: u8,
+    /// Explicit padding, always zero.
+    pub _reserved: u8,
+}
+assert_layout!(RigFault, size = 72, align = 8, {
+    header: 0, sim_time_s: 24, after_s: 32, duration_s: 40, drive_zero_after_s: 48,
+    index: 64, kind: 68, phase: 69, drives: 70
+});
+
+impl RigFault {
+    /// The kind, or `None` for a code this version does not know.
+    pub fn kind(&self) -> Option<RigFaultKind> {
+        RigFaultKind::from_code(self.kind)
+    }
+
+    /// The phase, or `None` for a code this version does not know.
+    pub fn phase(&self) -> Option<RigFaultPhase> {
+        RigFaultPhase::from_code(self.phase)
+    }
+}
+
 /// can-driver's receipt of one [`WheelCommand`]: when it arrived, for the latency of the
 /// whole control chain (odometry sample -> pose -> command -> can-driver).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]

@@ -86,6 +86,9 @@ topics! {
     GROUND_TRUTH => GroundTruth, "ground_truth", history = 0, buffer = 16;
     /// The simulator's walkers (moving obstacles), with each ground truth: evaluation only.
     WALKER_TRUTH => WalkerTruth, "walker_truth", history = 0, buffer = 16;
+    /// The simulator's faults of its emulated hardware (start, end, wheels commanded 0):
+    /// the fault campaign's evaluation only.
+    RIG_FAULT => RigFault, "rig_fault", history = 4, buffer = 16;
     /// The user-space virtual CAN bus; one instance per bus name (`agv/v1/can_bus/NAME`).
     CAN_BUS => CanBusFrame, "can_bus", history = 0, buffer = 256;
 }

@@ -36,9 +36,12 @@ pub struct DemoArgs {
     /// `user:sim`); e.g. `vcan0` for the kernel's SocketCAN (`ip link add dev vcan0 type vcan`).
     #[arg(long, value_name = "IFACE")]
     can: Option<String>,
-    /// A fault to inject, KIND:ARG@T with T in s after the goal: `kill:PROCESS@T` sends
-    /// SIGKILL to a process of the profile. Repeatable.
-    #[arg(long, value_name = "KIND:ARG@T")]
+    /// A fault to inject, KIND[:ARG]@T[+D] with T in s after the goal and D its duration:
+    /// `kill:PROCESS@T` sends SIGKILL to a process of the profile; the simulator's:
+    /// `drive-silent:right|left|both@T+D` (the drive's CAN link cut for D s),
+    /// `scanner-drop@T` (the LMS151 closes the connection), `nav200-garbage@T+D` (random
+    /// bytes for D s). Repeatable.
+    #[arg(long, value_name = "KIND[:ARG]@T[+D]")]
     fault: Vec<agv_demo::Fault>,
 }
 
@@ -78,16 +81,31 @@ pub fn run(args: &DemoArgs) -> ExitCode {
                     "can_interface".into(),
                     run.config.devices.can.interface.clone().into(),
                 );
+                let goal_ns = run.recording.goal().first().map_or(0, |g| g.recv_ns);
                 let faults: Vec<serde_json::Value> = run
                     .faults
                     .iter()
                     .map(|f| {
+                        // What the fault did, from the recording (and the simulator's figure).
+                        let o = f
+                            .done
+                            .then(|| agv_demo::fault::analyse_fault(&run.recording, goal_ns, f));
                         serde_json::json!({
                             "fault": f.fault.to_string(),
                             "at_s": f.fault.at_s,
                             "done_ns": f.done_ns,
                             "done": f.done,
                             "what": f.what,
+                            "ended_ns": f.ended_ns,
+                            "wheels_zero_after_s": f.wheels_zero_after_s,
+                            "drive_zero_after_s": f.drive_zero_after_s,
+                            "heartbeat_period_s": run.config.devices.can.heartbeat_period_s,
+                            "moving_at_fault": o.as_ref().map(|o| o.moving_at_fault),
+                            "stopped_after_s": o.as_ref().and_then(|o| o.stopped_after_s),
+                            "zero_command_after_s":
+                                o.as_ref().and_then(|o| o.zero_command_after_s),
+                            "moving_again_after_s":
+                                o.as_ref().and_then(|o| o.moving_again_after_s),
                         })
                     })
                     .collect();

@@ -1,9 +1,12 @@
 //! `agv faults`: the fault campaign the project runs on itself.
 //!
 //! - `agv faults table`: `agv demo` once per fault (SIGKILL of each process of the vehicle at
-//!   each given time after the goal) and a few runs under a CPU hog on every core; per run
-//!   the goal, its error, the closest approach, the time from the fault to the vehicle at
-//!   rest and to motion again, and the estimator's status timeline. A Markdown table
+//!   each given time after the goal; the simulator's faults: a drive silent for 2 s, the
+//!   scanner's connection dropped, NAV200 garbage for 3 s) and a few runs under a CPU hog on
+//!   every core (`--set` picks among the three); per run the goal, its error, the closest
+//!   approach, the time from the fault to the vehicle at rest and to motion again, for a
+//!   silent drive the time to both wheels commanded 0 at the drives against its criterion
+//!   (within 3 heartbeat periods), and the estimator's status timeline. A Markdown table
 //!   (RELIABILITY.md carries one) and a JSON file.
 //! - `agv faults kill-cycles`: SIGKILL and restart of one process under the launcher, N
 //!   times, with the shared-memory file count before, during and after.
@@ -47,6 +50,17 @@ pub struct TableArgs {
     /// Processes to kill (repeatable; default: the six of the vehicle).
     #[arg(long = "process")]
     processes: Vec<String>,
+    /// Which runs (repeatable): `kills` (each process at each --at), `sim` (the
+    /// simulator's faults at --sim-at: a drive silent for 2 s, the scanner dropped, NAV200
+    /// garbage for 3 s), `load` (the CPU hog runs).
+    #[arg(long = "set", value_enum, default_values_t = [RunSet::Kills, RunSet::Sim, RunSet::Load])]
+    sets: Vec<RunSet>,
+    /// Time of the simulator's faults after the goal, s.
+    #[arg(long, default_value_t = 8.0)]
+    sim_at: f64,
+    /// The drive the silent-drive run cuts off.
+    #[arg(long, default_value = "left", value_parser = ["right", "left", "both"])]
+    silent_drive: String,
     /// Runs with a CPU hog on every core (no other fault).
     #[arg(long, default_value_t = 3)]
     load_runs: u32,
@@ -65,6 +79,33 @@ pub struct TableArgs {
     /// A run passes when it reaches the goal within this, m.
     #[arg(long, default_value_t = 0.05)]
     goal_bound: f64,
+}
+
+/// The kinds of run of `agv faults table`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum RunSet {
+    /// SIGKILL of each process at each time.
+    Kills,
+    /// The simulator's faults: a silent drive, the scanner dropped, NAV200 garbage.
+    Sim,
+    /// Runs under a CPU hog on every core.
+    Load,
+}
+
+/// The simulator's faults of the table at `at_s`: the drive silent for 2 s, the scanner's
+/// connection dropped, the NAV200 answering garbage for 3 s.
+fn sim_faults(at_s: f64, drive: &str) -> Result<Vec<agv_demo::Fault>, String> {
+    [
+        format!("drive-silent:{drive}@{at_s}+2"),
+        format!("scanner-drop@{at_s}"),
+        format!("nav200-garbage@{at_s}+3"),
+    ]
+    .iter()
+    .map(|t| {
+        t.parse()
+            .map_err(|e: agv_demo::fault::FaultParseError| e.to_string())
+    })
+    .collect()
 }
 
 /// `agv faults kill-cycles`.
@@ -103,6 +144,10 @@ struct Row {
     moving_at_fault: Option<bool>,
     stopped_after_s: Option<f64>,
     zero_command_after_s: Option<f64>,
+    /// A silent drive: from the fault to both wheels commanded 0 at the drives, s.
+    wheels_zero_after_s: Option<f64>,
+    /// ... and its bound: 3 heartbeat periods of the configuration, s.
+    wheels_zero_bound_s: Option<f64>,
     moving_again_after_s: Option<f64>,
     ended: String,
     estimator: Vec<(f64, String)>,
@@ -111,8 +156,12 @@ struct Row {
 }
 
 fn table(a: &TableArgs) -> ExitCode {
-    if a.at.iter().any(|t| !(t.is_finite() && *t >= 0.0)) {
-        eprintln!("agv faults table: --at must be >= 0 s");
+    if a.at
+        .iter()
+        .chain([&a.sim_at])
+        .any(|t| !(t.is_finite() && *t >= 0.0))
+    {
+        eprintln!("agv faults table: --at and --sim-at must be >= 0 s");
         return ExitCode::from(EXIT_BAD_INPUT);
     }
     let processes: Vec<String> = if a.processes.is_empty() {
@@ -121,17 +170,31 @@ fn table(a: &TableArgs) -> ExitCode {
         a.processes.clone()
     };
     let mut plan: Vec<(String, Vec<agv_demo::Fault>, bool)> = Vec::new();
-    for p in &processes {
-        for &t in &a.at {
-            let f = agv_demo::Fault {
-                kind: agv_demo::FaultKind::Kill { process: p.clone() },
-                at_s: t,
-            };
-            plan.push((f.to_string(), vec![f], false));
+    if a.sets.contains(&RunSet::Kills) {
+        for p in &processes {
+            for &t in &a.at {
+                let f = agv_demo::Fault::at(agv_demo::FaultKind::Kill { process: p.clone() }, t);
+                plan.push((f.to_string(), vec![f], false));
+            }
         }
     }
-    for i in 1..=a.load_runs {
-        plan.push((format!("load#{i}"), Vec::new(), true));
+    if a.sets.contains(&RunSet::Sim) {
+        match sim_faults(a.sim_at, &a.silent_drive) {
+            Ok(faults) => {
+                for f in faults {
+                    plan.push((f.to_string(), vec![f], false));
+                }
+            }
+            Err(e) => {
+                eprintln!("agv faults table: {e}");
+                return ExitCode::from(EXIT_BAD_INPUT);
+            }
+        }
+    }
+    if a.sets.contains(&RunSet::Load) {
+        for i in 1..=a.load_runs {
+            plan.push((format!("load#{i}"), Vec::new(), true));
+        }
     }
     if let Err(e) = std::fs::create_dir_all(&a.out) {
         eprintln!("agv faults table: cannot create {}: {e}", a.out.display());
@@ -139,7 +202,7 @@ fn table(a: &TableArgs) -> ExitCode {
     }
     let mut rows = Vec::new();
     for (i, (name, faults, load)) in plan.iter().enumerate() {
-        let dir = a.out.join(name.replace([':', '@', '#'], "-"));
+        let dir = a.out.join(name.replace([':', '@', '#', '+'], "-"));
         eprintln!(
             "agv faults table: run {}/{}: {name} (output in {})",
             i + 1,
@@ -207,7 +270,8 @@ fn one_run(
     let outcome = run
         .faults
         .first()
-        .map(|f| agv_demo::fault::analyse(&run.recording, goal_ns, f.done_ns));
+        .filter(|f| f.done)
+        .map(|f| agv_demo::fault::analyse_fault(&run.recording, goal_ns, f));
     // Without a fault: the timeline from the goal on, for the load runs.
     let timeline = match &outcome {
         Some(o) => o.estimator_timeline.clone(),
@@ -221,8 +285,28 @@ fn one_run(
         .collect();
     let tolerance = run.config.controller.goal_position_tolerance_m;
     let within = report.goal_error_m.is_some_and(|e| e <= a.goal_bound);
+    // A silent drive: both wheels commanded 0 within 3 heartbeat periods (issue 14).
+    let silent = faults
+        .iter()
+        .any(|f| matches!(f.kind, agv_demo::FaultKind::DriveSilent { .. }));
+    let wheels_zero_bound_s = silent.then_some(
+        agv_demo::fault::DRIVE_SILENT_HEARTBEATS * run.config.devices.can.heartbeat_period_s,
+    );
+    let wheels_zero_after_s = outcome.as_ref().and_then(|o| o.wheels_zero_after_s);
     let (passed, verdict) = if !not_done.is_empty() {
         (false, format!("fault not done: {}", not_done.join("; ")))
+    } else if let Some(bound) = wheels_zero_bound_s
+        && !wheels_zero_after_s.is_some_and(|t| t <= bound)
+    {
+        (
+            false,
+            format!(
+                "both wheels commanded 0 at the drives {} after the drive went silent \
+                 (bound {:.0} ms: 3 heartbeat periods)",
+                wheels_zero_after_s.map_or("never".into(), |t| format!("{:.0} ms", t * 1e3)),
+                bound * 1e3
+            ),
+        )
     } else if report.collision {
         (false, "COLLISION".to_string())
     } else if run.goal_reached && !report.goal_error_m.is_some_and(|e| e <= tolerance) {
@@ -260,6 +344,8 @@ fn one_run(
         moving_at_fault: outcome.as_ref().map(|o| o.moving_at_fault),
         stopped_after_s: outcome.as_ref().and_then(|o| o.stopped_after_s),
         zero_command_after_s: outcome.as_ref().and_then(|o| o.zero_command_after_s),
+        wheels_zero_after_s,
+        wheels_zero_bound_s,
         moving_again_after_s: outcome.as_ref().and_then(|o| o.moving_again_after_s),
         ended: run.ended,
         estimator: timeline,
@@ -274,8 +360,8 @@ fn opt(v: Option<f64>, scale: f64, digits: usize) -> String {
 
 fn markdown(rows: &[Row], a: &TableArgs) -> String {
     let mut out = String::from(
-        "| fault | goal | error mm | closest m | at rest after s | zero command after s | moving again after s | estimator (s after goal: status) | verdict |\n\
-         |---|---|---|---|---|---|---|---|---|\n",
+        "| fault | goal | error mm | closest m | at rest after s | zero command after s | wheels 0 at the drives after s (bound) | moving again after s | estimator (s after goal: status) | verdict |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let timeline: Vec<String> = r
@@ -283,8 +369,12 @@ fn markdown(rows: &[Row], a: &TableArgs) -> String {
             .iter()
             .map(|(t, s)| format!("{t:.1}: {s}"))
             .collect();
+        let wheels_zero = match r.wheels_zero_bound_s {
+            Some(b) => format!("{} (<= {b:.2})", opt(r.wheels_zero_after_s, 1.0, 3)),
+            None => "-".to_string(),
+        };
         out.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.fault,
             if r.goal_reached {
                 "reached"
@@ -299,6 +389,7 @@ fn markdown(rows: &[Row], a: &TableArgs) -> String {
                 opt(r.stopped_after_s, 1.0, 2)
             },
             opt(r.zero_command_after_s, 1.0, 2),
+            wheels_zero,
             opt(r.moving_again_after_s, 1.0, 2),
             timeline.join("; "),
             if r.passed {
@@ -310,7 +401,8 @@ fn markdown(rows: &[Row], a: &TableArgs) -> String {
     }
     let passed = rows.iter().filter(|r| r.passed).count();
     out.push_str(&format!(
-        "\n{passed} of {} runs passed (goal within {:.0} mm, no collision; under load: the goal \
+        "\n{passed} of {} runs passed (goal within {:.0} mm, no collision; a silent drive: both \
+         wheels commanded 0 at the drives within 3 heartbeat periods too; under load: the goal \
          within its tolerance or a stop that says why). World {}, profile {}.\n",
         rows.len(),
         a.goal_bound * 1e3,

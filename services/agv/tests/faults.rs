@@ -1,6 +1,7 @@
 //! The fault campaign's representative cases (the whole table is `agv faults table`, its
 //! results in RELIABILITY.md): a process of the vehicle killed in the middle of the paper's
-//! run, and SIGKILL/restart cycles under the launcher with what they leave in /dev/shm.
+//! run, a drive silent for 2 s in the middle of it, and SIGKILL/restart cycles under the
+//! launcher with what they leave in /dev/shm.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -96,6 +97,96 @@ fn the_demo_reaches_the_goal_after_can_driver_is_killed_mid_run() {
     assert!(error <= 0.05, "goal error {error} m > 5 cm");
     assert_eq!(report["collision"], Value::Bool(false), "{stdout}");
     assert!(ok, "agv demo failed: {stderr}");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// The left drive silent for 2 s (its CAN transceiver cut in the simulator: no heartbeat,
+/// TPDO or EMCY, deaf to the bus) 8 s after the goal, the vehicle driving: both wheels are
+/// commanded 0 at the drives within 3 heartbeat periods (can-driver misses the heartbeat and
+/// zeroes the other drive, the silent one's own command timeout stops its motor), the vehicle
+/// comes to rest, and once the link is back (can-driver configures the drive again) it
+/// reaches the goal within 5 cm without a collision.
+#[test]
+fn the_demo_reaches_the_goal_after_a_drive_is_silent_for_2_s() {
+    let out = std::env::temp_dir().join(format!("agv-faults-silent-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let out_s = out.to_str().expect("a UTF-8 temp dir");
+    let (ok, stdout, stderr) = run_agv(
+        "silent",
+        &[
+            "demo",
+            "--quiet",
+            "--timeout",
+            "240",
+            "--fault",
+            "drive-silent:left@8+2",
+            "--out",
+            out_s,
+        ],
+        Duration::from_secs(400),
+    );
+    println!("{stdout}");
+    let log = std::fs::read_to_string(out.join("processes.log")).unwrap_or_default();
+    let report: Value = serde_json::from_slice(
+        &std::fs::read(out.join("report.json"))
+            .unwrap_or_else(|e| panic!("no report.json ({e}); stderr: {stderr}")),
+    )
+    .expect("report.json is JSON");
+    let fault = &report["faults"][0];
+    assert_eq!(fault["done"], Value::Bool(true), "{fault}\n{log}");
+    assert!(
+        fault["what"]
+            .as_str()
+            .is_some_and(|w| w.starts_with("agv-sim cut the left drive's CAN link")),
+        "{fault}"
+    );
+    assert!(
+        fault["ended_ns"].as_u64().is_some(),
+        "the link came back: {fault}"
+    );
+    assert!(
+        log.contains("[agv-sim]") && log.contains("both wheels commanded 0 at the drives"),
+        "{log}"
+    );
+    assert_eq!(fault["moving_at_fault"], Value::Bool(true), "{fault}");
+    // Both wheels commanded 0 within 3 heartbeat periods of the configuration.
+    let period = fault["heartbeat_period_s"]
+        .as_f64()
+        .expect("heartbeat_period_s");
+    let zero = fault["wheels_zero_after_s"]
+        .as_f64()
+        .unwrap_or_else(|| panic!("the wheels were never both commanded 0: {fault}"));
+    assert!(
+        zero <= 3.0 * period,
+        "both wheels commanded 0 {zero:.3} s after the drive went silent, more than 3 \
+         heartbeat periods ({:.3} s): {fault}",
+        3.0 * period
+    );
+    // The vehicle stops (true speed at rest) ...
+    assert!(
+        fault["stopped_after_s"].as_f64().is_some(),
+        "the vehicle did not come to rest after the drive went silent: {fault}"
+    );
+    // ... can-driver saw the drive lost ...
+    assert!(
+        log.contains("drive silent (heartbeat lost): sent target velocity 0"),
+        "can-driver did not report the drive lost:\n{log}"
+    );
+    // ... and then the goal is reached.
+    assert_eq!(
+        report["goal_reached"],
+        Value::Bool(true),
+        "{stdout}\n{stderr}"
+    );
+    let error = report["goal_error_m"].as_f64().expect("goal_error_m");
+    assert!(error <= 0.05, "goal error {error} m > 5 cm");
+    assert_eq!(report["collision"], Value::Bool(false), "{stdout}");
+    assert!(ok, "agv demo failed: {stderr}");
+    // The NAV200's link went with the simulator (issue 18).
+    assert!(
+        std::fs::symlink_metadata(out.join("nav200.pty")).is_err(),
+        "demo-out/nav200.pty left behind"
+    );
     let _ = std::fs::remove_dir_all(&out);
 }
 

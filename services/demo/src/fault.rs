@@ -1,9 +1,45 @@
 //! Faults injected into a demo run, at a time after the goal went out: what the fault
 //! campaign (`agv faults`) and `agv demo --fault` use to show that a fault ends in a
 //! controlled stop and that the mission survives it.
+//!
+//! A fault is written `KIND[:ARG]@T[+D]`, T in s after the goal, D its duration in s:
+//! - `kill:PROCESS@T`: SIGKILL of a process of the profile (the demo does it);
+//! - `drive-silent:right|left|both@T+D`: the drive's CAN transceiver cut for D s;
+//! - `scanner-drop@T`: the LMS151 closes the laser-driver's TCP connection;
+//! - `nav200-garbage@T+D`: the NAV200 answers with random bytes for D s.
+//!
+//! The last three are the simulator's: the demo hands them to agv-sim in [`SIM_FAULTS_ENV`]
+//! (comma separated, in this form), agv-sim times them from the first goal it sees and
+//! reports each start, end and (a silent drive) the moment both wheels were commanded 0 at
+//! the drives on its rig topic (`RigFault`), which the demo records.
 
 use std::fmt;
 use std::str::FromStr;
+
+/// The environment variable in which the demo gives agv-sim its faults.
+pub const SIM_FAULTS_ENV: &str = "AGV_SIM_FAULTS";
+
+/// Which drives a silent-drive fault cuts off.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Drives {
+    /// The right drive.
+    Right,
+    /// The left drive.
+    Left,
+    /// Both.
+    Both,
+}
+
+impl Drives {
+    /// The name in a fault description.
+    pub fn name(self) -> &'static str {
+        match self {
+            Drives::Right => "right",
+            Drives::Left => "left",
+            Drives::Both => "both",
+        }
+    }
+}
 
 /// What is done to the running process set.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -13,6 +49,23 @@ pub enum FaultKind {
         /// The process's name in the profile (`estimator`, `can-driver`, ...).
         process: String,
     },
+    /// The simulator cuts the drives' CAN transceivers for the fault's duration: they send
+    /// and hear nothing, their own state machines running on.
+    DriveSilent {
+        /// Which.
+        drives: Drives,
+    },
+    /// The simulator's LMS151 closes the client's TCP connection.
+    ScannerDrop,
+    /// The simulator's NAV200 answers with random bytes for the fault's duration.
+    Nav200Garbage,
+}
+
+impl FaultKind {
+    /// True for the faults the simulator does (the demo forwards them to agv-sim).
+    pub fn is_simulators(&self) -> bool {
+        !matches!(self, FaultKind::Kill { .. })
+    }
 }
 
 /// A fault and when it happens.
@@ -22,12 +75,31 @@ pub struct Fault {
     pub kind: FaultKind,
     /// When, s after the goal was first sent.
     pub at_s: f64,
+    /// How long, s (0 for a one-off: a kill, a dropped connection).
+    pub duration_s: f64,
+}
+
+impl Fault {
+    /// A one-off fault (no duration).
+    pub fn at(kind: FaultKind, at_s: f64) -> Self {
+        Self {
+            kind,
+            at_s,
+            duration_s: 0.0,
+        }
+    }
 }
 
 impl fmt::Display for Fault {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let (t, d) = (self.at_s, self.duration_s);
         match &self.kind {
-            FaultKind::Kill { process } => write!(f, "kill:{process}@{}", self.at_s),
+            FaultKind::Kill { process } => write!(f, "kill:{process}@{t}"),
+            FaultKind::DriveSilent { drives } => {
+                write!(f, "drive-silent:{}@{t}+{d}", drives.name())
+            }
+            FaultKind::ScannerDrop => write!(f, "scanner-drop@{t}"),
+            FaultKind::Nav200Garbage => write!(f, "nav200-garbage@{t}+{d}"),
         }
     }
 }
@@ -44,32 +116,86 @@ impl fmt::Display for FaultParseError {
 
 impl std::error::Error for FaultParseError {}
 
+fn seconds(what: &str, text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        Ok(_) => Err(format!(
+            "the {what} {text:?} must be a finite number >= 0 s"
+        )),
+        Err(_) => Err(format!("the {what} {text:?} is not a number of seconds")),
+    }
+}
+
 impl FromStr for Fault {
     type Err = FaultParseError;
 
-    /// `KIND:ARG@T`: `kill:estimator@8` kills the estimator 8 s after the goal.
+    /// `KIND[:ARG]@T[+D]`: `kill:estimator@8` kills the estimator 8 s after the goal,
+    /// `drive-silent:left@8+2` cuts the left drive off for 2 s, `scanner-drop@8`,
+    /// `nav200-garbage@8+3`.
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         let bad = |why: &str| {
             FaultParseError(format!(
-                "fault {s:?}: {why} (expected KIND:ARG@T, e.g. kill:estimator@8)"
+                "fault {s:?}: {why} (expected KIND[:ARG]@T[+D]: kill:PROCESS@T, \
+                 drive-silent:right|left|both@T+D, scanner-drop@T, nav200-garbage@T+D)"
             ))
         };
-        let (what, at) = s.rsplit_once('@').ok_or_else(|| bad("no @T"))?;
-        let at_s: f64 = at
-            .parse()
-            .map_err(|_| bad(&format!("time {at:?} is not a number of seconds")))?;
-        if !(at_s.is_finite() && at_s >= 0.0) {
-            return Err(bad("the time must be >= 0 s"));
-        }
-        let (kind, arg) = what.split_once(':').ok_or_else(|| bad("no KIND:ARG"))?;
-        let kind = match kind {
-            "kill" if !arg.is_empty() => FaultKind::Kill {
-                process: arg.to_string(),
-            },
-            "kill" => return Err(bad("kill needs a process name")),
-            other => return Err(bad(&format!("unknown kind {other:?} (known: kill)"))),
+        let (what, when) = s.rsplit_once('@').ok_or_else(|| bad("no @T"))?;
+        let (at, duration) = match when.split_once('+') {
+            Some((a, d)) => (a, Some(d)),
+            None => (when, None),
         };
-        Ok(Fault { kind, at_s })
+        let at_s = seconds("time", at).map_err(|e| bad(&e))?;
+        let duration_s = duration
+            .map(|d| seconds("duration", d))
+            .transpose()
+            .map_err(|e| bad(&e))?;
+        let (kind, arg) = match what.split_once(':') {
+            Some((k, a)) => (k, Some(a)),
+            None => (what, None),
+        };
+        let kind = match (kind, arg) {
+            ("kill", Some(a)) if !a.is_empty() => FaultKind::Kill {
+                process: a.to_string(),
+            },
+            ("kill", _) => return Err(bad("kill needs a process name (kill:PROCESS@T)")),
+            ("drive-silent", Some(a)) => FaultKind::DriveSilent {
+                drives: match a {
+                    "right" => Drives::Right,
+                    "left" => Drives::Left,
+                    "both" => Drives::Both,
+                    other => {
+                        return Err(bad(&format!("drive {other:?} is not right, left or both")));
+                    }
+                },
+            },
+            ("drive-silent", None) => return Err(bad("drive-silent needs :right|left|both")),
+            ("scanner-drop", None) => FaultKind::ScannerDrop,
+            ("nav200-garbage", None) => FaultKind::Nav200Garbage,
+            ("scanner-drop" | "nav200-garbage", Some(a)) => {
+                return Err(bad(&format!("{kind} takes no argument (got {a:?})")));
+            }
+            (other, _) => {
+                return Err(bad(&format!(
+                    "unknown kind {other:?} (known: kill, drive-silent, scanner-drop, \
+                     nav200-garbage)"
+                )));
+            }
+        };
+        let lasts = matches!(
+            kind,
+            FaultKind::DriveSilent { .. } | FaultKind::Nav200Garbage
+        );
+        let duration_s = match (lasts, duration_s) {
+            (false, None) => 0.0,
+            (false, Some(_)) => return Err(bad("this kind is one event: no +D")),
+            (true, Some(d)) if d > 0.0 => d,
+            (true, _) => return Err(bad("this kind needs a duration +D > 0 s")),
+        };
+        Ok(Fault {
+            kind,
+            at_s,
+            duration_s,
+        })
     }
 }
 
@@ -82,9 +208,22 @@ pub struct AppliedFault {
     pub done_ns: u64,
     /// What was done, for the log and the report: "sent SIGKILL to estimator (pid 1234)".
     pub what: String,
-    /// False when it could not be done (the process was not running, kill failed).
+    /// False when it could not be done (the process was not running, kill failed, the
+    /// simulator did not report it).
     pub done: bool,
+    /// A simulator's fault: when agv-sim reported its end (CLOCK_MONOTONIC ns).
+    pub ended_ns: Option<u64>,
+    /// A silent drive: from the fault to both wheels commanded 0 at the drives (what each
+    /// emulated drive commanded its motor: the target it heard, its own command timeout, its
+    /// quick stop), s, as agv-sim measured it in its time.
+    pub wheels_zero_after_s: Option<f64>,
+    /// The same per drive (right, left), s.
+    pub drive_zero_after_s: Option<[f64; 2]>,
 }
+
+/// The fault campaign's criterion for a silent drive: both wheels commanded 0 within this
+/// many heartbeat periods of the drives (`devices.can.heartbeat_period_s`).
+pub const DRIVE_SILENT_HEARTBEATS: f64 = 3.0;
 
 /// The vehicle counts as at rest below this true speed, m/s ...
 pub const AT_REST_M_S: f64 = 0.005;
@@ -111,6 +250,10 @@ pub struct Outcome {
     /// dead controller, or one that did not stop: can-driver's own command timeout then
     /// zeroes the drives).
     pub zero_command_after_s: Option<f64>,
+    /// A silent drive: from the fault to both wheels commanded 0 at the drives, s (what
+    /// agv-sim measured, [`AppliedFault::wheels_zero_after_s`]); `None` for other faults or
+    /// when it did not happen.
+    pub wheels_zero_after_s: Option<f64>,
     /// From the stop to the vehicle moving again (above [`MOVING_M_S`]), s; `None`: it did
     /// not move again (or did not stop).
     pub moving_again_after_s: Option<f64>,
@@ -179,8 +322,17 @@ pub fn analyse(rec: &agv_report::Recording, goal_ns: u64, fault_ns: u64) -> Outc
         moving_at_fault,
         stopped_after_s,
         zero_command_after_s,
+        wheels_zero_after_s: None,
         moving_again_after_s,
         estimator_timeline,
+    }
+}
+
+/// [`analyse`] for the applied fault `fault`, with what the simulator measured of it.
+pub fn analyse_fault(rec: &agv_report::Recording, goal_ns: u64, fault: &AppliedFault) -> Outcome {
+    Outcome {
+        wheels_zero_after_s: fault.wheels_zero_after_s,
+        ..analyse(rec, goal_ns, fault.done_ns)
     }
 }
 
@@ -276,24 +428,76 @@ mod test {
         let f: Fault = "kill:estimator@8".parse().unwrap();
         assert_eq!(
             f,
-            Fault {
-                kind: FaultKind::Kill {
+            Fault::at(
+                FaultKind::Kill {
                     process: "estimator".into()
                 },
-                at_s: 8.0
-            }
+                8.0
+            )
         );
         assert_eq!(f.to_string(), "kill:estimator@8");
+        assert!(!f.kind.is_simulators());
         let f: Fault = "kill:can-driver@2.5".parse().unwrap();
         assert_eq!(f.at_s, 2.5);
+        for (text, kind, at_s, duration_s) in [
+            (
+                "drive-silent:left@8+2",
+                FaultKind::DriveSilent {
+                    drives: Drives::Left,
+                },
+                8.0,
+                2.0,
+            ),
+            (
+                "drive-silent:right@0.5+1.5",
+                FaultKind::DriveSilent {
+                    drives: Drives::Right,
+                },
+                0.5,
+                1.5,
+            ),
+            (
+                "drive-silent:both@3+0.25",
+                FaultKind::DriveSilent {
+                    drives: Drives::Both,
+                },
+                3.0,
+                0.25,
+            ),
+            ("scanner-drop@8", FaultKind::ScannerDrop, 8.0, 0.0),
+            ("nav200-garbage@8+3", FaultKind::Nav200Garbage, 8.0, 3.0),
+        ] {
+            let f: Fault = text.parse().unwrap();
+            assert_eq!(
+                f,
+                Fault {
+                    kind,
+                    at_s,
+                    duration_s
+                },
+                "{text}"
+            );
+            // Printed as parsed: the form agv-sim is given.
+            assert_eq!(f.to_string(), text);
+            assert!(f.kind.is_simulators());
+        }
         for bad in [
             "kill:estimator",
             "kill:@3",
             "kill@3",
+            "kill:estimator@3+1",
             "stop:estimator@3",
             "kill:estimator@-1",
             "kill:estimator@soon",
             "kill:estimator@inf",
+            "drive-silent@8+2",
+            "drive-silent:middle@8+2",
+            "drive-silent:left@8",
+            "drive-silent:left@8+0",
+            "drive-silent:left@8+x",
+            "scanner-drop@8+1",
+            "scanner-drop:x@8",
+            "nav200-garbage@8",
         ] {
             let e = bad.parse::<Fault>().unwrap_err();
             assert!(e.to_string().contains(bad), "{e}");

@@ -108,6 +108,9 @@ struct Recorder {
     receipt: Subscriber<CommandReceipt>,
     field: Subscriber<SafetyField>,
     walkers: Subscriber<WalkerTruth>,
+    rig: Subscriber<RigFault>,
+    /// The simulator's fault events, as received.
+    rig_events: Vec<RigFault>,
     last_truth: Option<GroundTruth>,
     last_field: Option<SafetyField>,
     last_cmd: Option<WheelCommand>,
@@ -139,6 +142,8 @@ impl Recorder {
             receipt: bus.subscriber().map_err(err)?,
             field: bus.subscriber().map_err(err)?,
             walkers: bus.subscriber().map_err(err)?,
+            rig: bus.subscriber().map_err(err)?,
+            rig_events: Vec::new(),
             last_truth: None,
             last_field: None,
             last_cmd: None,
@@ -181,6 +186,7 @@ impl Recorder {
             self.last_field = Some(*s);
         });
         drain(&self.walkers, |s| rec.push_walker_truth(now(), s));
+        drain(&self.rig, |s| self.rig_events.push(*s));
         for (name, lost) in [
             (GroundTruth::SERVICE, self.truth.lost()),
             (WheelOdometry::SERVICE, self.odom.lost()),
@@ -288,6 +294,17 @@ pub fn run(opts: &Options) -> Result<Run, DemoError> {
     if let Some(seed) = opts.seed {
         env.insert("AGV_SIM_SEED".to_string(), seed.to_string());
     }
+    // The simulator's faults, in the order of `sim_faults` (agv-sim numbers them so).
+    let sim_faults: Vec<Fault> = opts
+        .faults
+        .iter()
+        .filter(|f| f.kind.is_simulators())
+        .cloned()
+        .collect();
+    if !sim_faults.is_empty() {
+        let list: Vec<String> = sim_faults.iter().map(Fault::to_string).collect();
+        env.insert(fault::SIM_FAULTS_ENV.to_string(), list.join(","));
+    }
     let log_clone = log.try_clone().map_err(err)?;
     let sink = {
         let mut log = log_clone;
@@ -327,6 +344,7 @@ pub fn run(opts: &Options) -> Result<Run, DemoError> {
     }
     launcher.stop();
     recorder.poll(&mut rec);
+    sim_faults_applied(&sim_faults, &recorder.rig_events, &mut faults);
     let _ = log.flush();
     drop(launcher);
     drop(recorder);
@@ -346,7 +364,50 @@ pub fn run(opts: &Options) -> Result<Run, DemoError> {
     })
 }
 
-/// Does `fault` to the running set now.
+/// The simulator's faults as agv-sim reported them on its rig topic (`events`), into
+/// `applied` in time order; a fault it did not report as begun is not done.
+fn sim_faults_applied(faults: &[Fault], events: &[RigFault], applied: &mut Vec<AppliedFault>) {
+    for (i, f) in faults.iter().enumerate() {
+        let of = |phase: RigFaultPhase| {
+            events
+                .iter()
+                .find(|e| e.index as usize == i && e.phase() == Some(phase))
+        };
+        let started = of(RigFaultPhase::Started);
+        let ended = of(RigFaultPhase::Ended);
+        let zero = of(RigFaultPhase::WheelsCommandedZero);
+        let what = match (&f.kind, started) {
+            (_, None) => "agv-sim did not report it (the run ended first?): not done".to_string(),
+            (FaultKind::DriveSilent { drives }, Some(s)) => format!(
+                "agv-sim cut the {} drive's CAN link at sim time {:.3} s for {} s",
+                drives.name(),
+                s.sim_time_s,
+                f.duration_s
+            ),
+            (FaultKind::ScannerDrop, Some(s)) => format!(
+                "agv-sim's LMS151 closed the client's connection at sim time {:.3} s",
+                s.sim_time_s
+            ),
+            (FaultKind::Nav200Garbage, Some(s)) => format!(
+                "agv-sim's NAV200 answered with random bytes from sim time {:.3} s for {} s",
+                s.sim_time_s, f.duration_s
+            ),
+            (FaultKind::Kill { .. }, Some(_)) => continue,
+        };
+        applied.push(AppliedFault {
+            fault: f.clone(),
+            done_ns: started.map_or(0, |s| s.header.origin_ns),
+            what,
+            done: started.is_some(),
+            ended_ns: ended.map(|e| e.header.origin_ns),
+            wheels_zero_after_s: zero.map(|z| z.after_s),
+            drive_zero_after_s: zero.map(|z| z.drive_zero_after_s),
+        });
+    }
+    applied.sort_by_key(|a| (!a.done, a.done_ns));
+}
+
+/// Does `fault` to the running set now (a kill; the simulator does its own faults).
 fn inject(fault: &Fault, launcher: &Launcher) -> AppliedFault {
     let done_ns = monotonic_ns();
     let (done, what) = match &fault.kind {
@@ -364,12 +425,19 @@ fn inject(fault: &Fault, launcher: &Launcher) -> AppliedFault {
                 format!("{process} is not running (not in the profile, or restarting): not killed"),
             ),
         },
+        _ => (
+            false,
+            format!("{fault} is the simulator's: agv-sim does it"),
+        ),
     };
     AppliedFault {
         fault: fault.clone(),
         done_ns,
         what,
         done,
+        ended_ns: None,
+        wheels_zero_after_s: None,
+        drive_zero_after_s: None,
     }
 }
 
@@ -401,6 +469,13 @@ fn drive(
         }
         std::thread::sleep(Duration::from_millis(5));
     }
+    let kills: Vec<&Fault> = opts
+        .faults
+        .iter()
+        .filter(|f| !f.kind.is_simulators())
+        .collect();
+    let mut next_kill = 0;
+    let mut rig_shown = 0;
     let start = Instant::now();
     let mut last_goal = Instant::now() - Duration::from_secs(10);
     let mut last_progress = Instant::now();
@@ -421,15 +496,33 @@ fn drive(
             reached_at = Some(Instant::now());
         }
         let elapsed = start.elapsed().as_secs_f64();
-        for f in &opts.faults[applied.len().min(opts.faults.len())..] {
-            if elapsed < f.at_s {
-                break;
-            }
+        // The kills, in time order (the simulator does its faults itself).
+        while let Some(f) = kills.get(next_kill)
+            && elapsed >= f.at_s
+        {
+            next_kill += 1;
             let a = inject(f, launcher);
             if opts.progress {
                 eprintln!("agv demo: t = {elapsed:5.1} s  fault {f}: {}", a.what);
             }
             applied.push(a);
+        }
+        if opts.progress {
+            for e in &recorder.rig_events[rig_shown..] {
+                eprintln!(
+                    "agv demo: t = {elapsed:5.1} s  agv-sim fault #{} {:?}: {:?} at sim time {:.3} s{}",
+                    e.index,
+                    e.kind(),
+                    e.phase(),
+                    e.sim_time_s,
+                    if e.phase() == Some(RigFaultPhase::WheelsCommandedZero) {
+                        format!(", {:.3} s after the fault", e.after_s)
+                    } else {
+                        String::new()
+                    }
+                );
+            }
+            rig_shown = recorder.rig_events.len();
         }
         if opts.progress && last_progress.elapsed() >= Duration::from_secs(1) {
             last_progress = Instant::now();

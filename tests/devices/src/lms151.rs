@@ -5,8 +5,13 @@
 //!   other password is refused (`sAN SetAccessMode 0`).
 //! - Configuration commands (`mLMPsetscancfg`, `LMDscandatacfg`) need the login, else
 //!   `sFA 1` (access denied), as on the device.
-//! - `LMCstartmeas` spins the mirror up: `STlms` reports 3 (idle) until `spin_up_s` has
-//!   passed, then 7 (ready for measurement).
+//! - The device measures from power-up, as a real LMS1xx does: `STlms` reports 3 (idle)
+//!   until the mirror has spun up (`spin_up_s` after power-up), then 7 (ready for
+//!   measurement), and a client that only sends `sEN LMDscandata 1` gets scans.
+//!   `LMCstopmeas` stops measuring (idle), `LMCstartmeas` spins the mirror up again (ready
+//!   `spin_up_s` later); `LMCstartmeas` while measuring changes nothing. That is
+//!   [`Lms151Config::measure_at_power_up`], what the simulator runs; the default leaves it
+//!   off (idle until `LMCstartmeas`), so that a client's start-up test walks the spin-up.
 //! - `sEN LMDscandata 1` starts the stream; [`Lms151::scan`] makes one `sSN LMDscandata`.
 //! - A command the device does not know gets `sFA 2` (unknown method) or `sFA 3` (unknown
 //!   variable), whichever its command type asks for.
@@ -27,8 +32,11 @@ pub const STOP_ANGLE: i32 = 2_250_000;
 pub struct Lms151Config {
     /// Serial number reported in every scan.
     pub serial_number: u32,
-    /// Time from `LMCstartmeas` until the device is ready for measurement, s.
+    /// Time from power-up or `LMCstartmeas` until the device is ready for measurement, s.
     pub spin_up_s: f64,
+    /// Measure from power-up, as the device does (false, the default: idle until
+    /// `LMCstartmeas`).
+    pub measure_at_power_up: bool,
 }
 
 impl Default for Lms151Config {
@@ -36,6 +44,7 @@ impl Default for Lms151Config {
         Self {
             serial_number: 0x0114_097A,
             spin_up_s: 0.2,
+            measure_at_power_up: false,
         }
     }
 }
@@ -55,9 +64,16 @@ pub struct Lms151 {
 }
 
 impl Lms151 {
-    /// A device as powered up: idle, not logged in, 25 Hz at 0.5 deg.
+    /// A device powered up at time 0: measuring (ready after `spin_up_s`) with
+    /// [`Lms151Config::measure_at_power_up`], else idle; not logged in, 25 Hz at 0.5 deg.
     pub fn new(config: Lms151Config) -> Self {
+        Self::powered_up_at(config, 0.0)
+    }
+
+    /// A device powered up at `now_s` (see [`Lms151::new`]).
+    pub fn powered_up_at(config: Lms151Config, now_s: f64) -> Self {
         Self {
+            measuring_since_s: config.measure_at_power_up.then_some(now_s),
             config,
             logged_in: false,
             scan_config: ScanConfig {
@@ -68,7 +84,6 @@ impl Lms151 {
                 stop_angle: STOP_ANGLE,
             },
             data_config: None,
-            measuring_since_s: None,
             streaming: false,
             telegram_counter: 0,
             scan_counter: 0,
@@ -360,6 +375,41 @@ mod test {
         assert_eq!(state(&mut d, 1.3), DeviceState::READY_FOR_MEASUREMENT);
         d.handle(1.3, &Telegram::SubscribeScanData { enable: true });
         assert!(d.streaming(1.3));
+    }
+
+    /// Issue 18: a real LMS1xx measures after power-up; a minimal client that only
+    /// subscribes gets scans. LMCstopmeas / LMCstartmeas still work as on the device.
+    #[test]
+    fn it_measures_from_power_up_and_a_subscription_alone_streams() {
+        let config = Lms151Config {
+            measure_at_power_up: true,
+            ..Lms151Config::default()
+        };
+        let mut d = Lms151::powered_up_at(config, 5.0);
+        let state = |d: &mut Lms151, t| match d.handle(t, &Telegram::ReadStatus) {
+            Telegram::Status(s) => s.state,
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(state(&mut d, 5.1), DeviceState::IDLE, "still spinning up");
+        assert_eq!(
+            d.handle(5.1, &Telegram::SubscribeScanData { enable: true }),
+            Telegram::SubscribeScanDataReply { enabled: true }
+        );
+        assert!(!d.streaming(5.1));
+        assert!(d.streaming(5.25));
+        assert_eq!(state(&mut d, 5.25), DeviceState::READY_FOR_MEASUREMENT);
+        // Start while measuring: nothing changes.
+        d.handle(6.0, &Telegram::StartMeasurement);
+        assert!(d.streaming(6.0));
+        // Stop: idle and no stream; start: ready again after the spin-up.
+        d.handle(7.0, &Telegram::StopMeasurement);
+        assert!(!d.streaming(7.0));
+        assert_eq!(state(&mut d, 7.0), DeviceState::IDLE);
+        d.handle(8.0, &Telegram::StartMeasurement);
+        d.handle(8.0, &Telegram::SubscribeScanData { enable: true });
+        assert!(!d.streaming(8.1));
+        assert!(d.streaming(8.25));
+        assert_eq!(state(&mut d, 8.25), DeviceState::READY_FOR_MEASUREMENT);
     }
 
     #[test]

@@ -17,6 +17,8 @@
 //! - [`vehicle`]: the drives (lag, acceleration limit, timeout), slip, encoders, the true
 //!   pose integrated with agv-model's exact arc, the collision check.
 //! - [`rng`]: the generator.
+//! - [`fault`]: the simulator's faults of its hardware (a silent drive, a dropped scanner
+//!   connection, NAV200 garbage) and their schedule.
 //!
 //! The vehicle model itself (eqs. 1-6 and their inverse, the footprint) is agv-model's; this
 //! crate only calls it.
@@ -44,6 +46,7 @@
 #![deny(missing_docs)]
 #![forbid(unsafe_code)]
 
+pub mod fault;
 pub mod nav200;
 pub mod raycast;
 pub mod rng;

@@ -14,6 +14,7 @@ use std::io::{ErrorKind, Read, Write};
 use std::net::{TcpListener, TcpStream};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -24,8 +25,12 @@ use agv_cola::{Deframer, Dialect, Telegram};
 use agv_devices::cia402::{Drive as DriveDevice, DriveDeviceConfig};
 use agv_devices::lms151::{Lms151, Lms151Config};
 use agv_ipc_types::ipc::{Bus, shutdown_requested};
-use agv_ipc_types::{GroundTruth, TRUTH_MAX_WALKERS, WalkerState, WalkerTruth};
+use agv_ipc_types::{
+    Goal, GroundTruth, RigFault, RigFaultKind, RigFaultPhase, TRUTH_MAX_WALKERS, WalkerState,
+    WalkerTruth,
+};
 use agv_model::Pose2;
+use agv_sim::fault::{self, EventKind, Origin, Schedule};
 use agv_sim::{Lidar, Scan, Side, Sim, World};
 use clap::{Parser, Subcommand};
 use tracing::{info, warn};
@@ -72,8 +77,9 @@ struct RunArgs {
     #[arg(long, env = "AGV_SIM_SEED")]
     seed: Option<u64>,
     /// The vehicle configuration: the CAN interface and node ids of the drives, their
-    /// velocity unit.
-    #[arg(long, default_value = "deploy/config/vehicle.toml")]
+    /// velocity unit, the NAV200's link. The simulator's own by default (the user-space CAN
+    /// bus `user:sim`), so that `agv-sim --world FILE` alone runs.
+    #[arg(long, default_value = DEFAULT_CONFIG)]
     config: PathBuf,
     /// The CAN interface of the drives (default: the configuration's `devices.can.interface`).
     #[arg(long)]
@@ -90,6 +96,40 @@ struct RunArgs {
     /// Ignore the world's slip (encoder odometry then equals truth within quantisation).
     #[arg(long)]
     no_slip: bool,
+    /// Faults of the emulated hardware, `KIND[:ARG]@T[+D]`, comma separated or repeated:
+    /// `drive-silent:right|left|both@T+D`, `scanner-drop@T`, `nav200-garbage@T+D`
+    /// (`agv demo --fault` passes its simulator faults in AGV_SIM_FAULTS).
+    #[arg(
+        long = "fault",
+        env = "AGV_SIM_FAULTS",
+        value_delimiter = ',',
+        value_name = "FAULT"
+    )]
+    faults: Vec<fault::Fault>,
+    /// What the fault times count from: the first goal seen on the bus, or the start.
+    #[arg(long, value_enum, default_value_t = FaultOrigin::Goal)]
+    fault_origin: FaultOrigin,
+}
+
+/// The configuration `agv-sim` runs with when none is given: the simulator's.
+const DEFAULT_CONFIG: &str = "deploy/config/sim.toml";
+
+/// `--fault-origin`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum FaultOrigin {
+    /// The first goal the simulator sees on the bus (what `agv demo --fault` times mean).
+    Goal,
+    /// The simulator's start (sim time 0).
+    Start,
+}
+
+/// What the physics loop tells the device threads about the active faults.
+#[derive(Debug, Default)]
+struct RigFaults {
+    /// Incremented by each scanner drop: a laser client connected before closes.
+    scanner_drops: AtomicU32,
+    /// The NAV200 answers with random bytes.
+    nav200_garbage: AtomicBool,
 }
 
 /// What the physics thread shares with the device servers.
@@ -233,6 +273,39 @@ fn run(args: &RunArgs) -> ExitCode {
         }
     };
 
+    // The rig's faults: their events on the rig's own topic (the campaign's evaluation). The
+    // simulator is the rig, not navigation: it may read the goal, only to time its faults
+    // from the first one.
+    let schedule = Schedule::new(
+        args.faults.clone(),
+        match args.fault_origin {
+            FaultOrigin::Goal => Origin::FirstGoal,
+            FaultOrigin::Start => Origin::Start,
+        },
+    );
+    let rig_pub = match bus.publisher::<RigFault>() {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("agv-sim: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let goal_sub = if schedule.waits_for_goal() {
+        match bus.subscriber::<Goal>() {
+            Ok(s) => Some(s),
+            Err(e) => {
+                eprintln!("agv-sim: {e}");
+                return ExitCode::from(1);
+            }
+        }
+    } else {
+        None
+    };
+    for f in schedule.faults() {
+        info!(fault = %f, origin = ?args.fault_origin, "fault scheduled");
+    }
+    let rig = Arc::new(RigFaults::default());
+
     let shared = Arc::new(Mutex::new(Snapshot {
         time_s: 0.0,
         pose: world.start,
@@ -252,9 +325,9 @@ fn run(args: &RunArgs) -> ExitCode {
                 return ExitCode::from(1);
             }
         };
-        let (world, shared) = (world.clone(), shared.clone());
+        let (world, shared, rig) = (world.clone(), shared.clone(), rig.clone());
         servers.push(std::thread::spawn(move || {
-            laser_server(listener, dialect, &world, &shared, clock)
+            laser_server(listener, dialect, &world, &shared, &rig, clock)
         }));
         println!("agv-sim: LMS151 {dialect:?} on {addr}");
     }
@@ -266,14 +339,14 @@ fn run(args: &RunArgs) -> ExitCode {
     match nav200_pty(&link) {
         Ok((master, slave)) => {
             use serialport::SerialPort;
-            let (world, shared) = (world.clone(), shared.clone());
+            let (world, shared, rig) = (world.clone(), shared.clone(), rig.clone());
             let slave_name = slave.name().unwrap_or_default();
             println!(
                 "agv-sim: NAV200 on {slave_name}, linked at {}",
                 link.display()
             );
             servers.push(std::thread::spawn(move || {
-                nav200_server(master, slave, byte_order, &world, &shared, clock);
+                nav200_server(master, slave, byte_order, &world, &shared, &rig, clock);
             }));
         }
         Err(e) => {
@@ -320,6 +393,9 @@ fn run(args: &RunArgs) -> ExitCode {
         inverted,
         scale,
         collided_reported: false,
+        faults: schedule,
+        fault_events: Vec::with_capacity(8),
+        silent: [false; 2],
     };
     let mut receive_errors = 0u64;
     // Event-driven real time: the loop sleeps until a frame arrives or the next ground-truth
@@ -350,6 +426,16 @@ fn run(args: &RunArgs) -> ExitCode {
             }
         };
         let now = clock.elapsed().as_secs_f64();
+        if let Some(goals) = &goal_sub
+            && physics.faults.waits_for_goal()
+            && let Ok(Some(_)) = goals.try_recv()
+        {
+            info!(
+                sim_time_s = physics.time_s(),
+                "first goal seen: the faults' times count from now"
+            );
+            physics.faults.on_goal(physics.time_s());
+        }
         physics.catch_up(
             now,
             &mut sim,
@@ -358,6 +444,7 @@ fn run(args: &RunArgs) -> ExitCode {
             &shared,
             &mut out,
         );
+        report_faults(&mut physics, &rig, &rig_pub, clock);
         let t = physics.time_s();
         let mut event = first;
         while let Some(ev) = event {
@@ -378,6 +465,8 @@ fn run(args: &RunArgs) -> ExitCode {
             }
         }
     }
+    // The NAV200's link points at a pty that dies with the process: no dangling link.
+    remove_link(&link);
     info!(
         time_s = clock.elapsed().as_secs_f64(),
         distance_m = sim.vehicle.distance_travelled(),
@@ -394,6 +483,12 @@ struct Physics {
     inverted: [bool; 2],
     scale: WheelScale,
     collided_reported: bool,
+    /// The rig's faults, advanced with the physics.
+    faults: Schedule,
+    /// Their events since the loop last reported them.
+    fault_events: Vec<fault::Event>,
+    /// Per drive: its transceiver is cut now.
+    silent: [bool; 2],
 }
 
 impl Physics {
@@ -426,9 +521,20 @@ impl Physics {
     ) {
         while (self.step + 1) as f64 * Self::DT_S <= now {
             let t = self.time_s();
+            // The faults due by this step, before the drives run.
+            self.faults.poll(t, &mut self.fault_events);
+            let silent = self.faults.effects().silent;
+            if silent != self.silent {
+                self.silent = silent;
+                for (d, s) in drives.iter_mut().zip(silent) {
+                    d.set_silent(s);
+                }
+            }
+            let mut demand = [0i32; 2];
             for (i, drive) in drives.iter_mut().enumerate() {
                 drive.poll(t, out);
                 let m = drive.motor(t);
+                demand[i] = if m.enabled { m.target_velocity } else { 0 };
                 let sign = if self.inverted[i] { -1.0 } else { 1.0 };
                 sim.vehicle.set_enabled(Self::SIDES[i], m.enabled);
                 sim.vehicle.command(
@@ -436,6 +542,7 @@ impl Physics {
                     sign * self.scale.wheel_rad_s(m.target_velocity),
                 );
             }
+            self.faults.watch_demand(t, demand, &mut self.fault_events);
             if let Err(e) = sim.step(Self::DT_S) {
                 warn!(%e, "physics step refused");
             }
@@ -518,6 +625,81 @@ fn fill_walkers(s: &mut WalkerTruth, world: &World, t: f64) {
     }
 }
 
+/// The fault events of the last physics steps: applied to the device threads (scanner drop,
+/// NAV200 garbage), logged, and published on the rig's topic with the monotonic time they
+/// happened at in `origin_ns`.
+fn report_faults(
+    physics: &mut Physics,
+    rig: &RigFaults,
+    publisher: &agv_ipc_types::ipc::Publisher<RigFault>,
+    clock: Instant,
+) {
+    if physics.fault_events.is_empty() {
+        return;
+    }
+    rig.nav200_garbage
+        .store(physics.faults.effects().nav200_garbage, Ordering::Relaxed);
+    let now_ns = agv_ipc_types::clock::monotonic_ns();
+    let now_s = clock.elapsed().as_secs_f64();
+    for e in physics.fault_events.drain(..) {
+        let (kind, drives) = match e.fault.kind {
+            fault::FaultKind::DriveSilent(d) => (RigFaultKind::DriveSilent, d.bits()),
+            fault::FaultKind::ScannerDrop => (RigFaultKind::ScannerDrop, 0),
+            fault::FaultKind::Nav200Garbage => (RigFaultKind::Nav200Garbage, 0),
+        };
+        let (phase, after_s, per_drive) = match e.what {
+            EventKind::Started => (RigFaultPhase::Started, 0.0, [f64::NAN; 2]),
+            EventKind::Ended => (RigFaultPhase::Ended, e.fault.duration_s, [f64::NAN; 2]),
+            EventKind::WheelsCommandedZero {
+                after_s,
+                drive_after_s,
+            } => (RigFaultPhase::WheelsCommandedZero, after_s, drive_after_s),
+        };
+        if e.what == EventKind::Started && e.fault.kind == fault::FaultKind::ScannerDrop {
+            rig.scanner_drops.fetch_add(1, Ordering::Relaxed);
+        }
+        match e.what {
+            EventKind::Started => info!(fault = %e.fault, sim_time_s = e.time_s, "fault started"),
+            EventKind::Ended => info!(fault = %e.fault, sim_time_s = e.time_s, "fault ended"),
+            EventKind::WheelsCommandedZero { .. } => info!(
+                fault = %e.fault,
+                sim_time_s = e.time_s,
+                after_s,
+                right_after_s = per_drive[0],
+                left_after_s = per_drive[1],
+                "both wheels commanded 0 at the drives"
+            ),
+        }
+        // When it happened on CLOCK_MONOTONIC: now less the sim time since.
+        let ago_ns = ((now_s - e.time_s).max(0.0) * 1e9) as u64;
+        let _ = publisher.publish(&RigFault {
+            header: agv_ipc_types::Header {
+                origin_ns: now_ns.saturating_sub(ago_ns),
+                ..Default::default()
+            },
+            sim_time_s: e.time_s,
+            after_s,
+            duration_s: e.fault.duration_s,
+            drive_zero_after_s: per_drive,
+            index: e.index as u32,
+            kind: kind.code(),
+            phase: phase.code(),
+            drives,
+            _reserved: 0,
+        });
+    }
+}
+
+/// Removes the NAV200's link if it still is a symbolic link (it points at this process's
+/// pty, which is gone when the process ends).
+fn remove_link(link: &std::path::Path) {
+    if std::fs::symlink_metadata(link).is_ok_and(|m| m.file_type().is_symlink())
+        && let Err(e) = std::fs::remove_file(link)
+    {
+        warn!(link = %link.display(), %e, "cannot remove the NAV200's link");
+    }
+}
+
 /// A pty pair whose slave is linked at `link` (replacing an old link).
 fn nav200_pty(
     link: &std::path::Path,
@@ -553,9 +735,14 @@ fn nav200_server(
     order: agv_nav200::ByteOrder,
     world: &World,
     shared: &Mutex<Snapshot>,
+    rig: &RigFaults,
     clock: Instant,
 ) {
     use serialport::SerialPort;
+
+    // The garbage of `nav200-garbage`: seeded by the world, a stream of its own.
+    let mut garbage = agv_sim::rng::Rng::stream(world.seed, "nav200-garbage");
+    let mut garbage_reported = false;
 
     let mut device = agv_devices::nav200::Nav200Device::new(order);
     let mut sensor = agv_sim::Nav200::new(world);
@@ -588,6 +775,17 @@ fn nav200_server(
             Ok(n) => {
                 out.clear();
                 device.push(&buf[..n], &mut out);
+                let garbled = rig.nav200_garbage.load(Ordering::Relaxed);
+                if garbled != garbage_reported {
+                    garbage_reported = garbled;
+                    info!(garbage = garbled, "NAV200: answering with random bytes");
+                }
+                if garbled {
+                    // As many random bytes as a reply has, for each request.
+                    let len = out.len().max(1);
+                    out.clear();
+                    out.extend((0..len).map(|_| garbage.next_u64() as u8));
+                }
                 if !out.is_empty() && master.write_all(&out).is_err() {
                     warn!("NAV200: write to the pty failed");
                 }
@@ -609,6 +807,7 @@ fn laser_server(
     dialect: Dialect,
     world: &World,
     shared: &Mutex<Snapshot>,
+    rig: &RigFaults,
     clock: Instant,
 ) {
     if listener.set_nonblocking(true).is_err() {
@@ -618,8 +817,11 @@ fn laser_server(
         match listener.accept() {
             Ok((stream, peer)) => {
                 info!(%peer, ?dialect, "LMS151 client connected");
-                serve_laser(stream, dialect, world, shared, clock);
-                info!(%peer, ?dialect, "LMS151 client left");
+                if serve_laser(stream, dialect, world, shared, rig, clock) {
+                    info!(%peer, ?dialect, "LMS151: dropped the client's connection (fault)");
+                } else {
+                    info!(%peer, ?dialect, "LMS151 client left");
+                }
             }
             // Nothing to accept: look again in 100 ms (a client connects once).
             Err(e) if e.kind() == ErrorKind::WouldBlock => {
@@ -630,22 +832,31 @@ fn laser_server(
     }
 }
 
+/// Serves one client until it leaves (false) or a scanner-drop fault closes its
+/// connection (true).
 fn serve_laser(
     mut stream: TcpStream,
     dialect: Dialect,
     world: &World,
     shared: &Mutex<Snapshot>,
+    rig: &RigFaults,
     clock: Instant,
-) {
+) -> bool {
     if stream.set_nonblocking(false).is_err()
         || stream
             .set_read_timeout(Some(Duration::from_millis(2)))
             .is_err()
     {
-        return;
+        return false;
     }
+    let drops = rig.scanner_drops.load(Ordering::Relaxed);
     let _ = stream.set_nodelay(true);
-    let mut device = Lms151::new(Lms151Config::default());
+    // Measuring since the simulator's start, as a real LMS1xx does after power-up: a client
+    // that only subscribes (`sEN LMDscandata 1`) gets scans.
+    let mut device = Lms151::new(Lms151Config {
+        measure_at_power_up: true,
+        ..Lms151Config::default()
+    });
     let mut lidar = Lidar::new(world);
     let mut deframer = Deframer::new(dialect, agv_cola::DEFAULT_MAX_TELEGRAM);
     let mut buf = [0u8; 4096];
@@ -655,6 +866,11 @@ fn serve_laser(
     let period = 1.0 / world.laser.scan_rate_hz.max(1.0);
     let mut next_scan = 0.0;
     while !shutdown_requested() {
+        if rig.scanner_drops.load(Ordering::Relaxed) != drops {
+            // The device closes the connection (the stream is dropped on return).
+            let _ = stream.shutdown(std::net::Shutdown::Both);
+            return true;
+        }
         // Block in the read until a request comes or the next scan is due (never longer
         // than 50 ms, to notice a shutdown).
         let wait = if device.streaming(clock.elapsed().as_secs_f64()) {
@@ -664,17 +880,17 @@ fn serve_laser(
         };
         let wait = Duration::from_secs_f64(wait.clamp(0.0005, 0.05));
         if stream.set_read_timeout(Some(wait)).is_err() {
-            return;
+            return false;
         }
         match stream.read(&mut buf) {
-            Ok(0) => return,
+            Ok(0) => return false,
             Ok(n) => deframer.push(&buf[..n]),
             Err(e)
                 if matches!(
                     e.kind(),
                     ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted
                 ) => {}
-            Err(_) => return,
+            Err(_) => return false,
         }
         let now = clock.elapsed().as_secs_f64();
         while let Some(item) = deframer.next_telegram() {
@@ -687,7 +903,7 @@ fn serve_laser(
             out.clear();
             Lms151::frame(dialect, &reply, &mut out);
             if stream.write_all(&out).is_err() {
-                return;
+                return false;
             }
         }
         if device.streaming(now) && now >= next_scan {
@@ -705,8 +921,9 @@ fn serve_laser(
             out.clear();
             Lms151::frame(dialect, &telegram, &mut out);
             if stream.write_all(&out).is_err() {
-                return;
+                return false;
             }
         }
     }
+    false
 }
