@@ -273,7 +273,10 @@ assert_layout!(NavPose, size = 56, align = 8, {
 code_enum! {
     /// What the estimator's pose is based on.
     PoseStatus {
-        /// No estimate yet (before the first odometry sample).
+        /// No estimate yet: before the first odometry sample (reason `NoOdometry`), or no
+        /// usable start pose after a restart (reason `AwaitingPose`: no recent checkpoint,
+        /// waiting for an [`InitialPose`] or a NAV200 fix). x, y, theta mean nothing: do not
+        /// plan or move on it.
         Initialising = 0,
         /// Encoders and landmarks: the normal state.
         Tracking = 1,
