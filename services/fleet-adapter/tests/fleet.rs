@@ -28,7 +28,10 @@ use agv_testkit::{Proc, wait_until};
 use crossbeam_channel::Receiver;
 use serde_json::{Value, json};
 
-const PREFIX: &str = "uagv/v2/agv-gateway/sim-1";
+/// The topic prefix of the simulated vehicle `serial`.
+fn prefix(serial: &str) -> String {
+    format!("uagv/v2/agv-gateway/{serial}")
+}
 /// The paper's goal (the world's [goal]).
 const GOAL: (f64, f64) = (7.65, -2.0);
 /// The second order's node: back west, short of the unknown obstacle's inflation.
@@ -121,17 +124,21 @@ struct Master {
     t0_py: f64,
     /// The index of the last message before the latest stimulus (publish or [`Master::mark`]).
     mark: i64,
+    /// The serial number of the vehicle the next commands are about.
+    vehicle: String,
 }
 
 impl Master {
-    fn start(port: u16) -> Master {
+    /// A master for the vehicles `serials` (the first is the one commands are about).
+    fn start(port: u16, serials: &[&str]) -> Master {
+        let prefixes: Vec<String> = serials.iter().map(|s| prefix(s)).collect();
         let py = agv_testkit::python::python3(&["paho.mqtt.client", "jsonschema"]);
         let dir = Path::new(env!("CARGO_MANIFEST_DIR"));
         let mut proc = Proc::spawn(
             "master.py",
             Command::new(py)
                 .arg(dir.join("tests/master.py"))
-                .args(["127.0.0.1", &port.to_string(), PREFIX])
+                .args(["127.0.0.1", &port.to_string(), &prefixes.join(",")])
                 .arg(dir.join("schemas"))
                 .stdin(Stdio::piped())
                 .stdout(Stdio::piped()),
@@ -153,6 +160,7 @@ impl Master {
             t0: Instant::now(),
             t0_py: 0.0,
             mark: -1,
+            vehicle: serials[0].to_string(),
         };
         // The master's clock (time.monotonic()) against ours: the timeline in one frame.
         let r = m.call(json!({"cmd": "summary"}), 10.0);
@@ -170,7 +178,8 @@ impl Master {
         r["t"].as_f64().expect("t") - self.t0_py
     }
 
-    fn call(&mut self, req: Value, timeout_s: f64) -> Value {
+    fn call(&mut self, mut req: Value, timeout_s: f64) -> Value {
+        req["vehicle"] = json!(self.vehicle);
         writeln!(self.stdin, "{req}").expect("write to master.py");
         self.stdin.flush().expect("flush master.py");
         let line = self
@@ -291,69 +300,98 @@ fn pid_of(runtime: &Path, name: &str) -> u32 {
     pid.expect("pid")
 }
 
+/// One simulated vehicle's process set: `agv run` of the sim profile in an IPC domain of its
+/// own, with the simulator on ports of its own and the fleet adapter's serial number
+/// `serial`, on the broker at `127.0.0.1:port`.
+struct Vehicle {
+    proc: Proc,
+    domain: String,
+    runtime: PathBuf,
+    log: PathBuf,
+}
+
+impl Vehicle {
+    fn start(bins: &Path, dir: &Path, serial: &str, port: u16) -> Vehicle {
+        let domain = format!("fleet{}{serial}", std::process::id()).replace('-', "");
+        // The simulator's configuration with its own laser port and NAV200 link (other tests
+        // may run a simulator at the same time); the broker comes from --set broker=.
+        let sim = std::fs::read_to_string(repo().join("deploy/config/sim.toml")).expect("sim.toml");
+        let laser_port = free_port();
+        let config = sim
+            .replace("127.0.0.1:2112", &format!("127.0.0.1:{laser_port}"))
+            .replace(
+                "/tmp/agv-sim-nav200",
+                &dir.join(format!("{serial}-nav200.pty"))
+                    .display()
+                    .to_string(),
+            );
+        assert!(config.contains("[fleet]"), "sim.toml has no [fleet]");
+        let config = config.replace(
+            "serial_number = \"sim-1\"",
+            &format!("serial_number = \"{serial}\""),
+        );
+        let config_path = dir.join(format!("{serial}.toml"));
+        std::fs::write(&config_path, config).expect("write the configuration");
+        // The sim profile, its agv-sim on those ports.
+        let profile = std::fs::read_to_string(repo().join("deploy/profiles/sim.toml"))
+            .expect("deploy/profiles/sim.toml");
+        let sim_args = r#"args = ["--world", "{world}", "--config", "{config}"]"#;
+        assert!(
+            profile.contains(sim_args),
+            "the sim profile's agv-sim line changed"
+        );
+        let profile = profile.replace(
+            sim_args,
+            &format!(
+                r#"args = ["--world", "{{world}}", "--config", "{{config}}", "--laser-cola-b", "127.0.0.1:{laser_port}", "--laser-cola-a", "127.0.0.1:{}"]"#,
+                free_port()
+            ),
+        );
+        let profile_path = dir.join(format!("{serial}-profile.toml"));
+        std::fs::write(&profile_path, profile).expect("write the profile");
+
+        let runtime = dir.join(format!("{serial}-run"));
+        let run_log = dir.join(format!("{serial}-agv-run.log"));
+        let proc = Proc::spawn(
+            "agv run --profile sim",
+            Command::new(bins.join("agv"))
+                .arg("run")
+                .arg("--profile")
+                .arg(&profile_path)
+                .arg("--config")
+                .arg(&config_path)
+                .arg("--set")
+                .arg(format!("broker=127.0.0.1:{port}"))
+                .env("AGV_IPC_DOMAIN", &domain)
+                .env("AGV_RUNTIME_DIR", &runtime)
+                .current_dir(repo())
+                .stdin(Stdio::null())
+                .stdout(std::fs::File::create(&run_log).expect("log"))
+                .stderr(std::fs::File::create(run_log.with_extension("stderr")).expect("log")),
+        )
+        .terminate_on_drop(Duration::from_secs(10));
+        Vehicle {
+            proc,
+            domain,
+            runtime,
+            log: run_log,
+        }
+    }
+}
+
 #[test]
 fn vda5050_master_drives_the_simulated_vehicle_by_order() {
     let bins = bin_dir();
     let dir = agv_testkit::temp_dir("fleet-e2e");
     let port = free_port();
-    let domain = format!("fleet{}", std::process::id());
-    // The simulator's configuration with its own laser port and NAV200 link (other tests
-    // may run a simulator at the same time); the broker comes from --set broker=.
-    let sim = std::fs::read_to_string(repo().join("deploy/config/sim.toml")).expect("sim.toml");
-    let laser_port = free_port();
-    let config = sim
-        .replace("127.0.0.1:2112", &format!("127.0.0.1:{laser_port}"))
-        .replace(
-            "/tmp/agv-sim-nav200",
-            &dir.join("nav200.pty").display().to_string(),
-        );
-    assert!(config.contains("[fleet]"), "sim.toml has no [fleet]");
-    let config_path = dir.join("sim.toml");
-    std::fs::write(&config_path, config).expect("write the configuration");
-    // The sim profile, its agv-sim on those ports.
-    let profile = std::fs::read_to_string(repo().join("deploy/profiles/sim.toml"))
-        .expect("deploy/profiles/sim.toml");
-    let sim_args = r#"args = ["--world", "{world}", "--config", "{config}"]"#;
-    assert!(
-        profile.contains(sim_args),
-        "the sim profile's agv-sim line changed"
-    );
-    let profile = profile.replace(
-        sim_args,
-        &format!(
-            r#"args = ["--world", "{{world}}", "--config", "{{config}}", "--laser-cola-b", "127.0.0.1:{laser_port}", "--laser-cola-a", "127.0.0.1:{}"]"#,
-            free_port()
-        ),
-    );
-    let profile_path = dir.join("sim-profile.toml");
-    std::fs::write(&profile_path, profile).expect("write the profile");
-
     let broker_log = dir.join("mosquitto.log");
     let mut mosquitto = broker(port, &broker_log);
-    let mut master = Master::start(port);
+    let mut master = Master::start(port, &["sim-1"]);
 
-    let runtime = dir.join("run");
-    let run_log = dir.join("agv-run.log");
-    let mut run = Proc::spawn(
-        "agv run --profile sim",
-        Command::new(bins.join("agv"))
-            .arg("run")
-            .arg("--profile")
-            .arg(&profile_path)
-            .arg("--config")
-            .arg(&config_path)
-            .arg("--set")
-            .arg(format!("broker=127.0.0.1:{port}"))
-            .env("AGV_IPC_DOMAIN", &domain)
-            .env("AGV_RUNTIME_DIR", &runtime)
-            .current_dir(repo())
-            .stdin(Stdio::null())
-            .stdout(std::fs::File::create(&run_log).expect("log"))
-            .stderr(std::fs::File::create(dir.join("agv-run.stderr")).expect("log")),
-    )
-    .terminate_on_drop(Duration::from_secs(10));
+    let mut run = Vehicle::start(&bins, &dir, "sim-1", port);
+    let (runtime, run_log) = (run.runtime.clone(), run.log.clone());
     let log = || {
-        std::fs::read_to_string(dir.join("agv-run.stderr")).unwrap_or_default()
+        std::fs::read_to_string(run_log.with_extension("stderr")).unwrap_or_default()
             + &std::fs::read_to_string(&run_log).unwrap_or_default()
     };
 
@@ -574,7 +612,7 @@ fn vda5050_master_drives_the_simulated_vehicle_by_order() {
 
     // A clean stop: OFFLINE.
     master.mark();
-    run.sigterm_and_wait(Duration::from_secs(30));
+    run.proc.sigterm_and_wait(Duration::from_secs(30));
     master.wait(
         "connection",
         "m['connectionState'] == 'OFFLINE'",
@@ -591,7 +629,7 @@ fn vda5050_master_drives_the_simulated_vehicle_by_order() {
     );
     for topic in ["state", "visualization", "connection", "factsheet"] {
         assert!(
-            s["counts"][topic].as_u64().unwrap_or(0) > 0,
+            s["counts"]["sim-1"][topic].as_u64().unwrap_or(0) > 0,
             "no {topic} seen: {}",
             s["counts"]
         );
@@ -603,6 +641,88 @@ fn vda5050_master_drives_the_simulated_vehicle_by_order() {
         text.contains("fleet-adapter runs too"),
         "the launcher did not add the fleet adapter:\n{text}"
     );
-    agv_testkit::shm::remove_counter(&domain);
+    agv_testkit::shm::remove_counter(&run.domain);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Two simulated vehicles (two IPC domains, two agv-sim on their own ports, serial numbers
+/// sim-1 and sim-2) on one broker, one master: each finishes its own order, and neither ever
+/// shows the other's.
+#[test]
+fn vda5050_two_vehicles_on_one_broker_each_finish_their_own_order() {
+    let bins = bin_dir();
+    let dir = agv_testkit::temp_dir("fleet-two");
+    let port = free_port();
+    let mosquitto = broker(port, &dir.join("mosquitto.log"));
+    let serials = ["sim-1", "sim-2"];
+    let mut master = Master::start(port, &serials);
+    let mut vehicles: Vec<Vehicle> = serials
+        .iter()
+        .map(|s| Vehicle::start(&bins, &dir, s, port))
+        .collect();
+    // Both from the start, east along y = -2, to different nodes short of the obstacle.
+    let targets = [(3.0, -2.0), (2.6, -2.0)];
+    let mut sent = Vec::new();
+    for (serial, to) in serials.iter().zip(targets) {
+        master.vehicle = serial.to_string();
+        let (st, _) = master.wait(
+            "state",
+            "m.get('agvPosition', {}).get('positionInitialized')",
+            60.0,
+            Some(-1),
+        );
+        let t = master.publish(
+            "order",
+            order(&format!("o-{serial}"), xy(&st), (to.0, to.1, 0.0)),
+        );
+        sent.push(t);
+    }
+    for ((serial, to), t_sent) in serials.iter().zip(targets).zip(sent) {
+        master.vehicle = serial.to_string();
+        let (st, t) = master.wait(
+            "state",
+            &format!(
+                "m['orderId'] == 'o-{serial}' and m['lastNodeId'] == 'n1' and not m['nodeStates'] and not m['driving']"
+            ),
+            90.0,
+            Some(-1),
+        );
+        let at = xy(&st);
+        let miss = (at.0 - to.0).hypot(at.1 - to.1);
+        println!(
+            "figure: {serial} finished its order {:.2} s after it was sent, {miss:.3} m from its last node",
+            t - t_sent
+        );
+        assert!(miss < 0.05, "{serial}: {miss:.3} m from its node: {st}");
+    }
+    for serial in serials {
+        master.vehicle = serial.to_string();
+        let all = master.call(json!({"cmd": "all", "topic": "state"}), 10.0);
+        let states = all["messages"].as_array().expect("states");
+        assert!(!states.is_empty());
+        for st in states {
+            let id = st["orderId"].as_str().unwrap_or("?");
+            assert!(
+                id.is_empty() || id == format!("o-{serial}"),
+                "{serial} took another vehicle's order: {st}"
+            );
+            assert_eq!(st["serialNumber"], serial);
+        }
+    }
+    for v in &mut vehicles {
+        v.proc.sigterm_and_wait(Duration::from_secs(30));
+    }
+    let s = master.call(json!({"cmd": "summary"}), 10.0);
+    println!("master: messages per vehicle and topic {}", s["counts"]);
+    assert_eq!(
+        s["schema_failure_count"], 0,
+        "messages that fail the VDA 5050 2.1.0 schemas: {}",
+        s["schema_failures"]
+    );
+    let _ = master.call(json!({"cmd": "quit"}), 10.0);
+    drop(mosquitto);
+    for v in &vehicles {
+        agv_testkit::shm::remove_counter(&v.domain);
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
