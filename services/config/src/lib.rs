@@ -256,7 +256,8 @@ pub struct Estimator {
     pub degraded_position_sigma_m: f64,
     /// ... above which it is Lost, m.
     pub lost_position_sigma_m: f64,
-    /// Without any landmark association for this long the pose is Lost, s.
+    /// Without any landmark association during this much driving the pose is Lost, s (time
+    /// at rest does not count: standing still, the estimate does not get worse).
     pub lost_after_s: f64,
 }
 

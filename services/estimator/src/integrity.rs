@@ -8,8 +8,9 @@
 //! 1. The filter diverged: `Diverged` (`Diverged`).
 //! 2. The position sigma (square root of the largest eigenvalue of the x-y covariance) is
 //!    NaN or above `lost_position_sigma_m`: `Lost` (`Covariance`).
-//! 3. No landmark associated for `lost_after_s` (since the filter started if never):
-//!    `Lost` (`NoLandmarkUpdate`).
+//! 3. No landmark associated during `lost_after_s` of driving (since the filter started
+//!    if never; time at rest does not count, so a vehicle waiting where it sees no
+//!    landmark is not lost): `Lost` (`NoLandmarkUpdate`).
 //! 4. The mean NIS of the window's observations near a landmark (associated, and ambiguous:
 //!    beyond the gate but short of a new landmark; at least [`MIN_ASSOCIATIONS`]) above
 //!    `nis_lost`: `Lost` (`Innovation`); above `nis_degraded`: `Degraded` (`Innovation`).
@@ -246,14 +247,14 @@ impl Integrity {
     }
 
     /// The verdict of the rules alone at filter time `t` (no hold): the filter's status,
-    /// the time of its last association (`None`: never), the filter's start time (t of the
-    /// first odometry, or of the pose given) and the pose covariance.
+    /// how long the vehicle has driven since the last association (or since the filter
+    /// started; time at rest does not count: standing still, the estimate does not get
+    /// worse), s, and the pose covariance.
     pub fn assess(
         &self,
         t: f64,
         ekf: EkfStatus,
-        last_association_t: Option<f64>,
-        started_t: f64,
+        driven_unassociated_s: f64,
         pose_covariance: &Matrix3<f64>,
     ) -> Verdict {
         let p = &self.params;
@@ -265,7 +266,7 @@ impl Integrity {
         if sigma.is_nan() || sigma > p.lost_position_sigma_m {
             return v(PoseStatus::Lost, PoseReason::Covariance);
         }
-        if t - last_association_t.unwrap_or(started_t) > p.lost_after_s {
+        if driven_unassociated_s > p.lost_after_s {
             return v(PoseStatus::Lost, PoseReason::NoLandmarkUpdate);
         }
         let f = self.figures(t);
@@ -379,20 +380,20 @@ mod test {
                 skew_s: 0.02,
             });
         }
-        let a = |m: &Integrity, c: &Matrix3<f64>| m.assess(t, EkfStatus::Tracking, Some(t), 0.0, c);
+        let a = |m: &Integrity, c: &Matrix3<f64>| m.assess(t, EkfStatus::Tracking, 0.0, c);
         assert_eq!(a(&m, &good), Verdict::TRACKING);
         assert_eq!(a(&m, &cov(0.07)).reason, PoseReason::Covariance);
         assert_eq!(a(&m, &cov(0.07)).status, PoseStatus::Degraded);
         assert_eq!(a(&m, &cov(0.2)).status, PoseStatus::Lost);
         assert_eq!(
-            m.assess(t, EkfStatus::Tracking, Some(t - 6.0), 0.0, &good),
+            m.assess(t, EkfStatus::Tracking, 6.0, &good),
             Verdict {
                 status: PoseStatus::Lost,
                 reason: PoseReason::NoLandmarkUpdate
             }
         );
         assert_eq!(
-            m.assess(t, EkfStatus::Diverged, Some(t), 0.0, &good).status,
+            m.assess(t, EkfStatus::Diverged, 0.0, &good).status,
             PoseStatus::Diverged
         );
     }

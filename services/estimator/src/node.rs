@@ -120,6 +120,10 @@ use crate::{
 /// (the wheels give the distance and the turn, not the path's shape: a gap integrated in
 /// one step is exact for a constant curvature only).
 pub const GAP_SHAPE_SIGMA: f64 = 0.1;
+/// Faster than this the vehicle is driving (for `estimator.lost_after_s`), m/s.
+pub const MOVING_SPEED_M_S: f64 = 0.01;
+/// Or turning faster than this, rad/s.
+pub const MOVING_RATE_RAD_S: f64 = 0.02;
 /// After a restart, how many odometry samples with a faulted wheel are waited for before
 /// the checkpoint is judged without the encoders.
 pub const RESUME_WAIT_SAMPLES: u32 = 50;
@@ -677,8 +681,8 @@ pub struct Node {
     stats: NodeStats,
     mode: Mode,
     integrity: Integrity,
-    /// Filter time the filter started at (first odometry, a pose given, a resume).
-    started_t: f64,
+    /// Time the vehicle drove since the last association (or the filter's start), s.
+    driven_unassociated_s: f64,
     /// The odometry the filter's state is integrated up to.
     mark: Option<OdometryMark>,
     identity: Identity,
@@ -721,7 +725,7 @@ impl Node {
             stats: NodeStats::default(),
             mode: Mode::Running,
             integrity: Integrity::new(params.integrity),
-            started_t: 0.0,
+            driven_unassociated_s: 0.0,
             mark: None,
             identity: Identity::default(),
             snapshot: EkfSnapshot::with_capacity(params.ekf.max_landmarks),
@@ -915,13 +919,9 @@ impl Node {
     fn judge_integrity(&mut self) -> Verdict {
         let t = self.filter_t;
         let cov = self.ekf.pose_covariance();
-        let now = self.integrity.assess(
-            t,
-            self.ekf.status(),
-            self.ekf.last_association_t(),
-            self.started_t,
-            &cov,
-        );
+        let now = self
+            .integrity
+            .assess(t, self.ekf.status(), self.driven_unassociated_s, &cov);
         let from = self.integrity.published();
         let (verdict, changed) = self.integrity.publish(t, now);
         // Tracking <-> DeadReckoning is the filter's ordinary flicker: in the estimates,
@@ -956,9 +956,6 @@ impl Node {
         if let Some(since) = self.late_since_ns.take() {
             let gap_s = seconds_since(now_ns, since).max(0.0);
             self.raise(Event::OdometryBack { gap_s });
-        }
-        if self.stats.odometry == 1 {
-            self.started_t = t;
         }
         let w = &o.wheels;
         let positions = [w[RIGHT].position_rad, w[LEFT].position_rad];
@@ -1029,6 +1026,9 @@ impl Node {
             // The gap is not a rate: the velocity of this sample is not published.
             twist = Twist::default();
         }
+        if twist.v.abs() > MOVING_SPEED_M_S || twist.omega.abs() > MOVING_RATE_RAD_S {
+            self.driven_unassociated_s += inc.dt_s;
+        }
         let verdict = self.judge_integrity();
         self.pose(origin, twist, verdict.status, verdict.reason)
     }
@@ -1074,7 +1074,7 @@ impl Node {
             gap_s >= 0.0 && seq_ok && moved_ok
         });
         self.integrity.clear();
-        self.started_t = t;
+        self.driven_unassociated_s = 0.0;
         self.mode = Mode::Running;
         self.last_checkpoint_t = None;
         match continuous {
@@ -1208,7 +1208,7 @@ impl Node {
         self.mode = Mode::Running;
         self.pending_inflation = None;
         self.integrity.clear();
-        self.started_t = self.filter_t;
+        self.driven_unassociated_s = 0.0;
         self.diverged_reported = false;
         self.last_checkpoint_t = None;
         Ok(())
@@ -1316,6 +1316,9 @@ impl Node {
         };
         self.stats.associated += associated;
         self.stats.added += added;
+        if associated > 0 {
+            self.driven_unassociated_s = 0.0;
+        }
         let small = |v: u64| v.min(u64::from(u32::MAX)) as u32;
         self.integrity.on_scan(ScanRecord {
             t: self.filter_t,

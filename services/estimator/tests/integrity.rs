@@ -7,6 +7,7 @@ mod vehicle;
 
 use agv_estimator::{Event, Found, Node, NodeParams, Verdict};
 use agv_ipc_types::{PoseEstimate, PoseReason, PoseStatus};
+use agv_model::Twist;
 use agv_testkit::scan::{Disc, scan_of_discs};
 use vehicle::*;
 
@@ -78,10 +79,24 @@ impl Run {
 
     /// `seconds` of driving with `laser`; the last estimate.
     fn go(&mut self, seconds: f64, laser: Laser) -> PoseEstimate {
+        self.run(seconds, laser, true)
+    }
+
+    /// `seconds` at rest with `laser`; the last estimate.
+    fn stand(&mut self, seconds: f64, laser: Laser) -> PoseEstimate {
+        self.run(seconds, laser, false)
+    }
+
+    fn run(&mut self, seconds: f64, laser: Laser, moving: bool) -> PoseEstimate {
         let steps = (seconds / 0.01).round() as u32;
         let mut last = PoseEstimate::default();
         for _ in 0..steps {
-            let o = self.v.step(twist_at(self.k));
+            let twist = if moving {
+                twist_at(self.k)
+            } else {
+                Twist::default()
+            };
+            let o = self.v.step(twist);
             last = self.node.on_odometry(self.v.stamp, &o);
             self.note(&last);
             if self.k.is_multiple_of(4) {
@@ -295,6 +310,34 @@ fn inconsistent_landmarks_degrade_the_pose_by_their_innovations() {
     assert_eq!(
         (p.status(), p.reason()),
         (Some(S::Tracking), Some(R::Nominal)),
+        "{:?}",
+        r.timeline
+    );
+}
+
+#[test]
+fn standing_where_no_landmark_is_seen_is_not_being_lost() {
+    let mut r = Run::new(config());
+    r.go(3.0, Laser::Poles);
+    // Waiting 20 s at rest, the laser seeing nothing: too few landmarks, but not lost (the
+    // estimate does not get worse standing still; lost_after_s counts driving time).
+    let p = r.stand(20.0, Laser::Empty);
+    assert_eq!(
+        (p.status(), p.reason()),
+        (Some(S::Degraded), Some(R::FewLandmarks)),
+        "{:?}",
+        r.timeline
+    );
+    assert!(
+        !r.sequence().iter().any(|s| s.0 == S::Lost),
+        "{:?}",
+        r.timeline
+    );
+    // Driving on without landmarks: lost after lost_after_s of driving.
+    let p = r.go(6.0, Laser::Empty);
+    assert_eq!(
+        (p.status(), p.reason()),
+        (Some(S::Lost), Some(R::NoLandmarkUpdate)),
         "{:?}",
         r.timeline
     );
