@@ -24,6 +24,9 @@ a command is about:
                                                               failures
   {"cmd": "quit"}
 
+TLS and credentials: MASTER_TLS_CA (with MASTER_TLS_CERT and MASTER_TLS_KEY for a client
+certificate), MASTER_USER and MASTER_PASSWORD.
+
 Replies: {"ok": true, ...} or {"ok": false, "error": "..."}. Times are time.monotonic().
 "publish" and "now" reply with "index", the last message's index before them: a wait with
 that "after" sees every answer to what follows, however fast it comes.
@@ -91,6 +94,13 @@ def main():
     client.on_message = on_message
     client.on_connect = lambda c, *_: c.subscribe([(p + "/#", 1) for (p, _) in prefixes.values()])
     client.reconnect_delay_set(min_delay=0.2, max_delay=1)
+    # TLS and credentials, when the test's broker wants them.
+    if os.environ.get("MASTER_TLS_CA"):
+        client.tls_set(ca_certs=os.environ["MASTER_TLS_CA"],
+                       certfile=os.environ.get("MASTER_TLS_CERT"),
+                       keyfile=os.environ.get("MASTER_TLS_KEY"))
+    if os.environ.get("MASTER_USER"):
+        client.username_pw_set(os.environ["MASTER_USER"], os.environ.get("MASTER_PASSWORD"))
     client.connect_async(host, port, keepalive=5)
     client.loop_start()
 
