@@ -193,11 +193,16 @@ fn run(args: &Args, mut node: Node, ckpt_path: &std::path::Path) -> Result<(), I
             }
             _ => {}
         });
-        if node.checkpoint(monotonic_ns(), &mut ckpt_buf)
-            && let Err(e) = checkpoint::store(ckpt_path, &ckpt_tmp, &ckpt_buf)
-            && node.checkpoint_failed()
-        {
-            warn!(path = %ckpt_path.display(), %e, "checkpoint not written");
+        let began = Instant::now();
+        if node.checkpoint(monotonic_ns(), &mut ckpt_buf) {
+            let stored = checkpoint::store(ckpt_path, &ckpt_tmp, &ckpt_buf);
+            let us = began.elapsed().as_micros().min(u128::from(u64::MAX)) as u64;
+            io.max_checkpoint_write_us = io.max_checkpoint_write_us.max(us);
+            if let Err(e) = stored
+                && node.checkpoint_failed()
+            {
+                warn!(path = %ckpt_path.display(), %e, "checkpoint not written");
+            }
         }
         node.drain_events().for_each(|e| e.log());
         (io.lost_odometry, io.lost_scans) = (odometry.lost(), scans.lost());

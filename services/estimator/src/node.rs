@@ -961,7 +961,7 @@ impl Node {
         let positions = [w[RIGHT].position_rad, w[LEFT].position_rad];
         let fault = [w[RIGHT].fault != 0, w[LEFT].fault != 0];
         if matches!(self.mode, Mode::Resuming { .. }) {
-            self.resume(o, t, base);
+            self.resume(o, base);
         }
         let inc = self.wheels.step(positions, fault, t);
         if inc.integrated || inc.rebaselined {
@@ -1037,7 +1037,7 @@ impl Node {
     /// sets the wheels' reference so that the step that follows integrates the gap (or,
     /// without the encoders, inflates the covariance), or refuses it. A sample with a
     /// faulted wheel is waited past (up to [`RESUME_WAIT_SAMPLES`]).
-    fn resume(&mut self, o: &WheelOdometry, t: f64, base: u64) {
+    fn resume(&mut self, o: &WheelOdometry, base: u64) {
         let Mode::Resuming { checkpoint, waited } = &mut self.mode else {
             return;
         };
@@ -1442,6 +1442,8 @@ pub struct LoopCounters {
     pub lost_odometry: u64,
     /// LaserScans lost to queue overflow.
     pub lost_scans: u64,
+    /// Longest checkpoint write (encode, write, rename), µs.
+    pub max_checkpoint_write_us: u64,
 }
 
 impl Node {
@@ -1484,6 +1486,7 @@ impl Node {
             status.lost = s.status_counts[5],
             checkpoints = s.checkpoints,
             checkpoint_failures = s.checkpoint_failures,
+            max_checkpoint_write_us = io.max_checkpoint_write_us,
             "estimator summary"
         );
     }
@@ -1543,6 +1546,7 @@ impl Node {
             status.lost = s.status_counts[5],
             checkpoints = s.checkpoints,
             checkpoint_failures = s.checkpoint_failures,
+            max_checkpoint_write_us = io.max_checkpoint_write_us,
             unused_without_pose = s.unused_without_pose,
             initial_poses = s.initial_poses,
             mean_nis = s.nis_sum / (s.associated + s.ambiguous).max(1) as f64,
