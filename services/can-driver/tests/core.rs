@@ -398,7 +398,7 @@ fn quick_stop_brings_both_drives_to_quick_stop_active() {
 fn bus_errors_are_counted_and_bus_off_reported() {
     let mut rig = Rig::new();
     rig.run(0.5);
-    let e = agv_can::BusError::decode(agv_can::frame_err::BUSOFF, &[]);
+    let e = agv_can::BusError::decode(agv_can::err::CAN_ERR_BUSOFF, &[]);
     rig.core.on_bus_error(&e);
     rig.run(0.02);
     let s = rig.status.unwrap();
@@ -1140,4 +1140,44 @@ fn without_the_field_commands_pass_with_no_scan_at_all() {
     assert!(rig.drives[RIGHT].motor(rig.t).target_velocity > 0);
     assert!(rig.fields.is_empty());
     assert!(rig.core.field().is_none());
+}
+
+#[test]
+fn the_field_is_sized_for_the_measured_speed_and_watches_a_spot_turn() {
+    let mut rig = Rig::new();
+    // Motors that take time to follow (8 rad/s^2 at the wheel): the wheels still turn after
+    // the command drops.
+    rig.accel = Some(rig.scale.target_velocity(8.0) as f64);
+    rig.run(1.0);
+    rig.drive(1.0, CRUISE_RAD_S, CRUISE_RAD_S);
+    rig.command(CommandMode::Stop, 0.0, 0.0);
+    // 0.18 m ahead: outside the standstill field, inside that of the measured 0.3 m/s.
+    rig.scan = Some(with_echo(empty_scan(), FRONT + 0.18, 0.0));
+    rig.run(0.05);
+    let f = last_field(&rig);
+    assert_eq!(f.state(), Some(FieldState::ProtectiveStop), "{f:?}");
+    assert!(f.sized_speed_m_s > 0.2, "{f:?}");
+    // Turning on the spot (0.5 rad/s: 1.67 rad/s per wheel, opposite), an echo beside the
+    // body inside the 0.7 m circle: a stop; driving straight past it is none.
+    let mut rig = Rig::new();
+    rig.run(1.0);
+    rig.scan = Some(with_echo(empty_scan(), 0.3, 0.6));
+    rig.drive(0.3, CRUISE_RAD_S, CRUISE_RAD_S);
+    assert_eq!(last_field(&rig).state(), Some(FieldState::Clear));
+    let w = 0.5 * 0.3 / 0.09;
+    let n = rig.fields.len();
+    rig.drive(0.1, w, -w);
+    let (_, f) = rig.fields[n..]
+        .iter()
+        .find(|(_, f)| f.state() == Some(FieldState::ProtectiveStop))
+        .expect("a stop");
+    assert_eq!(
+        f.shape(),
+        Some(agv_ipc_types::FieldShape::TurnOnSpot),
+        "{f:?}"
+    );
+    // Held while the turn is commanded: the release is judged on the circle too.
+    rig.drive(1.0, w, -w);
+    assert_eq!(last_field(&rig).state(), Some(FieldState::ProtectiveStop));
+    assert_eq!(rig.drives[RIGHT].motor(rig.t).target_velocity, 0);
 }
