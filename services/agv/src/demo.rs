@@ -100,6 +100,7 @@ pub fn run(args: &DemoArgs) -> ExitCode {
                             "wheels_zero_after_s": f.wheels_zero_after_s,
                             "drive_zero_after_s": f.drive_zero_after_s,
                             "heartbeat_period_s": run.config.devices.can.heartbeat_period_s,
+                            "control_period_s": run.config.control.period_s,
                             "moving_at_fault": o.as_ref().map(|o| o.moving_at_fault),
                             "stopped_after_s": o.as_ref().and_then(|o| o.stopped_after_s),
                             "zero_command_after_s":

@@ -146,7 +146,7 @@ struct Row {
     zero_command_after_s: Option<f64>,
     /// A silent drive: from the fault to both wheels commanded 0 at the drives, s.
     wheels_zero_after_s: Option<f64>,
-    /// ... and its bound: 3 heartbeat periods of the configuration, s.
+    /// ... and its bound: 3 heartbeat periods of the configuration and one control period, s.
     wheels_zero_bound_s: Option<f64>,
     moving_again_after_s: Option<f64>,
     ended: String,
@@ -289,9 +289,7 @@ fn one_run(
     let silent = faults
         .iter()
         .any(|f| matches!(f.kind, agv_demo::FaultKind::DriveSilent { .. }));
-    let wheels_zero_bound_s = silent.then_some(
-        agv_demo::fault::DRIVE_SILENT_HEARTBEATS * run.config.devices.can.heartbeat_period_s,
-    );
+    let wheels_zero_bound_s = silent.then_some(agv_demo::fault::drive_silent_bound_s(&run.config));
     let wheels_zero_after_s = outcome.as_ref().and_then(|o| o.wheels_zero_after_s);
     let (passed, verdict) = if !not_done.is_empty() {
         (false, format!("fault not done: {}", not_done.join("; ")))
@@ -302,7 +300,7 @@ fn one_run(
             false,
             format!(
                 "both wheels commanded 0 at the drives {} after the drive went silent \
-                 (bound {:.0} ms: 3 heartbeat periods)",
+                 (bound {:.0} ms: 3 heartbeat periods and the control cycle that sees them)",
                 wheels_zero_after_s.map_or("never".into(), |t| format!("{:.0} ms", t * 1e3)),
                 bound * 1e3
             ),
@@ -402,7 +400,8 @@ fn markdown(rows: &[Row], a: &TableArgs) -> String {
     let passed = rows.iter().filter(|r| r.passed).count();
     out.push_str(&format!(
         "\n{passed} of {} runs passed (goal within {:.0} mm, no collision; a silent drive: both \
-         wheels commanded 0 at the drives within 3 heartbeat periods too; under load: the goal \
+         wheels commanded 0 at the drives within 3 heartbeat periods (and the control cycle \
+         in which can-driver sees them) too; under load: the goal \
          within its tolerance or a stop that says why). World {}, profile {}.\n",
         rows.len(),
         a.goal_bound * 1e3,

@@ -102,8 +102,9 @@ fn the_demo_reaches_the_goal_after_can_driver_is_killed_mid_run() {
 
 /// The left drive silent for 2 s (its CAN transceiver cut in the simulator: no heartbeat,
 /// TPDO or EMCY, deaf to the bus) 8 s after the goal, the vehicle driving: both wheels are
-/// commanded 0 at the drives within 3 heartbeat periods (can-driver misses the heartbeat and
-/// zeroes the other drive, the silent one's own command timeout stops its motor), the vehicle
+/// commanded 0 at the drives within 3 heartbeat periods (can-driver misses the heartbeats and
+/// zeroes the other drive, the silent one's own command timeout stops its motor; plus the
+/// control cycle in which can-driver judges the heartbeats), the vehicle
 /// comes to rest, and once the link is back (can-driver configures the drive again) it
 /// reaches the goal within 5 cm without a collision.
 #[test]
@@ -149,18 +150,22 @@ fn the_demo_reaches_the_goal_after_a_drive_is_silent_for_2_s() {
         "{log}"
     );
     assert_eq!(fault["moving_at_fault"], Value::Bool(true), "{fault}");
-    // Both wheels commanded 0 within 3 heartbeat periods of the configuration.
+    // Both wheels commanded 0 within 3 heartbeat periods of the configuration (and the
+    // control cycle in which can-driver sees the third one missing).
     let period = fault["heartbeat_period_s"]
         .as_f64()
         .expect("heartbeat_period_s");
+    let cycle = fault["control_period_s"]
+        .as_f64()
+        .expect("control_period_s");
     let zero = fault["wheels_zero_after_s"]
         .as_f64()
         .unwrap_or_else(|| panic!("the wheels were never both commanded 0: {fault}"));
+    let bound = 3.0 * period + cycle;
     assert!(
-        zero <= 3.0 * period,
+        zero <= bound,
         "both wheels commanded 0 {zero:.3} s after the drive went silent, more than 3 \
-         heartbeat periods ({:.3} s): {fault}",
-        3.0 * period
+         heartbeat periods and a control cycle ({bound:.3} s): {fault}"
     );
     // The vehicle stops (true speed at rest) ...
     assert!(

@@ -214,16 +214,24 @@ pub struct AppliedFault {
     /// A simulator's fault: when agv-sim reported its end (CLOCK_MONOTONIC ns).
     pub ended_ns: Option<u64>,
     /// A silent drive: from the fault to both wheels commanded 0 at the drives (what each
-    /// emulated drive commanded its motor: the target it heard, its own command timeout, its
-    /// quick stop), s, as agv-sim measured it in its time.
+    /// emulated drive commanded its motor: a target 0 it heard, its own command timeout, or
+    /// braking in its quick stop), s, as agv-sim measured it in its time.
     pub wheels_zero_after_s: Option<f64>,
     /// The same per drive (right, left), s.
     pub drive_zero_after_s: Option<[f64; 2]>,
 }
 
-/// The fault campaign's criterion for a silent drive: both wheels commanded 0 within this
-/// many heartbeat periods of the drives (`devices.can.heartbeat_period_s`).
+/// The fault campaign's criterion for a silent drive (issue 14): both wheels commanded 0
+/// within this many heartbeat periods of the drives (`devices.can.heartbeat_period_s`) ...
 pub const DRIVE_SILENT_HEARTBEATS: f64 = 3.0;
+
+/// ... as a bound in s for the configuration `c`: 3 heartbeat periods and one control
+/// period (`control.period_s`). can-driver judges the heartbeats once per control cycle, so
+/// a drive whose last heartbeat went out just before it fell silent is found lost up to one
+/// cycle after 3 periods from the fault.
+pub fn drive_silent_bound_s(c: &agv_config::Config) -> f64 {
+    DRIVE_SILENT_HEARTBEATS * c.devices.can.heartbeat_period_s + c.control.period_s
+}
 
 /// The vehicle counts as at rest below this true speed, m/s ...
 pub const AT_REST_M_S: f64 = 0.005;

@@ -15,9 +15,10 @@
 //! the demo's fault times mean) or from the simulator's start ([`Origin::Start`]).
 //!
 //! For a silent drive the schedule also watches what the two drives command their motors
-//! (the target each acts on: the 0x60FF it heard, zero after its own command timeout or in
-//! its quick stop) and reports the first time both are 0 after the fault began, with each
-//! drive's own time: the fault campaign's "both wheels commanded 0" figure.
+//! (the target each acts on: the 0x60FF it heard, zero after its own command timeout; a
+//! drive braking in its quick stop counts as commanded 0) and reports the first time both
+//! are 0 after the fault began, with each drive's own time: the fault campaign's "both
+//! wheels commanded 0" figure.
 
 use std::fmt;
 use std::str::FromStr;

@@ -534,7 +534,12 @@ impl Physics {
             for (i, drive) in drives.iter_mut().enumerate() {
                 drive.poll(t, out);
                 let m = drive.motor(t);
-                demand[i] = if m.enabled { m.target_velocity } else { 0 };
+                // Commanded to stop: target 0, or braking in its quick stop (its ramp).
+                demand[i] = if m.enabled && !m.quick_stop {
+                    m.target_velocity
+                } else {
+                    0
+                };
                 let sign = if self.inverted[i] { -1.0 } else { 1.0 };
                 sim.vehicle.set_enabled(Self::SIDES[i], m.enabled);
                 sim.vehicle.command(
