@@ -183,11 +183,20 @@ mod test {
             f(&mut s);
             validate(&s, &v).unwrap_err().0
         };
-        assert_eq!(bad(|s| s.deceleration_m_s2 = 0.0), "safety.deceleration_m_s2");
-        assert_eq!(bad(|s| s.deceleration_m_s2 = 2.0), "safety.deceleration_m_s2");
+        assert_eq!(
+            bad(|s| s.deceleration_m_s2 = 0.0),
+            "safety.deceleration_m_s2"
+        );
+        assert_eq!(
+            bad(|s| s.deceleration_m_s2 = 2.0),
+            "safety.deceleration_m_s2"
+        );
         assert_eq!(bad(|s| s.field_width_m = 0.5), "safety.field_width_m");
         assert_eq!(bad(|s| s.turning_radius_m = 0.5), "safety.turning_radius_m");
-        assert_eq!(bad(|s| s.max_scan_age_s = f64::NAN), "safety.max_scan_age_s");
+        assert_eq!(
+            bad(|s| s.max_scan_age_s = f64::NAN),
+            "safety.max_scan_age_s"
+        );
         assert_eq!(bad(|s| s.release_s = -1.0), "safety.release_s");
         assert_eq!(bad(|s| s.latency_s = -0.1), "safety.latency_s");
     }
