@@ -19,7 +19,8 @@
 //!   map_server YAML + PGM.
 //!
 //! `worlds/paper-hall.toml` is the default world (built in: [`World::paper_hall`]),
-//! `worlds/example.toml` a commented example of every key.
+//! `worlds/example.toml` a commented example of every key, `worlds/crossing.toml` the paper's
+//! hall with a person walking across the vehicle's route (`agv demo --world crossing`).
 //!
 //! ```
 //! use agv_world::export::Cell;

@@ -1908,6 +1908,34 @@ mod test {
     }
 
     #[test]
+    fn the_crossing_world_is_the_paper_hall_with_a_person_crossing_the_route() {
+        let text = include_str!("../worlds/crossing.toml");
+        let w = World::parse(text, Path::new("worlds/crossing.toml")).unwrap();
+        let paper = World::paper_hall().unwrap();
+        assert_eq!((w.start, w.goal), (paper.start, paper.goal));
+        assert_eq!(w.walls, paper.walls);
+        assert_eq!(w.obstacles, paper.obstacles);
+        assert_eq!(w.poles, paper.poles);
+        assert_eq!(w.reflectors, paper.reflectors);
+        assert_eq!(w.walkers.len(), 1);
+        let p = &w.walkers[0];
+        // A person: 0.4 m across, walking at 1.2 m/s.
+        assert_eq!(p.footprint.bound().radius, 0.2);
+        assert_eq!(p.speed, 1.2);
+        // It crosses the route's centre line (y = -0.215) 1.05 s after its start.
+        let t = p.start_time + (1.05 + 0.215) / 1.2;
+        assert!(p.position(t).dist(Vec2::new(5.3, -0.215)) < 1e-9);
+        // Never inside a still object along its way.
+        for k in 0..=100 {
+            let at = p.position(p.start_time + k as f64 * 0.05);
+            for body in w.bodies().filter(|b| b.id.kind != ObjectKind::Reflector) {
+                let d = body.object.shape.distance_to_point(at);
+                assert!(d > 0.2, "{at:?} is {d} m from {}", body.id);
+            }
+        }
+    }
+
+    #[test]
     fn example_and_default_worlds_load() {
         let e = World::parse(EXAMPLE_TOML, Path::new("worlds/example.toml"));
         assert!(e.is_ok(), "{}", e.unwrap_err());
