@@ -695,6 +695,73 @@ fn vda5050_two_vehicles_on_one_broker_each_finish_their_own_order() {
         );
         assert!(miss < 0.05, "{serial}: {miss:.3} m from its node: {st}");
     }
+    // `agv goal --wait` and `agv cancel` over the shared memory (agv_launcher::goal), beside
+    // the fleet adapter: sim-1 is sent back west and reaches its goal; sim-2 is sent back to
+    // the start and cancelled while it moves.
+    let mut out = Vec::new();
+    let reached = agv_launcher::goal::send_goal(
+        Some(&vehicles[0].domain),
+        (2.2, -2.0, std::f64::consts::PI),
+        (0.03, 0.05),
+        true,
+        60.0,
+        &mut out,
+    )
+    .unwrap_or_else(|e| panic!("agv goal on sim-1: {e}\n{}", String::from_utf8_lossy(&out)));
+    println!(
+        "agv goal --wait on sim-1:\n{}",
+        String::from_utf8_lossy(&out)
+    );
+    match reached {
+        agv_launcher::goal::GoalOutcome::Reached { miss_m, .. } => {
+            assert!(miss_m < 0.05, "agv goal: {miss_m:.3} m from the goal")
+        }
+        other => panic!("agv goal --wait ended with {other:?}"),
+    }
+    let mut out = Vec::new();
+    agv_launcher::goal::send_goal(
+        Some(&vehicles[1].domain),
+        (1.65, -2.0, std::f64::consts::PI),
+        (0.03, 0.05),
+        false,
+        10.0,
+        &mut out,
+    )
+    .unwrap_or_else(|e| panic!("agv goal on sim-2: {e}\n{}", String::from_utf8_lossy(&out)));
+    master.vehicle = "sim-2".into();
+    master.mark();
+    master.wait("state", "m['driving']", 20.0, None);
+    let mut out = Vec::new();
+    agv_launcher::goal::cancel(Some(&vehicles[1].domain), &mut out)
+        .unwrap_or_else(|e| panic!("agv cancel on sim-2: {e}"));
+    master.mark();
+    let (st, t_cancel) = master.wait("state", "not m['driving']", 10.0, None);
+    let stopped = xy(&st);
+    std::thread::sleep(Duration::from_millis(1000));
+    master.mark();
+    let (st, t_later) = master.wait("state", "True", 5.0, None);
+    let drift = (xy(&st).0 - stopped.0).hypot(xy(&st).1 - stopped.1);
+    assert!(
+        drift < 0.05 && (stopped.0 - 1.65).hypot(stopped.1 + 2.0) > 0.3,
+        "agv cancel: at {stopped:?}, then moved {drift:.3} m in {:.1} s: {st}",
+        t_later - t_cancel
+    );
+    // `agv status` shows the goal in force: sim-2's is the stop.
+    let status = vehicles[1].runtime.join("status.json");
+    let mut last = Value::Null;
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !(last["goal"]["stop"] == true && last["goal"]["path"] == "InvalidEndpoints") {
+        assert!(
+            Instant::now() < deadline,
+            "no stop goal in sim-2's status file: {}",
+            last["goal"]
+        );
+        std::thread::sleep(Duration::from_millis(100));
+        last = std::fs::read_to_string(&status)
+            .ok()
+            .and_then(|t| serde_json::from_str::<Value>(&t).ok())
+            .unwrap_or(Value::Null);
+    }
     for serial in serials {
         master.vehicle = serial.to_string();
         let all = master.call(json!({"cmd": "all", "topic": "state"}), 10.0);

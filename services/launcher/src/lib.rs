@@ -31,6 +31,7 @@
 
 #![deny(missing_docs)]
 
+pub mod goal;
 pub mod supervise;
 
 use std::collections::BTreeMap;

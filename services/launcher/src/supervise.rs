@@ -35,6 +35,86 @@ pub struct StatusFile {
     pub processes: Vec<ProcessEntry>,
     /// Age of the last sample per topic, s (absent: none seen).
     pub topics: BTreeMap<String, f64>,
+    /// The navigation goal in force (the last one published) and how it goes.
+    #[serde(default)]
+    pub goal: Option<GoalEntry>,
+}
+
+/// The goal in force, in the status file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GoalEntry {
+    /// Its id.
+    pub goal_id: u32,
+    /// x, m.
+    pub x: f64,
+    /// y, m.
+    pub y: f64,
+    /// Heading, rad.
+    pub theta: f64,
+    /// A stop (`agv cancel`, a fleet adapter's cancelOrder or startPause), not a place.
+    pub stop: bool,
+    /// The planner's last answer for it (`Valid`, `NoPath`, ...), if any.
+    pub path: Option<String>,
+    /// The controller's state on a plan of it (`Tracking`, `GoalReached`, ...), if any.
+    pub controller: Option<String>,
+}
+
+/// Follows the goal in force from the bus, for the status file.
+struct GoalTracker {
+    goals: Subscriber<Goal>,
+    paths: Subscriber<agv_ipc_types::Path>,
+    commands: Subscriber<WheelCommand>,
+    entry: Option<GoalEntry>,
+    first_plan: Option<u32>,
+}
+
+impl GoalTracker {
+    fn new(bus: &Bus) -> Result<Self, LaunchError> {
+        let e = |e: agv_ipc_types::ipc::IpcError| LaunchError(e.to_string());
+        Ok(Self {
+            goals: bus.subscriber().map_err(e)?,
+            paths: bus.subscriber().map_err(e)?,
+            commands: bus.subscriber().map_err(e)?,
+            entry: None,
+            first_plan: None,
+        })
+    }
+
+    /// Takes what the bus has (call it often: a goal of a short-lived publisher such as
+    /// `agv cancel` is readable only while that process lives).
+    fn poll(&mut self) {
+        if let Ok(Some(g)) = self.goals.latest()
+            && self.entry.as_ref().is_none_or(|e| e.goal_id != g.goal_id)
+        {
+            self.first_plan = None;
+            self.entry = Some(GoalEntry {
+                goal_id: g.goal_id,
+                x: g.x,
+                y: g.y,
+                theta: g.theta,
+                stop: g.x == crate::goal::STOP_GOAL_XY,
+                path: None,
+                controller: None,
+            });
+        }
+        let Some(entry) = self.entry.as_mut() else {
+            return;
+        };
+        while let Ok(Some(p)) = self.paths.try_recv() {
+            if p.goal_id == entry.goal_id {
+                self.first_plan.get_or_insert(p.plan_id);
+                entry.path = Some(
+                    p.status()
+                        .map_or(format!("code {}", p.status), |s| format!("{s:?}")),
+                );
+            }
+        }
+        if let Ok(Some(c)) = self.commands.latest()
+            && self.first_plan.is_some_and(|p| c.plan_id >= p)
+        {
+            entry.controller = c.tracking().map(|t| format!("{t:?}"));
+        }
+    }
 }
 
 /// One process in the status file.
@@ -198,6 +278,7 @@ pub fn run(
     // Our own node: watches the topics and installs the SIGINT/SIGTERM handling.
     let bus = Bus::open_in("agv-launcher", domain).map_err(|e| LaunchError(e.to_string()))?;
     let mut ages = TopicAges::new(&bus)?;
+    let mut goal = GoalTracker::new(&bus)?;
     let sink = Box::new(|l: &LogLine| eprintln!("[{}] {}", l.process, l.line));
     let mut launcher = Launcher::start(profile, vars, env, sink, &shutdown_requested)?;
     eprintln!(
@@ -209,6 +290,7 @@ pub fn run(
     let mut last_write = Instant::now() - Duration::from_secs(10);
     while !shutdown_requested() {
         launcher.poll();
+        goal.poll();
         if last_write.elapsed() >= Duration::from_secs(1) {
             last_write = Instant::now();
             let topics = ages.update();
@@ -219,6 +301,7 @@ pub fn run(
                 written_ns: monotonic_ns(),
                 processes: entries(&launcher.status(), &topics),
                 topics,
+                goal: goal.entry.clone(),
             };
             if let Err(e) = write_status(&dir, &file) {
                 eprintln!("agv run: cannot write {}: {e}", dir.display());
@@ -229,6 +312,7 @@ pub fn run(
     eprintln!("agv run: stopping {}", profile.name);
     launcher.stop();
     drop(ages);
+    drop(goal);
     drop(bus);
     let _ = std::fs::remove_file(dir.join("status.json"));
     let _ = std::fs::remove_dir(&dir);
@@ -269,5 +353,53 @@ pub fn format_status(s: &StatusFile) -> String {
             p.last_exit.as_deref().unwrap_or("-")
         ));
     }
+    if let Some(g) = &s.goal {
+        out.push_str(&format_goal(g));
+    }
     out
+}
+
+/// The goal line of `agv status`.
+pub fn format_goal(g: &GoalEntry) -> String {
+    let what = if g.stop {
+        "stop (the vehicle held where it is)".to_string()
+    } else {
+        format!("x {:.3} m, y {:.3} m, theta {:.3} rad", g.x, g.y, g.theta)
+    };
+    format!(
+        "goal {}: {what}; planner {}, controller {}\n",
+        g.goal_id,
+        g.path.as_deref().unwrap_or("-"),
+        g.controller.as_deref().unwrap_or("-")
+    )
+}
+
+#[cfg(test)]
+mod test {
+    use super::*;
+
+    #[test]
+    fn the_goal_line_says_what_is_in_force() {
+        let mut g = GoalEntry {
+            goal_id: 12,
+            x: 7.65,
+            y: -2.0,
+            theta: 0.0,
+            stop: false,
+            path: Some("Valid".into()),
+            controller: Some("Tracking".into()),
+        };
+        assert_eq!(
+            format_goal(&g),
+            "goal 12: x 7.650 m, y -2.000 m, theta 0.000 rad; planner Valid, controller Tracking\n"
+        );
+        g.stop = true;
+        g.controller = None;
+        assert!(format_goal(&g).contains("stop (the vehicle held where it is)"));
+        assert!(format_goal(&g).ends_with("controller -\n"));
+        // A status file of a launcher without the goal still reads.
+        let old = r#"{"profile":"sim","domain":null,"launcher_pid":1,"written_ns":0,"processes":[],"topics":{}}"#;
+        let s: StatusFile = serde_json::from_str(old).unwrap();
+        assert!(s.goal.is_none());
+    }
 }
