@@ -246,6 +246,7 @@ fn summary(node: &Node, io: &Ports, lost_scans: u64, what: &str) {
         poses = s.poses,
         scans = s.scans,
         scans_without_pose = s.scans_without_pose,
+        untrusted_poses = s.untrusted_poses,
         scan_errors = s.scan_errors,
         changed_cells = s.changed_cells,
         replans = s.replans,

@@ -167,8 +167,12 @@ pub struct Stats {
     pub poses: u64,
     /// Scans received.
     pub scans: u64,
-    /// Scans before the first pose (not used).
+    /// Scans without a usable pose (before the first, or while the estimator's is not
+    /// trusted): not used.
     pub scans_without_pose: u64,
+    /// Poses not used: Initialising (no estimate, or waiting for one after a restart),
+    /// Lost, Diverged, or an unknown status.
+    pub untrusted_poses: u64,
     /// Scans the grid refused (non-finite pose or angles).
     pub scan_errors: u64,
     /// Cells whose traversal a scan changed.
@@ -557,8 +561,17 @@ impl Node {
     /// the vehicle left the path's corridor or moved while there is no path.
     pub fn on_pose(&mut self, now_s: f64, p: &PoseEstimate) -> Output {
         self.stats.poses += 1;
-        if p.status() == Some(PoseStatus::Diverged) {
-            return Output::default();
+        match p.status() {
+            Some(PoseStatus::Tracking | PoseStatus::DeadReckoning | PoseStatus::Degraded) => {}
+            // Not where the vehicle is: neither a start to plan from nor a pose to put the
+            // laser's hits at (they would mark the grid where nothing is). The last good
+            // pose goes too: until a trusted one comes, scans are not used and nothing is
+            // planned.
+            _ => {
+                self.stats.untrusted_poses += 1;
+                self.pose = None;
+                return Output::default();
+            }
         }
         let pose = Pose2 {
             x: p.x,

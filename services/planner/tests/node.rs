@@ -272,6 +272,61 @@ fn a_goal_before_the_first_pose_waits_for_it() {
     assert_eq!(n.stats().replans, 1);
 }
 
+/// Initialising (a restarted estimator waiting for a pose: its x, y mean nothing), Lost and
+/// Diverged poses are neither planned from nor used to place the laser's hits; Degraded and
+/// DeadReckoning are.
+#[test]
+fn untrusted_poses_are_not_planned_from_and_their_scans_not_marked() {
+    let obstacle = [Disc {
+        x: 3.0,
+        y: -2.0,
+        r: 0.2,
+    }];
+    for status in [
+        PoseStatus::Initialising,
+        PoseStatus::Lost,
+        PoseStatus::Diverged,
+    ] {
+        let mut n = node();
+        let _ = n.on_pose(0.0, &estimate(START, 1));
+        // The estimator restarts and waits for a pose (or loses it): the placeholder pose
+        // 3 m away must not become the start, nor its scans the grid's obstacles.
+        let mut bad = estimate(pose(8.0, 2.0, 0.0), 2);
+        bad.status = status.code();
+        assert_eq!(n.on_pose(0.1, &bad), Output::default(), "{status:?}");
+        assert_eq!(
+            n.on_goal(0.2, &goal(4, 7.65, -2.0, 3)),
+            Output::default(),
+            "{status:?}"
+        );
+        assert_eq!(
+            n.on_scan(0.3, &scan(START, &obstacle, 4)),
+            Output::default()
+        );
+        assert_eq!(n.stats().scans_without_pose, 1, "{status:?}");
+        assert_eq!(n.stats().untrusted_poses, 1);
+        assert_eq!(n.stats().changed_cells, 0, "{status:?}");
+        assert_eq!(n.stats().replans, 0, "{status:?}");
+        // A trusted pose again: the waiting goal is planned from it.
+        let out = n.on_pose(0.4, &estimate(START, 5));
+        let p = published(&n, out).expect("the goal planned at the first trusted pose");
+        assert_eq!(p.status(), Some(PathStatus::Valid), "{status:?}");
+        assert_eq!(points(&p)[0], (START.x, START.y));
+    }
+    for status in [PoseStatus::Degraded, PoseStatus::DeadReckoning] {
+        let mut n = node();
+        let mut ok = estimate(START, 1);
+        ok.status = status.code();
+        let _ = n.on_pose(0.0, &ok);
+        let out = n.on_goal(0.1, &goal(4, 7.65, -2.0, 2));
+        assert!(
+            published(&n, out).is_some(),
+            "{status:?} is a pose to plan from"
+        );
+        assert_eq!(n.stats().untrusted_poses, 0);
+    }
+}
+
 #[test]
 fn the_vehicle_within_an_inflation_gets_a_path_that_leaves_it_first() {
     let mut n = node();
