@@ -204,3 +204,122 @@ fn a_subscription_alone_streams_and_a_scanner_drop_closes_the_connection() {
     assert!(std::fs::symlink_metadata(dir.join("nav200.pty")).is_err());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The NAV200 answers with random bytes while a `nav200-garbage` fault lasts, and with its
+/// replies before and after it.
+#[test]
+fn the_nav200_answers_garbage_while_the_fault_lasts() {
+    use agv_ipc_types::clock::monotonic_ns;
+    use agv_nav200::{ByteOrder, Deframer, Reply, Request};
+
+    let domain = format!("rig-nav{}", std::process::id());
+    let bus = Bus::open_in("rig-test", Some(&domain)).unwrap();
+    let events = bus.subscriber::<RigFault>().unwrap();
+    let (b, a) = (free_port().to_string(), free_port().to_string());
+    let (b, a) = (format!("127.0.0.1:{b}"), format!("127.0.0.1:{a}"));
+    let dir = agv_testkit::temp_dir("rig-nav");
+    let link = dir.join("nav200.pty");
+    let cfg = dir.join("vehicle.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "schema_version = 1\n[devices.can]\ninterface = \"user:rignav\"\n[devices.nav200]\nport = \"{}\"\n",
+            link.display()
+        ),
+    )
+    .unwrap();
+    let (mut p, out, _err) = agv_sim(
+        &domain,
+        &[
+            "--world",
+            "services/world/worlds/paper-hall.toml",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--laser-cola-b",
+            &b,
+            "--laser-cola-a",
+            &a,
+            "--fault",
+            "nav200-garbage@2+1.5",
+            "--fault-origin",
+            "start",
+            "--duration",
+            "20",
+        ],
+    );
+    out.wait_for("agv-sim: NAV200 on", WATCHDOG);
+    let mut port = serialport::new(link.to_str().unwrap(), 19_200)
+        .timeout(Duration::from_millis(150))
+        .open()
+        .expect("the NAV200's pty");
+    let request = Request::Version.to_frame(ByteOrder::Little);
+    // Monotonic ns of each valid reply, and of each read that brought bytes but no valid
+    // reply.
+    let (mut valid, mut invalid): (Vec<u64>, Vec<u64>) = (Vec::new(), Vec::new());
+    let mut deframer = Deframer::new();
+    let (mut started_ns, mut ended_ns) = (None, None);
+    let deadline = Instant::now() + WATCHDOG;
+    while ended_ns.is_none_or(|e| valid.last().is_none_or(|&t| t < e + 1_000_000_000)) {
+        assert!(
+            Instant::now() < deadline,
+            "no end of the fault or no reply after it"
+        );
+        port.write_all(request.as_bytes()).unwrap();
+        let mut buf = [0u8; 64];
+        if let Ok(n) = port.read(&mut buf)
+            && n > 0
+        {
+            let now = monotonic_ns();
+            let good = deframer
+                .push(&buf[..n])
+                .filter(|f| {
+                    f.as_ref()
+                        .is_ok_and(|f| Reply::parse(f.as_bytes(), ByteOrder::Little).is_ok())
+                })
+                .count();
+            if good > 0 {
+                valid.push(now);
+            } else {
+                invalid.push(now);
+            }
+        }
+        while let Ok(Some(e)) = events.try_recv() {
+            assert_eq!(e.kind(), Some(RigFaultKind::Nav200Garbage), "{e:?}");
+            match e.phase() {
+                Some(RigFaultPhase::Started) => started_ns = Some(e.header.origin_ns),
+                Some(RigFaultPhase::Ended) => ended_ns = Some(e.header.origin_ns),
+                _ => {}
+            }
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let (start, end) = (started_ns.expect("a start event"), ended_ns.unwrap());
+    assert!(
+        (end - start) as f64 / 1e9 > 1.4,
+        "the fault lasted {} s",
+        (end - start) as f64 / 1e9
+    );
+    // A margin of 0.2 s each side for a reply in flight.
+    let margin = 200_000_000;
+    let inside = |t: &&u64| **t > start + margin && **t + margin < end;
+    assert!(
+        valid.iter().any(|&t| t + margin < start),
+        "no valid reply before the fault: {valid:?}"
+    );
+    assert_eq!(
+        valid.iter().filter(inside).count(),
+        0,
+        "valid replies during the fault ({start}..{end}): {valid:?}"
+    );
+    assert!(
+        invalid.iter().filter(inside).count() >= 3,
+        "no garbage during the fault ({start}..{end}): {invalid:?}"
+    );
+    assert!(
+        valid.iter().any(|&t| t > end + margin),
+        "no valid reply after the fault: {valid:?}"
+    );
+    drop(port);
+    p.sigterm_and_wait(WATCHDOG);
+    let _ = std::fs::remove_dir_all(&dir);
+}
