@@ -1,17 +1,24 @@
-//! The classic CAN frame and SocketCAN error frames (sans-IO).
+//! The classic CAN frame (sans-IO): 11- or 29-bit id, data, remote or SocketCAN error
+//! frame, up to 8 bytes, validated on construction.
 
 use core::fmt;
 
-/// Set in a raw SocketCAN id word for a 29-bit (extended) id (`CAN_EFF_FLAG`).
-pub const EFF_FLAG: u32 = 0x8000_0000;
-/// Set in a raw SocketCAN id word for a remote frame (`CAN_RTR_FLAG`).
-pub const RTR_FLAG: u32 = 0x4000_0000;
-/// Set in a raw SocketCAN id word for an error frame (`CAN_ERR_FLAG`).
-pub const ERR_FLAG: u32 = 0x2000_0000;
-/// Largest 11-bit id.
-pub const SFF_MAX: u32 = 0x7FF;
-/// Largest 29-bit id.
-pub const EFF_MAX: u32 = 0x1FFF_FFFF;
+use crate::error_frame::BusError;
+
+/// Set in a raw SocketCAN id word (`can_id` of `linux/can.h`) for a 29-bit (extended) id.
+pub const CAN_EFF_FLAG: u32 = 0x8000_0000;
+/// Set in a raw SocketCAN id word for a remote transmission request.
+pub const CAN_RTR_FLAG: u32 = 0x4000_0000;
+/// Set in a raw SocketCAN id word for an error frame.
+pub const CAN_ERR_FLAG: u32 = 0x2000_0000;
+/// Largest standard (11-bit) id; the mask of a standard id.
+pub const CAN_SFF_MASK: u32 = 0x0000_07FF;
+/// Largest extended (29-bit) id; the mask of an extended id.
+pub const CAN_EFF_MASK: u32 = 0x1FFF_FFFF;
+/// Bits of an error frame's id word that carry the error class ([`crate::err`]).
+pub const CAN_ERR_MASK: u32 = 0x1FFF_FFFF;
+/// Largest classic CAN payload.
+pub const CAN_MAX_DLEN: usize = 8;
 
 /// What a frame is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -32,6 +39,19 @@ pub struct CanFrame {
     kind: Kind,
     len: u8,
     data: [u8; 8],
+}
+
+/// The empty data frame with the standard id 0 (the NMT COB-ID).
+impl Default for CanFrame {
+    fn default() -> Self {
+        Self {
+            id: 0,
+            extended: false,
+            kind: Kind::Data,
+            len: 0,
+            data: [0; 8],
+        }
+    }
 }
 
 /// Why a frame could not be built.
@@ -96,13 +116,18 @@ impl CanFrame {
         Ok(f)
     }
 
-    /// An error frame with the given class bits (the id word without `ERR_FLAG`) and data.
+    /// An error frame with the given class bits (the id word without `CAN_ERR_FLAG`) and data.
     pub fn new_error(class: u32, data: &[u8]) -> Result<Self, FrameError> {
-        Self::with_id(class & EFF_MAX, true, Kind::Error, data)
+        Self::with_id(class & CAN_ERR_MASK, true, Kind::Error, data)
     }
 
-    fn with_id(id: u32, extended: bool, kind: Kind, data: &[u8]) -> Result<Self, FrameError> {
-        let max = if extended { EFF_MAX } else { SFF_MAX };
+    pub(crate) fn with_id(
+        id: u32,
+        extended: bool,
+        kind: Kind,
+        data: &[u8],
+    ) -> Result<Self, FrameError> {
+        let max = if extended { CAN_EFF_MASK } else { CAN_SFF_MASK };
         if id > max {
             return Err(FrameError::IdOutOfRange { id, extended });
         }
@@ -122,16 +147,16 @@ impl CanFrame {
 
     /// A frame from a raw SocketCAN id word (with `EFF`/`RTR`/`ERR` flags) and its data.
     pub fn from_raw(id_word: u32, data: &[u8]) -> Result<Self, FrameError> {
-        if id_word & ERR_FLAG != 0 {
-            return Self::new_error(id_word & EFF_MAX, data);
+        if id_word & CAN_ERR_FLAG != 0 {
+            return Self::new_error(id_word & CAN_ERR_MASK, data);
         }
-        let extended = id_word & EFF_FLAG != 0;
+        let extended = id_word & CAN_EFF_FLAG != 0;
         let id = if extended {
-            id_word & EFF_MAX
+            id_word & CAN_EFF_MASK
         } else {
-            id_word & SFF_MAX
+            id_word & CAN_SFF_MASK
         };
-        if id_word & RTR_FLAG != 0 {
+        if id_word & CAN_RTR_FLAG != 0 {
             let len = u8::try_from(data.len()).unwrap_or(u8::MAX);
             return Self::new_remote(id, extended, len);
         }
@@ -142,12 +167,12 @@ impl CanFrame {
     pub fn raw_id(&self) -> u32 {
         let mut w = self.id;
         if self.extended && self.kind != Kind::Error {
-            w |= EFF_FLAG;
+            w |= CAN_EFF_FLAG;
         }
         match self.kind {
             Kind::Data => {}
-            Kind::Remote => w |= RTR_FLAG,
-            Kind::Error => w |= ERR_FLAG,
+            Kind::Remote => w |= CAN_RTR_FLAG,
+            Kind::Error => w |= CAN_ERR_FLAG,
         }
         w
     }
@@ -198,140 +223,12 @@ impl fmt::Debug for CanFrame {
     }
 }
 
-/// candump's compact notation: `601#2B40600006000000`, `12345678#R`, error frames with
-/// their 8-digit id word.
+/// candump's notation (`601#2B40600006000000`, `12345678#R4`, error frames with their
+/// 8-digit id word), written by the candump module: one notation for the log and the
+/// transports.
 impl fmt::Display for CanFrame {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        if self.extended || self.kind == Kind::Error {
-            write!(f, "{:08X}#", self.raw_id() & !(EFF_FLAG | RTR_FLAG))?;
-        } else {
-            write!(f, "{:03X}#", self.id)?;
-        }
-        if self.kind == Kind::Remote {
-            return write!(f, "R");
-        }
-        for b in self.data() {
-            write!(f, "{b:02X}")?;
-        }
-        Ok(())
-    }
-}
-
-/// Error classes of the id word of an error frame (`linux/can/error.h`).
-pub mod err {
-    /// TX timeout (by netdevice driver).
-    pub const TX_TIMEOUT: u32 = 0x0001;
-    /// Lost arbitration (`data[0]`: bit number).
-    pub const LOSTARB: u32 = 0x0002;
-    /// Controller problems (`data[1]`).
-    pub const CRTL: u32 = 0x0004;
-    /// Protocol violations (`data[2]`, `data[3]`).
-    pub const PROT: u32 = 0x0008;
-    /// Transceiver status (`data[4]`).
-    pub const TRX: u32 = 0x0010;
-    /// No ACK received on transmission.
-    pub const ACK: u32 = 0x0020;
-    /// Bus off.
-    pub const BUSOFF: u32 = 0x0040;
-    /// Bus error (may flood).
-    pub const BUSERROR: u32 = 0x0080;
-    /// Controller restarted.
-    pub const RESTARTED: u32 = 0x0100;
-    /// TX / RX error counters in `data[6]` / `data[7]`.
-    pub const CNT: u32 = 0x0200;
-
-    /// `data[1]`: RX buffer overflow.
-    pub const CRTL_RX_OVERFLOW: u8 = 0x01;
-    /// `data[1]`: TX buffer overflow.
-    pub const CRTL_TX_OVERFLOW: u8 = 0x02;
-    /// `data[1]`: reached warning level for RX errors.
-    pub const CRTL_RX_WARNING: u8 = 0x04;
-    /// `data[1]`: reached warning level for TX errors.
-    pub const CRTL_TX_WARNING: u8 = 0x08;
-    /// `data[1]`: reached error passive status RX.
-    pub const CRTL_RX_PASSIVE: u8 = 0x10;
-    /// `data[1]`: reached error passive status TX.
-    pub const CRTL_TX_PASSIVE: u8 = 0x20;
-    /// `data[1]`: recovered to error active state.
-    pub const CRTL_ACTIVE: u8 = 0x40;
-}
-
-/// A SocketCAN error frame, decoded.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct BusError {
-    /// The error class bits ([`err`]).
-    pub class: u32,
-    /// The controller went bus-off.
-    pub bus_off: bool,
-    /// The controller reached error passive (RX or TX).
-    pub error_passive: bool,
-    /// The controller reached the error warning level (RX or TX).
-    pub error_warning: bool,
-    /// The controller is back to error active.
-    pub error_active: bool,
-    /// A receive or transmit buffer overflowed.
-    pub overflow: bool,
-    /// No node acknowledged a transmission.
-    pub no_ack: bool,
-    /// The controller was restarted.
-    pub restarted: bool,
-    /// Transmit error counter, when reported.
-    pub tx_error_counter: Option<u8>,
-    /// Receive error counter, when reported.
-    pub rx_error_counter: Option<u8>,
-}
-
-impl BusError {
-    /// Decodes an error frame's class bits and data (missing data bytes read as 0).
-    pub fn decode(class: u32, data: &[u8]) -> Self {
-        let byte = |i: usize| data.get(i).copied().unwrap_or(0);
-        let ctrl = if class & err::CRTL != 0 { byte(1) } else { 0 };
-        let counters = class & err::CNT != 0;
-        Self {
-            class,
-            bus_off: class & err::BUSOFF != 0,
-            error_passive: ctrl & (err::CRTL_RX_PASSIVE | err::CRTL_TX_PASSIVE) != 0,
-            error_warning: ctrl & (err::CRTL_RX_WARNING | err::CRTL_TX_WARNING) != 0,
-            error_active: ctrl & err::CRTL_ACTIVE != 0,
-            overflow: ctrl & (err::CRTL_RX_OVERFLOW | err::CRTL_TX_OVERFLOW) != 0,
-            no_ack: class & err::ACK != 0,
-            restarted: class & err::RESTARTED != 0,
-            tx_error_counter: counters.then(|| byte(6)),
-            rx_error_counter: counters.then(|| byte(7)),
-        }
-    }
-}
-
-impl fmt::Display for BusError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let mut parts: Vec<&str> = Vec::new();
-        let flags = [
-            (self.bus_off, "bus-off"),
-            (self.error_passive, "error passive"),
-            (self.error_warning, "error warning"),
-            (self.error_active, "back to error active"),
-            (self.overflow, "buffer overflow"),
-            (self.no_ack, "no ACK"),
-            (self.restarted, "controller restarted"),
-            (self.class & err::PROT != 0, "protocol violation"),
-            (self.class & err::TRX != 0, "transceiver error"),
-            (self.class & err::LOSTARB != 0, "lost arbitration"),
-            (self.class & err::TX_TIMEOUT != 0, "TX timeout"),
-            (self.class & err::BUSERROR != 0, "bus error"),
-        ];
-        for (on, name) in flags {
-            if on {
-                parts.push(name);
-            }
-        }
-        if parts.is_empty() {
-            parts.push("error frame");
-        }
-        write!(f, "{} (class 0x{:03X}", parts.join(", "), self.class)?;
-        if let (Some(tx), Some(rx)) = (self.tx_error_counter, self.rx_error_counter) {
-            write!(f, ", TEC {tx}, REC {rx}")?;
-        }
-        write!(f, ")")
+        crate::candump::fmt_frame(&crate::candump::LogFrame::from(*self), f)
     }
 }
 
@@ -367,33 +264,26 @@ mod test {
         assert_eq!(e.raw_id(), 0x9234_5678);
         assert_eq!(CanFrame::from_raw(e.raw_id(), e.data()).unwrap(), e);
         assert_eq!(e.to_string(), "12345678#00");
-        let r = CanFrame::from_raw(0x123 | RTR_FLAG, &[0; 4]).unwrap();
+        let r = CanFrame::from_raw(0x123 | CAN_RTR_FLAG, &[0; 4]).unwrap();
         assert_eq!((r.kind(), r.len(), r.data()), (Kind::Remote, 4, &[][..]));
-        assert_eq!(r.to_string(), "123#R");
+        assert_eq!(r.to_string(), "123#R4");
     }
 
     #[test]
-    fn error_frames_decode_bus_off_passive_and_counters() {
+    fn error_frames_keep_their_class_and_decode_as_bus_errors() {
+        use crate::err::*;
         let f = CanFrame::from_raw(
-            ERR_FLAG | err::BUSOFF | err::CRTL | err::CNT,
-            &[0, err::CRTL_TX_PASSIVE, 0, 0, 0, 0, 200, 12],
+            CAN_ERR_FLAG | CAN_ERR_BUSOFF | CAN_ERR_CRTL | CAN_ERR_CNT,
+            &[0, CAN_ERR_CRTL_TX_PASSIVE, 0, 0, 0, 0, 200, 12],
         )
         .unwrap();
         assert_eq!(f.kind(), Kind::Error);
+        assert_eq!(f.raw_id(), 0x2000_0244);
+        assert_eq!(f.to_string(), "20000244#002000000000C80C");
         let e = f.bus_error().unwrap();
         assert!(e.bus_off && e.error_passive && !e.error_warning);
-        assert_eq!(
-            (e.tx_error_counter, e.rx_error_counter),
-            (Some(200), Some(12))
-        );
-        assert_eq!(
-            e.to_string(),
-            "bus-off, error passive (class 0x244, TEC 200, REC 12)"
-        );
-        assert_eq!(f.to_string(), "20000244#002000000000C80C");
-        // A truncated error frame decodes what it has.
-        let e = BusError::decode(err::CRTL | err::CNT, &[]);
-        assert_eq!(e.tx_error_counter, Some(0));
+        assert_eq!(e, BusError::decode(f.id(), f.data()));
+        assert_eq!(CanFrame::new(0x080, &[]).unwrap().bus_error(), None);
     }
 
     proptest! {

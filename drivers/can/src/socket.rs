@@ -11,8 +11,10 @@ use socketcan::{
 
 use agv_ipc_types::ipc::{FdSource, Waitable};
 
-use crate::frame::{CanFrame, Kind};
-use crate::{CanError, CanErrorKind, CanEvent, CanTransport, TransportStats};
+use crate::frame::{
+    CAN_EFF_FLAG, CAN_EFF_MASK, CAN_ERR_FLAG, CAN_RTR_FLAG, CAN_SFF_MASK, CanFrame, Kind,
+};
+use crate::transport::{CanError, CanErrorKind, CanEvent, CanTransport, TransportStats};
 
 /// A raw SocketCAN socket bound to one interface, receiving every frame and every error
 /// frame.
@@ -44,7 +46,7 @@ impl SocketCan {
             } else {
                 ""
             };
-            CanError::new(CanErrorKind::Open, interface, format!("{e}{hint}"))
+            CanError::new(CanErrorKind::Open, interface, e).with_hint(hint)
         })?;
         socket
             .set_error_filter_accept_all()
@@ -60,13 +62,7 @@ impl SocketCan {
     }
 
     fn to_socket_frame(&self, frame: &CanFrame) -> Result<SockFrame, CanError> {
-        let unsupported = || {
-            CanError::new(
-                CanErrorKind::Unsupported,
-                &self.interface,
-                format!("{frame} cannot be sent"),
-            )
-        };
+        let unsupported = || CanError::unsupported(&self.interface, *frame);
         let id: socketcan::Id = if frame.is_extended() {
             ExtendedId::new(frame.id()).ok_or_else(unsupported)?.into()
         } else {
@@ -120,15 +116,10 @@ impl CanTransport for SocketCan {
             Err(e) => return Err(CanError::new(CanErrorKind::Receive, &self.interface, e)),
         };
         let word = f.id_word();
-        let frame = if word & crate::frame::RTR_FLAG != 0 && word & crate::frame::ERR_FLAG == 0 {
+        let frame = if word & CAN_RTR_FLAG != 0 && word & CAN_ERR_FLAG == 0 {
             // A remote frame's length is its DLC; it carries no data bytes.
-            let extended = word & crate::frame::EFF_FLAG != 0;
-            let id = word
-                & if extended {
-                    crate::frame::EFF_MAX
-                } else {
-                    crate::frame::SFF_MAX
-                };
+            let extended = word & CAN_EFF_FLAG != 0;
+            let id = word & if extended { CAN_EFF_MASK } else { CAN_SFF_MASK };
             CanFrame::new_remote(id, extended, f.dlc().min(8) as u8)
         } else {
             CanFrame::from_raw(word, f.data())

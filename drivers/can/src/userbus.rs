@@ -15,7 +15,7 @@ use agv_ipc_types::CanBusFrame;
 use agv_ipc_types::ipc::{Bus, Publisher, Subscriber, Waitable};
 
 use crate::frame::CanFrame;
-use crate::{CanError, CanErrorKind, CanEvent, CanTransport, TransportStats};
+use crate::transport::{CanError, CanErrorKind, CanEvent, CanTransport, TransportStats};
 
 static ENDPOINTS: AtomicU64 = AtomicU64::new(0);
 

@@ -2,7 +2,7 @@
 
 use std::time::Duration;
 
-use agv_can::{CanErrorKind, CanEvent, CanFrame, CanTransport, SocketCan, UserBus, frame_err};
+use agv_can::{CanErrorKind, CanEvent, CanFrame, CanTransport, SocketCan, UserBus, err};
 
 fn domain(tag: &str) -> String {
     format!("c{tag}{}", std::process::id())
@@ -61,7 +61,7 @@ fn user_bus_carries_error_frames_as_bus_errors() {
     let d = domain("err");
     let injector = UserBus::open_in("test", Some(&d)).unwrap();
     let driver = UserBus::open_in("test", Some(&d)).unwrap();
-    let bus_off = CanFrame::new_error(frame_err::BUSOFF, &[0; 8]).unwrap();
+    let bus_off = CanFrame::new_error(err::CAN_ERR_BUSOFF, &[0; 8]).unwrap();
     injector.send(&bus_off).unwrap();
     match recv_frame(&driver) {
         CanEvent::Error(e) => assert!(e.bus_off, "{e}"),

@@ -4,7 +4,7 @@
 
 use std::time::{Duration, Instant};
 
-use agv_can::{CanErrorKind, CanEvent, CanFrame, CanTransport, Kind, SocketCan, frame_err};
+use agv_can::{CanErrorKind, CanEvent, CanFrame, CanTransport, Kind, SocketCan, err};
 
 fn interface() -> String {
     std::env::var("AGV_HIL_CAN")
@@ -62,14 +62,14 @@ fn vcan_error_frames_arrive_as_bus_errors() {
         assert!(Instant::now() < deadline, "no error frame");
         if let Some(CanEvent::Error(e)) = listener.recv(Duration::from_millis(100)).unwrap() {
             assert!(e.bus_off, "{e}");
-            assert_eq!(e.class & frame_err::BUSOFF, frame_err::BUSOFF);
+            assert_eq!(e.class & err::CAN_ERR_BUSOFF, err::CAN_ERR_BUSOFF);
             break;
         }
     }
     assert_eq!(listener.stats().rx_errors, 1);
     // A SocketCAN socket refuses to send an error frame itself: the transport says it is
     // unsupported before the kernel sees it, and nothing counts as sent.
-    let error_frame = CanFrame::new_error(frame_err::BUSOFF, &[]).unwrap();
+    let error_frame = CanFrame::new_error(err::CAN_ERR_BUSOFF, &[]).unwrap();
     assert_eq!(error_frame.kind(), Kind::Error);
     let err = listener
         .send(&error_frame)

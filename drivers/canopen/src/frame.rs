@@ -6,9 +6,13 @@
 //!
 //! Remote (RTR), extended (29-bit), error and CAN FD frames are out of scope: CANopen as used
 //! here (CiA 301 predefined connection set, heartbeat instead of node guarding) needs none of
-//! them. A transport that receives one should drop or count it before it gets here.
+//! them. The conversions from and to the transports' [`CanFrame`] are the one place that
+//! says so: `Frame::try_from(&can_frame)` refuses the others ([`NotCanopen`]),
+//! `CanFrame::from(frame)` never fails.
 
 use core::fmt;
+
+use agv_can::{CanFrame, Kind};
 
 /// Largest 11-bit (standard) CAN identifier.
 pub const MAX_STANDARD_ID: u16 = 0x7FF;
@@ -161,6 +165,104 @@ impl fmt::Display for Frame {
     }
 }
 
+/// Why a transport's [`CanFrame`] is not a CANopen [`Frame`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NotCanopen {
+    /// A 29-bit id (CiA 301's predefined connection set uses 11-bit ids).
+    Extended {
+        /// The id.
+        id: u32,
+    },
+    /// A remote frame (no service here uses RTR).
+    Remote {
+        /// The id.
+        id: u32,
+    },
+    /// An error frame: a report of the controller, not a message on the bus.
+    Error {
+        /// The error class bits.
+        class: u32,
+    },
+}
+
+impl fmt::Display for NotCanopen {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            NotCanopen::Extended { id } => write!(
+                f,
+                "CAN frame {id:08X}: 29-bit id, CANopen (CiA 301) uses 11-bit ids"
+            ),
+            NotCanopen::Remote { id } => {
+                write!(
+                    f,
+                    "CAN frame 0x{id:X}: remote frame, not used by CANopen here"
+                )
+            }
+            NotCanopen::Error { class } => {
+                write!(
+                    f,
+                    "CAN error frame (class 0x{class:03X}), not a CANopen message"
+                )
+            }
+        }
+    }
+}
+
+impl core::error::Error for NotCanopen {}
+
+/// A transport frame as a CANopen frame: standard-id data frames only.
+impl TryFrom<&CanFrame> for Frame {
+    type Error = NotCanopen;
+
+    fn try_from(f: &CanFrame) -> Result<Frame, NotCanopen> {
+        match f.kind() {
+            Kind::Error => return Err(NotCanopen::Error { class: f.id() }),
+            Kind::Remote => return Err(NotCanopen::Remote { id: f.id() }),
+            Kind::Data => {}
+        }
+        let id = f.id();
+        match u16::try_from(id) {
+            Ok(id) if !f.is_extended() => {
+                let mut data = [0u8; MAX_DATA_LEN];
+                for (dst, src) in data.iter_mut().zip(f.data()) {
+                    *dst = *src;
+                }
+                // A standard id is at most 0x7FF and a CanFrame holds at most 8 bytes.
+                Ok(Frame::from_raw(
+                    id,
+                    u8::try_from(f.len()).unwrap_or(0),
+                    data,
+                ))
+            }
+            _ => Err(NotCanopen::Extended { id }),
+        }
+    }
+}
+
+/// See [`TryFrom<&CanFrame>`](#impl-TryFrom%3C%26CanFrame%3E-for-Frame).
+impl TryFrom<CanFrame> for Frame {
+    type Error = NotCanopen;
+
+    fn try_from(f: CanFrame) -> Result<Frame, NotCanopen> {
+        Frame::try_from(&f)
+    }
+}
+
+/// A CANopen frame for the transport: a standard-id data frame, always valid.
+impl From<Frame> for CanFrame {
+    fn from(f: Frame) -> CanFrame {
+        // The Frame invariants (id <= 0x7FF, len <= 8) are the ones CanFrame::new checks.
+        CanFrame::new(f.id(), f.data()).unwrap_or_default()
+    }
+}
+
+/// See [`From<Frame>`](#impl-From%3CFrame%3E-for-CanFrame).
+impl From<&Frame> for CanFrame {
+    fn from(f: &Frame) -> CanFrame {
+        CanFrame::from(*f)
+    }
+}
+
 #[cfg(test)]
 mod test {
     use super::*;
@@ -209,6 +311,34 @@ mod test {
         assert_eq!(
             FrameError::IdOutOfRange { id: 0x800 }.to_string(),
             "CAN frame: identifier 0x800 does not fit in 11 bits (max 0x7FF)"
+        );
+    }
+
+    #[test]
+    fn test_transport_conversions() {
+        let f = Frame::new(0x601, &[0x2F, 0x60, 0x60, 0, 3, 0, 0, 0]).unwrap();
+        let c = CanFrame::from(f);
+        assert_eq!(c.to_string(), "601#2F60600003000000");
+        assert_eq!(Frame::try_from(&c), Ok(f));
+        assert_eq!(
+            Frame::try_from(CanFrame::from(&Frame::new(0x80, &[]).unwrap())).map(|f| f.len()),
+            Ok(0)
+        );
+        let ext = CanFrame::new_extended(0x601, &[1]).unwrap();
+        assert_eq!(
+            Frame::try_from(&ext),
+            Err(NotCanopen::Extended { id: 0x601 })
+        );
+        let rtr = CanFrame::new_remote(0x701, false, 1).unwrap();
+        assert_eq!(Frame::try_from(&rtr), Err(NotCanopen::Remote { id: 0x701 }));
+        let err = CanFrame::new_error(0x40, &[0; 8]).unwrap();
+        assert_eq!(
+            Frame::try_from(&err),
+            Err(NotCanopen::Error { class: 0x40 })
+        );
+        assert_eq!(
+            NotCanopen::Extended { id: 0x601 }.to_string(),
+            "CAN frame 00000601: 29-bit id, CANopen (CiA 301) uses 11-bit ids"
         );
     }
 }

@@ -7,7 +7,8 @@
 //!
 //! # Modules
 //!
-//! - [`frame`]: the classic CAN frame (11-bit id, 0 to 8 bytes), validated on construction.
+//! - [`frame`]: the CANopen CAN frame (11-bit id, 0 to 8 bytes), validated on construction,
+//!   and the one conversion each way with the transports' [`agv_can::CanFrame`].
 //! - [`cob`]: node ids and COB-ID classification (predefined connection set).
 //! - [`nmt`]: NMT commands, heartbeat / boot-up, and the [`HeartbeatMonitor`] consumer.
 //! - [`sync`]: SYNC with or without counter, and the master's [`SyncProducer`].
@@ -21,7 +22,8 @@
 //! - [`cia402`]: statusword states, controlword commands, and [`DriveMaster`], which steers a
 //!   drive from any state to Operation Enabled (or stops it) and reports stuck transitions.
 //! - [`drive`]: our drives' PDO layout, start-up SDOs and typed command / feedback frames.
-//! - [`candump`]: the `candump -L` log format (record and replay of bus traffic).
+//! - [`candump`]: what a `candump -L` log means to CANopen ([`candump::meaning`]), on top of
+//!   the log format of [`agv_can::candump`] (re-exported there).
 //! - [`encoder`]: the 32-bit position [`Unwrapper`] and the counts / rad and rad/s / drive
 //!   velocity unit conversions ([`WheelScale`]).
 //!
@@ -99,7 +101,7 @@ pub use cob::{CobKind, NodeId, NodeIdError};
 pub use drive::{DriveConfig, DriveFeedback, DrivePdos};
 pub use emcy::{EmcyError, Emergency, ErrorClass};
 pub use encoder::{ScaleError, Unwrapper, VelocityUnit, WheelScale};
-pub use frame::{Frame, FrameError};
+pub use frame::{Frame, FrameError, NotCanopen};
 pub use message::{Message, MessageError};
 pub use nmt::{
     Heartbeat, HeartbeatError, HeartbeatEvent, HeartbeatMonitor, Liveness, NmtCommand,

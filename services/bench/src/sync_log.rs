@@ -10,13 +10,11 @@
 use std::io::BufRead;
 
 use agv_canopen::candump::{FrameKind, Reader};
+use agv_canopen::cob::SYNC_COB_ID;
 use serde::Serialize;
 
 use crate::loop_bench::Hop;
 use crate::stats::percentiles;
-
-/// COB-ID of the SYNC.
-const SYNC_COB_ID: u32 = 0x080;
 
 /// `agv bench sync-jitter --json`.
 #[derive(Debug, Clone, Serialize)]
@@ -68,7 +66,7 @@ pub fn analyse(
         let f = &rec.frame;
         let is_sync = f.kind() == FrameKind::Data
             && f.id()
-                .is_some_and(|id| !id.is_extended() && id.raw() == SYNC_COB_ID);
+                .is_some_and(|id| !id.is_extended() && id.raw() == u32::from(SYNC_COB_ID));
         if !is_sync || iface.is_some_and(|i| i != rec.iface) {
             continue;
         }

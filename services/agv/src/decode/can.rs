@@ -7,12 +7,12 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use agv_canopen::candump::{
-    CanError, Direction, FrameKind, LogRecord, Precision, ReadError, Reader, write_frame,
+    BusError, Direction, LogRecord, Logged, Precision, ReadError, Reader, meaning, write_frame,
 };
 use agv_canopen::cia402::{controlword, object};
 use agv_canopen::{
-    Cia402State, Command, DriveFeedback, DrivePdos, Emergency, Frame, Message, NmtTarget, NodeId,
-    SdoData, SdoRequestKind, SdoResponseKind,
+    Cia402State, Command, DriveFeedback, DrivePdos, Emergency, Frame, Message, MessageError,
+    NmtTarget, NodeId, SdoData, SdoRequestKind, SdoResponseKind,
 };
 use serde_json::{Map, Value, json};
 
@@ -141,20 +141,14 @@ impl Decoded {
 
 fn decode_record(r: &LogRecord) -> Decoded {
     let f = &r.frame;
-    match f.kind() {
-        FrameKind::Error => match f.error() {
-            Some(e) => error_frame(&e),
-            None => Decoded::new("error_frame", "error frame".into()),
-        },
-        FrameKind::Remote => Decoded::new(
+    match meaning(f) {
+        Logged::Error(e) => error_frame(&e),
+        Logged::Remote { len } => Decoded::new(
             "remote",
-            format!(
-                "remote frame (RTR), {} bytes requested: not used by CANopen here",
-                f.len()
-            ),
+            format!("remote frame (RTR), {len} bytes requested: not used by CANopen here"),
         )
-        .with("len", f.len()),
-        FrameKind::Fd { flags } => Decoded::new(
+        .with("len", len),
+        Logged::Fd { flags } => Decoded::new(
             "can_fd",
             format!(
                 "CAN FD frame, {} bytes (flags 0x{flags:X}): not CANopen",
@@ -162,28 +156,17 @@ fn decode_record(r: &LogRecord) -> Decoded {
             ),
         )
         .with("data", hex(f.data())),
-        FrameKind::Data => match f.id() {
-            Some(id) if !id.is_extended() => {
-                // A standard id and at most 8 bytes: always a valid CANopen frame.
-                match u16::try_from(id.raw())
-                    .ok()
-                    .and_then(|id| Frame::new(id, f.data()).ok())
-                {
-                    Some(frame) => canopen(&frame),
-                    None => Decoded::new("other", "not a classic CAN frame".into()),
-                }
-            }
-            _ => Decoded::new(
-                "extended",
-                "extended (29-bit) id: not CANopen (CiA 301 uses 11-bit ids)".into(),
-            )
-            .with("data", hex(f.data())),
-        },
+        Logged::Extended => Decoded::new(
+            "extended",
+            "extended (29-bit) id: not CANopen (CiA 301 uses 11-bit ids)".into(),
+        )
+        .with("data", hex(f.data())),
+        Logged::Canopen { message, .. } => canopen(message),
     }
 }
 
-fn canopen(frame: &Frame) -> Decoded {
-    let message = match Message::parse(frame) {
+fn canopen(message: Result<Message, MessageError>) -> Decoded {
+    let message = match message {
         Ok(m) => m,
         Err(e) => {
             return Decoded::new("invalid", format!("not decoded: {e}"))
@@ -429,42 +412,42 @@ fn controlword_names(cw: u16) -> String {
     s
 }
 
-fn error_frame(e: &CanError) -> Decoded {
+fn error_frame(e: &BusError) -> Decoded {
     let mut classes = Vec::new();
     let mut d = Decoded::new("error_frame", format!("error frame: {e}"))
-        .with("error_class", e.class())
+        .with("error_class", e.class)
         .with("description", e.to_string());
-    if e.tx_timeout() {
+    if e.tx_timeout {
         classes.push("tx_timeout");
     }
-    if let Some(bit) = e.lost_arbitration() {
+    if let Some(bit) = e.lost_arbitration {
         classes.push("lost_arbitration");
         d = d.with("lost_arbitration_bit", bit);
     }
-    if let Some(bits) = e.controller() {
+    if let Some(bits) = e.controller {
         classes.push("controller");
         d = d.with("controller_status", bits);
     }
-    if let Some((kind, location)) = e.protocol() {
+    if let Some((kind, location)) = e.protocol {
         classes.push("protocol");
         d = d
             .with("protocol_violation", kind)
             .with("protocol_location", location);
     }
-    if let Some(trx) = e.transceiver() {
+    if let Some(trx) = e.transceiver {
         classes.push("transceiver");
         d = d.with("transceiver_status", trx);
     }
-    if e.no_ack() {
+    if e.no_ack {
         classes.push("no_ack");
     }
-    if e.bus_off() {
+    if e.bus_off {
         classes.push("bus_off");
     }
-    if e.bus_error() {
+    if e.bus_error {
         classes.push("bus_error");
     }
-    if e.restarted() {
+    if e.restarted {
         classes.push("restarted");
     }
     if let Some((tx, rx)) = e.counters() {
