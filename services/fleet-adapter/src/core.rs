@@ -610,9 +610,10 @@ impl Core {
     pub fn on_pose(&mut self, now: Now, pose: &PoseEstimate) -> Output {
         let mut out = Output::default();
         let status = pose.status();
+        // Lost: the estimator does not trust its pose; Initialising / Diverged: none.
         let initialized = matches!(
             status,
-            Some(PoseStatus::Tracking | PoseStatus::DeadReckoning)
+            Some(PoseStatus::Tracking | PoseStatus::DeadReckoning | PoseStatus::Degraded)
         );
         let c = &pose.covariance;
         // Largest eigenvalue of the x-y block.
@@ -625,7 +626,9 @@ impl Core {
         };
         let score = match status {
             Some(PoseStatus::Tracking) => (1.0 - sigma / 0.1).clamp(0.0, 1.0),
-            Some(PoseStatus::DeadReckoning) => 0.5 * (1.0 - sigma / 0.1).clamp(0.0, 1.0),
+            Some(PoseStatus::DeadReckoning | PoseStatus::Degraded) => {
+                0.5 * (1.0 - sigma / 0.1).clamp(0.0, 1.0)
+            }
             _ => 0.0,
         };
         let snap = PoseSnap {
@@ -652,11 +655,16 @@ impl Core {
             let dtheta = (snap.theta - i.theta)
                 .sin()
                 .atan2((snap.theta - i.theta).cos());
-            let id = i.action_id.clone();
-            if initialized
+            let reached = initialized
                 && (snap.x - i.x).hypot(snap.y - i.y) <= INIT_XY_M
-                && dtheta.abs() <= INIT_THETA_RAD
-            {
+                && dtheta.abs() <= INIT_THETA_RAD;
+            let late = now.mono_s - i.since_s > INIT_TIMEOUT_S;
+            let id = if reached || late {
+                i.action_id.clone()
+            } else {
+                String::new()
+            };
+            if reached {
                 self.init = None;
                 self.set_action(
                     &id,
@@ -665,7 +673,7 @@ impl Core {
                     Some("the estimator is at the given pose".into()),
                 );
                 event = true;
-            } else if now.mono_s - i.since_s > INIT_TIMEOUT_S {
+            } else if late {
                 self.init = None;
                 self.set_action(
                     &id,

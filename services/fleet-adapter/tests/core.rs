@@ -694,3 +694,32 @@ fn a_beam_in_the_protective_field_is_a_field_violation() {
         "a stale scan is no field violation"
     );
 }
+
+#[test]
+fn a_lost_estimator_is_no_position_and_takes_no_new_order() {
+    let mut s = Sim::new();
+    let lost = PoseEstimate {
+        x: s.x,
+        y: s.y,
+        covariance: [1e-4, 0.0, 0.0, 0.0, 1e-4, 0.0, 0.0, 0.0, 1e-4],
+        status: PoseStatus::Lost.code(),
+        ..PoseEstimate::default()
+    };
+    let out = s.core.on_pose(s.now(), &lost);
+    s.take(out);
+    s.actions(&[("s1", "stateRequest")]);
+    assert_eq!(s.state()["agvPosition"]["positionInitialized"], false);
+    assert_eq!(s.state()["agvPosition"]["localizationScore"], 0.0);
+    s.order(&three_nodes("o1"));
+    assert_eq!(last_error_type(&s), "noRouteError");
+    assert_eq!(s.state()["orderId"], "");
+}
+
+fn last_error_type(s: &Sim) -> String {
+    s.state()["errors"]
+        .as_array()
+        .and_then(|e| e.last())
+        .and_then(|e| e["errorType"].as_str())
+        .unwrap_or("")
+        .to_string()
+}
