@@ -170,6 +170,9 @@ pub struct Controller {
     /// eigenvalue of its covariance's x-y block) exceeds this, m. The goal also asks for 2
     /// of them within `goal_position_tolerance_m`.
     pub max_position_sigma_m: f64,
+    /// On a `Degraded` pose (the estimator's integrity in doubt) the reference's forward
+    /// speed is capped at this, m/s; a `Lost` pose stops the vehicle.
+    pub degraded_speed_m_s: f64,
 }
 
 impl Default for Controller {
@@ -182,6 +185,7 @@ impl Default for Controller {
             goal_position_tolerance_m: 0.03,
             goal_heading_tolerance_rad: 0.05,
             max_position_sigma_m: 0.1,
+            degraded_speed_m_s: 0.15,
         }
     }
 }
@@ -853,6 +857,7 @@ fn validate(c: &Config) -> Result<(), Invalid> {
         "controller.goal_heading_tolerance_rad",
     )?;
     positive(k.max_position_sigma_m, "controller.max_position_sigma_m")?;
+    positive(k.degraded_speed_m_s, "controller.degraded_speed_m_s")?;
 
     let e = &c.estimator;
     positive(e.sigma_rho_rho, "estimator.sigma_rho_rho")?;

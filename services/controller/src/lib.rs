@@ -105,6 +105,7 @@ pub fn params_from_config(c: &agv_config::Config) -> Params {
         goal_position_tolerance_m: k.goal_position_tolerance_m,
         goal_heading_tolerance_rad: k.goal_heading_tolerance_rad,
         max_position_sigma_m: k.max_position_sigma_m,
+        degraded_speed_m_s: k.degraded_speed_m_s,
         pose_timeout_s: c.control.pose_timeout_s,
         nominal_period_s: c.control.period_s,
         ..Params::paper()

@@ -56,6 +56,14 @@ fn publish(out: &Publisher<WheelCommand>, io: &mut Io, r: &Reply) {
         Some(PoseFlow::Back) => info!("PoseEstimate is back"),
         None => {}
     }
+    match r.degraded {
+        Some(Some(cap_m_s)) => warn!(
+            cap_m_s,
+            "the estimator says Degraded: reference speed capped; the goal waits for Tracking"
+        ),
+        Some(None) => info!("the estimator's pose is no longer Degraded: speed cap lifted"),
+        None => {}
+    }
     if let Some(f) = r.command.fault {
         debug!(?f, "step fault");
     }
@@ -136,6 +144,7 @@ fn log_stats(s: &NodeStats, io: &Io, lost_poses: u64, what: &str) {
         commands = io.commands,
         missed_deadlines = s.missed_deadlines,
         field_holds = s.field_holds,
+        degraded_poses = s.degraded_poses,
         goal_uncertain = s.goal_uncertain,
         speed_limited = s.speed_limited,
         accel_limited = s.accel_limited,

@@ -13,17 +13,17 @@
 //! - **PoseEstimate** ([`Node::on_pose`]): one control step ([`Controller::step`] with the
 //!   pose stamped at its `origin_ns`, the odometry's SYNC time: its age is that of the whole
 //!   chain) and one command carrying that `origin_ns`. A pose whose status is not
-//!   `Tracking` or `DeadReckoning` (`Initialising`: no odometry yet; `Diverged`; a code this
-//!   build does not know) is not trusted: zero wheel speeds at once, state Stale, reference
-//!   held ([`StepFault::PoseUntrusted`]). Nor is a pose whose position standard deviation
+//!   `Tracking`, `DeadReckoning` or `Degraded` (`Initialising`: no odometry yet, or a
+//!   restarted estimator waiting for a pose; `Lost`; `Diverged`; a code this build does not
+//!   know) is not trusted: zero wheel speeds at once, state Stale, reference held
+//!   ([`StepFault::PoseUntrusted`]). Nor is a pose whose position standard deviation
 //!   ([`position_sigma`] of its covariance) exceeds `max_position_sigma_m`, or whose
-//!   covariance is not one ([`StepFault::PoseUncertain`]). A trusted pose is stepped with
-//!   its sigma ([`Controller::step_uncertain`]): the goal counts as reached only when
-//!   [`crate::GOAL_SIGMAS`] sigmas lie within `goal_position_tolerance_m`; until then the
-//!   vehicle holds the goal under the law (state Tracking).
-//!
-//!   The estimator's status does not (yet) say Degraded or Lost; the covariance bound is what
-//!   stands for them here.
+//!   covariance is not one ([`StepFault::PoseUncertain`]). On a `Degraded` pose the
+//!   reference's forward speed is capped at `degraded_speed_m_s` (with the protective
+//!   field's warning limit, the lower of both). A trusted pose is stepped with its sigma
+//!   ([`Controller::step_uncertain`]): the goal counts as reached only on a `Tracking` pose
+//!   whose [`crate::GOAL_SIGMAS`] sigmas lie within `goal_position_tolerance_m`; until then
+//!   the vehicle holds the goal under the law (state Tracking).
 //! - **Tick** ([`Node::on_tick`], the process calls it when the pose deadline passed): a Stop
 //!   command in state Stale when the newest pose is older than `pose_timeout_s` or there
 //!   never was one (the can-driver also stops on its own after `control.command_timeout_s`).
@@ -80,6 +80,8 @@ pub struct NodeStats {
     pub accel_limited: u64,
     /// Protective stops that held the vehicle.
     pub field_holds: u64,
+    /// Poses the estimator said were Degraded: driven on at the capped speed.
+    pub degraded_poses: u64,
 }
 
 /// The protective field's hold changing (worth one log line each).
@@ -115,6 +117,10 @@ pub struct Reply {
     pub changed_from: Option<Option<State>>,
     /// Poses stopped or came back with this reply.
     pub flow: Option<PoseFlow>,
+    /// The estimator's integrity changed with this pose: `Some(Some(cap))`, Degraded (the
+    /// reference's speed capped at `cap` = `degraded_speed_m_s`, m/s); `Some(None)`, no
+    /// longer (the cap lifted).
+    pub degraded: Option<Option<f64>>,
 }
 
 /// What [`Node::on_path`] did with a path.
@@ -164,8 +170,12 @@ pub struct Node {
     stats: NodeStats,
     /// Held by the protective field.
     held: bool,
-    /// The warning speed limit in force, m/s.
-    speed_limit: Option<f64>,
+    /// The protective field's warning speed limit, m/s.
+    field_limit: Option<f64>,
+    /// The last pose was Degraded.
+    degraded: bool,
+    /// Its change, for the next reply (see [`Reply::degraded`]).
+    degraded_changed: Option<Option<f64>>,
 }
 
 impl Node {
@@ -180,7 +190,9 @@ impl Node {
             late: false,
             stats: NodeStats::default(),
             held: false,
-            speed_limit: None,
+            field_limit: None,
+            degraded: false,
+            degraded_changed: None,
         })
     }
 
@@ -197,10 +209,10 @@ impl Node {
             Some(FieldState::Warning) if f.speed_limit_m_s >= 0.0 => Some(f.speed_limit_m_s),
             _ => None,
         };
-        let limit_changed = limit != self.speed_limit;
+        let limit_changed = limit != self.field_limit;
         if limit_changed {
-            self.speed_limit = limit;
-            self.ctl.set_speed_limit(limit);
+            self.field_limit = limit;
+            self.apply_speed_limit();
         }
         if hold != self.held {
             self.held = hold;
@@ -212,6 +224,19 @@ impl Node {
             return Some(FieldChange::Released);
         }
         (limit_changed && !hold).then_some(FieldChange::SpeedLimit(limit))
+    }
+
+    /// The reference's speed cap: the field's warning limit and, on a Degraded pose,
+    /// `degraded_speed_m_s`, the lower of both.
+    fn apply_speed_limit(&mut self) {
+        let degraded = self
+            .degraded
+            .then_some(self.ctl.params().degraded_speed_m_s);
+        let limit = match (self.field_limit, degraded) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        };
+        self.ctl.set_speed_limit(limit);
     }
 
     /// The controller.
@@ -274,10 +299,18 @@ impl Node {
         } else {
             None
         };
+        let status = p.status();
         let trusted = matches!(
-            p.status(),
-            Some(PoseStatus::Tracking | PoseStatus::DeadReckoning)
+            status,
+            Some(PoseStatus::Tracking | PoseStatus::DeadReckoning | PoseStatus::Degraded)
         );
+        let degraded = status == Some(PoseStatus::Degraded);
+        self.stats.degraded_poses += u64::from(degraded);
+        if degraded != self.degraded {
+            self.degraded = degraded;
+            self.degraded_changed = Some(degraded.then_some(self.ctl.params().degraded_speed_m_s));
+            self.apply_speed_limit();
+        }
         let sigma_m = position_sigma(&p.covariance);
         let cmd = if !trusted {
             self.stats.untrusted_poses += 1;
@@ -295,7 +328,14 @@ impl Node {
         } else if self.held {
             self.ctl.hold(now_s)
         } else {
-            let cmd = self.ctl.step_uncertain(now_s, pose, stamp_s, sigma_m);
+            // Only a healthy (Tracking) pose may declare the goal: any other is stepped as
+            // if its uncertainty were unbounded, holding the goal under the law.
+            let goal_sigma_m = if status == Some(PoseStatus::Tracking) {
+                sigma_m
+            } else {
+                f64::INFINITY
+            };
+            let cmd = self.ctl.step_uncertain(now_s, pose, stamp_s, goal_sigma_m);
             self.stats.goal_uncertain += u64::from(cmd.goal_uncertain);
             cmd
         };
@@ -359,6 +399,7 @@ impl Node {
             command: cmd,
             changed_from,
             flow,
+            degraded: self.degraded_changed.take(),
         }
     }
 }

@@ -62,6 +62,8 @@ pub struct Params {
     /// (The goal asks for more: [`crate::GOAL_SIGMAS`] of it within
     /// `goal_position_tolerance_m`.)
     pub max_position_sigma_m: f64,
+    /// The reference's forward speed cap on a `Degraded` pose, m/s.
+    pub degraded_speed_m_s: f64,
     /// A pose older than this is stale: the controller stops, s. Also the longest time step
     /// the controller integrates in one cycle (a longer gap is clamped and reported).
     pub pose_timeout_s: f64,
@@ -98,6 +100,7 @@ impl Params {
             goal_position_tolerance_m: 0.03,
             goal_heading_tolerance_rad: 0.05,
             max_position_sigma_m: 0.1,
+            degraded_speed_m_s: 0.15,
             pose_timeout_s: 0.05,
             path_timeout_s: None,
             nominal_period_s: 0.01,
@@ -106,7 +109,7 @@ impl Params {
 
     /// Checks every parameter; the first violation is returned.
     pub fn validate(&self) -> Result<(), ParamsError> {
-        let positive: [(&'static str, f64); 17] = [
+        let positive: [(&'static str, f64); 18] = [
             ("drive.wheel_radius", self.drive.wheel_radius),
             ("drive.half_track", self.drive.half_track),
             ("gains.k1", self.gains.k1),
@@ -123,6 +126,7 @@ impl Params {
                 self.goal_heading_tolerance_rad,
             ),
             ("max_position_sigma_m", self.max_position_sigma_m),
+            ("degraded_speed_m_s", self.degraded_speed_m_s),
             ("pose_timeout_s", self.pose_timeout_s),
             ("nominal_period_s", self.nominal_period_s),
             ("reanchor_distance_m", self.reanchor_distance_m),

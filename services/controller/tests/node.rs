@@ -540,3 +540,70 @@ fn a_field_state_this_build_does_not_know_holds() {
     assert_eq!(rig.node.on_field(t, &f), Some(FieldChange::Held));
     assert_eq!(rig.cycle().command.state, State::Held);
 }
+
+/// The estimator's integrity: a Degraded pose is driven on at `degraded_speed_m_s` (with the
+/// field's warning, the lower of both), a Lost pose stops at once, and Tracking lifts the cap.
+#[test]
+fn degraded_slows_lost_stops_and_tracking_lifts_the_cap() {
+    let mut rig = Rig::new();
+    rig.path(&straight(1));
+    rig.run(3.0);
+    rig.status = PoseStatus::Degraded.code();
+    let r = rig.cycle();
+    assert_eq!(r.degraded, Some(Some(0.15)), "{r:?}");
+    assert_eq!(
+        r.sample.mode(),
+        Some(CommandMode::Run),
+        "Degraded still drives: {r:?}"
+    );
+    let r = rig.run(2.0);
+    assert!((r.sample.v - 0.15).abs() < 0.01, "capped: {r:?}");
+    assert!(r.sample.e1.abs() < 0.02, "the reference slowed too: {r:?}");
+    // A field warning below the cap: the lower of both.
+    let t = rig.t;
+    let _ = rig.node.on_field(t, &field(FieldState::Warning, 0.1));
+    let r = rig.run(2.0);
+    assert!((r.sample.v - 0.1).abs() < 0.01, "{r:?}");
+    let t = rig.t;
+    let _ = rig.node.on_field(t, &field(FieldState::Clear, -1.0));
+    let r = rig.run(2.0);
+    assert!(
+        (r.sample.v - 0.15).abs() < 0.01,
+        "back to the Degraded cap: {r:?}"
+    );
+    // Lost: stopped at once.
+    rig.status = PoseStatus::Lost.code();
+    let r = rig.cycle();
+    assert_stop(&r);
+    assert_eq!(
+        r.command.fault,
+        Some(StepFault::PoseUntrusted {
+            status: PoseStatus::Lost.code()
+        })
+    );
+    assert_eq!(r.degraded, Some(None), "Lost is not Degraded: {r:?}");
+    // Tracking again: the full reference speed, no cap.
+    rig.status = PoseStatus::Tracking.code();
+    let r = rig.run(3.0);
+    assert!(r.sample.v > 0.29, "{r:?}");
+    assert!(rig.node.stats().degraded_poses > 500);
+}
+
+/// The goal is declared only on a Tracking pose: at the goal with a certain covariance, a
+/// DeadReckoning or Degraded pose holds it under the law; the first Tracking pose declares it.
+#[test]
+fn the_goal_is_declared_only_on_a_tracking_pose() {
+    for status in [PoseStatus::DeadReckoning, PoseStatus::Degraded] {
+        let mut rig = Rig::new();
+        rig.status = status.code();
+        rig.path(&path(1, PathStatus::Valid, &[(0.0, 0.0), (2.0, 0.0)], 0.0));
+        let r = rig.run_until(State::GoalReached, 30.0);
+        assert_eq!(r.command.state, State::Tracking, "{status:?}: {r:?}");
+        assert!(r.command.goal_uncertain, "{status:?}: {r:?}");
+        let error = (rig.pose.x - 2.0).hypot(rig.pose.y);
+        assert!(error <= 0.03, "{status:?}: at the goal: {:?}", rig.pose);
+        rig.status = PoseStatus::Tracking.code();
+        let r = rig.cycle();
+        assert_eq!(r.command.state, State::GoalReached, "{status:?}: {r:?}");
+    }
+}
