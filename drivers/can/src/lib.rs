@@ -26,6 +26,8 @@
 //! into a typed error naming the field and character.
 
 #![deny(missing_docs)]
+// The transport items the crate documentation links to exist with the feature only.
+#![cfg_attr(not(feature = "transport"), allow(rustdoc::broken_intra_doc_links))]
 
 pub mod candump;
 mod error_frame;

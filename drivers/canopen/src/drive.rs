@@ -317,7 +317,13 @@ impl fmt::Display for DriveConfigError {
     }
 }
 
-impl core::error::Error for DriveConfigError {}
+impl core::error::Error for DriveConfigError {
+    fn source(&self) -> Option<&(dyn core::error::Error + 'static)> {
+        match self {
+            DriveConfigError::TooManyRequests(e) => Some(e),
+        }
+    }
+}
 
 impl DriveConfig {
     /// The defaults for `node`: default PDOs, heartbeat every [`DEFAULT_HEARTBEAT_MS`],

@@ -207,7 +207,7 @@ impl fmt::Display for CandumpError {
 
 impl std::error::Error for CandumpError {}
 
-/// Why [`write_line`] refused a record (nothing was written).
+/// Why [`write_line`](super::write_line) refused a record (nothing was written).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum WriteLineError {
     /// The interface name is empty.

@@ -812,4 +812,21 @@ mod test {
             "CAN FD frame (id 0x123, 3 bytes) is not a classic CAN frame"
         );
     }
+
+    proptest::proptest! {
+        #[test]
+        fn classic_log_frames_convert_to_transport_frames_and_back(f in crate::candump::line::test::log_frame()) {
+            match CanFrame::try_from(&f) {
+                Ok(can) => {
+                    proptest::prop_assert!(!matches!(f.kind(), FrameKind::Fd { .. }), "FD converted");
+                    proptest::prop_assert_eq!(can.raw_id(), f.can_id());
+                    proptest::prop_assert_eq!(can.data(), f.data());
+                    if f.len8_dlc().is_none() {
+                        proptest::prop_assert_eq!(LogFrame::from(can), f);
+                    }
+                }
+                Err(_) => proptest::prop_assert!(matches!(f.kind(), FrameKind::Fd { .. }), "classic refused"),
+            }
+        }
+    }
 }
