@@ -277,7 +277,15 @@ pub fn run(opts: &Options) -> Result<Run, DemoError> {
     }
     let (config, config_path) = prepare(opts, &world)?;
     let profile = Profile::load(&opts.profile).map_err(err)?;
-    let domain = format!("demo{}", std::process::id());
+    // A domain of its own for every run, also for several runs of one process (`agv faults
+    // table`): what a run leaves for its domain (the estimator's checkpoint) is never the
+    // next run's.
+    static RUNS: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let run_no = RUNS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let domain = match run_no {
+        0 => format!("demo{}", std::process::id()),
+        n => format!("demo{}r{n}", std::process::id()),
+    };
     let bus = Bus::open_in("agv-demo", Some(&domain)).map_err(err)?;
     let mut recorder = Recorder::new(&bus)?;
     let goal_pub = bus.publisher::<Goal>().map_err(err)?;
