@@ -154,14 +154,11 @@ impl Frame {
 }
 
 /// Formats the frame as candump / cansend do: `601#2F60600003000000` (3 hex digits of
-/// identifier, `#`, the data bytes as upper-case hex).
+/// identifier, `#`, the data bytes as upper-case hex), with the one writer of that notation
+/// (`agv_can::candump`).
 impl fmt::Display for Frame {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{:03X}#", self.id)?;
-        for b in self.data() {
-            write!(f, "{b:02X}")?;
-        }
-        Ok(())
+        fmt::Display::fmt(&CanFrame::from(*self), f)
     }
 }
 

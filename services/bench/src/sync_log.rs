@@ -9,7 +9,7 @@
 
 use std::io::BufRead;
 
-use agv_canopen::candump::{FrameKind, Reader};
+use agv_canopen::candump::{FrameKind, ReadError, Reader};
 use agv_canopen::cob::SYNC_COB_ID;
 use serde::Serialize;
 
@@ -38,16 +38,69 @@ pub struct SyncLogReport {
 }
 
 /// Why a log could not be evaluated.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct SyncLogError(pub String);
+#[derive(Debug)]
+pub enum SyncLogError {
+    /// A line could not be read or is no candump record (the source names the line).
+    Read(ReadError),
+    /// SYNCs on two interfaces and none chosen.
+    TwoInterfaces {
+        /// The first interface seen.
+        first: String,
+        /// The other one.
+        second: String,
+    },
+    /// Fewer than three SYNCs.
+    TooFewSyncs {
+        /// SYNCs found.
+        found: usize,
+        /// The interface asked for, if one was.
+        iface: Option<String>,
+    },
+    /// A SYNC stamped before the one before it.
+    Backwards,
+    /// The period given is not a positive number of seconds.
+    BadPeriod {
+        /// The period given, s.
+        period_s: f64,
+    },
+}
 
 impl std::fmt::Display for SyncLogError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
+        match self {
+            SyncLogError::Read(e) => e.fmt(f),
+            SyncLogError::TwoInterfaces { first, second } => {
+                write!(
+                    f,
+                    "SYNCs on {first} and {second}: name the interface (--iface)"
+                )
+            }
+            SyncLogError::TooFewSyncs { found, iface } => write!(
+                f,
+                "{found} SYNC frame(s) (COB-ID 0x{SYNC_COB_ID:03X}){} in the log: need at least 3",
+                iface
+                    .as_ref()
+                    .map(|i| format!(" on {i}"))
+                    .unwrap_or_default()
+            ),
+            SyncLogError::Backwards => {
+                f.write_str("the SYNC timestamps go backwards: not one candump recording")
+            }
+            SyncLogError::BadPeriod { period_s } => {
+                write!(f, "period must be > 0 s (got {period_s})")
+            }
+        }
     }
 }
 
-impl std::error::Error for SyncLogError {}
+impl std::error::Error for SyncLogError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            SyncLogError::Read(e) => Some(e),
+            _ => None,
+        }
+    }
+}
 
 /// Reads a `candump -L` log and reports the SYNC jitter of interface `iface` (if `None`, the
 /// log must hold SYNCs of one interface only) against `period_s` (if `None`, the median
@@ -62,7 +115,7 @@ pub fn analyse(
     let mut stamps: Vec<u64> = Vec::new();
     let mut seen: Option<String> = None;
     for rec in &mut reader {
-        let rec = rec.map_err(|e| SyncLogError(e.to_string()))?;
+        let rec = rec.map_err(SyncLogError::Read)?;
         let f = &rec.frame;
         let is_sync = f.kind() == FrameKind::Data
             && f.id()
@@ -72,10 +125,10 @@ pub fn analyse(
         }
         match &seen {
             Some(s) if *s != rec.iface => {
-                return Err(SyncLogError(format!(
-                    "SYNCs on {s} and {}: name the interface (--iface)",
-                    rec.iface
-                )));
+                return Err(SyncLogError::TwoInterfaces {
+                    first: s.clone(),
+                    second: rec.iface,
+                });
             }
             Some(_) => {}
             None => seen = Some(rec.iface.clone()),
@@ -83,21 +136,18 @@ pub fn analyse(
         stamps.push(rec.timestamp_ns);
     }
     if stamps.len() < 3 {
-        return Err(SyncLogError(format!(
-            "{} SYNC frame(s) (COB-ID 0x080){} in the log: need at least 3",
-            stamps.len(),
-            iface.map(|i| format!(" on {i}")).unwrap_or_default()
-        )));
+        return Err(SyncLogError::TooFewSyncs {
+            found: stamps.len(),
+            iface: iface.map(str::to_string),
+        });
     }
     if stamps.windows(2).any(|w| w[1] < w[0]) {
-        return Err(SyncLogError(
-            "the SYNC timestamps go backwards: not one candump recording".into(),
-        ));
+        return Err(SyncLogError::Backwards);
     }
     let intervals: Vec<u64> = stamps.windows(2).map(|w| w[1] - w[0]).collect();
     let (period_ns, from_median) = match period_s {
         Some(p) if p.is_finite() && p > 0.0 => ((p * 1e9).round() as u64, false),
-        Some(p) => return Err(SyncLogError(format!("period must be > 0 s (got {p})"))),
+        Some(p) => return Err(SyncLogError::BadPeriod { period_s: p }),
         None => {
             let mut sorted = intervals.clone();
             (percentiles(&mut sorted).p50_ns, true)
@@ -191,14 +241,14 @@ mod test {
     fn too_few_syncs_two_interfaces_and_bad_lines_are_errors() {
         let few = "(1735270496.000000) vcan0 080#\n(1735270496.010000) vcan0 181#00\n";
         assert_eq!(
-            analyse(few.as_bytes(), None, None).unwrap_err().0,
+            analyse(few.as_bytes(), None, None).unwrap_err().to_string(),
             "1 SYNC frame(s) (COB-ID 0x080) in the log: need at least 3"
         );
         let two = format!("{LOG}(1735270496.060000) can0 080#\n");
         assert!(
             analyse(two.as_bytes(), None, None)
                 .unwrap_err()
-                .0
+                .to_string()
                 .contains("--iface")
         );
         assert_eq!(
@@ -206,11 +256,11 @@ mod test {
             5
         );
         let bad = format!("{LOG}(1735270496.0600) vcan0 080#\n");
+        let e = analyse(bad.as_bytes(), None, None).unwrap_err();
+        assert!(e.to_string().contains("line 8"), "{e}");
         assert!(
-            analyse(bad.as_bytes(), None, None)
-                .unwrap_err()
-                .0
-                .contains("line 8"),
+            std::error::Error::source(&e).is_some(),
+            "the read error is the source"
         );
     }
 }
