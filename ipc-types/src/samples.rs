@@ -469,13 +469,43 @@ pub struct Goal {
     pub heading_tolerance_rad: f64,
     /// Identity chosen by the sender; a new id is a new goal.
     pub goal_id: u32,
+    /// [`GoalCommand`] code: 0 drive to this goal; 1 cancel the goal in force (x, y, theta
+    /// and the tolerances then mean nothing): the planner drops it and publishes an `Empty`
+    /// path, the controller goes Idle and the vehicle stops.
+    pub command: u8,
     /// Explicit padding, always zero.
-    pub _reserved: u32,
+    pub _reserved: [u8; 3],
 }
 assert_layout!(Goal, size = 72, align = 8, {
     header: 0, x: 24, y: 32, theta: 40, position_tolerance_m: 48, heading_tolerance_rad: 56,
-    goal_id: 64
+    goal_id: 64, command: 68
 });
+
+code_enum! {
+    /// What a [`Goal`] sample asks for.
+    GoalCommand {
+        /// Drive to the goal.
+        Go = 0,
+        /// Cancel the goal in force: stop where the vehicle is.
+        Cancel = 1,
+    }
+}
+
+impl Goal {
+    /// The command, `None` for an unknown code.
+    pub fn command(&self) -> Option<GoalCommand> {
+        GoalCommand::from_code(self.command)
+    }
+
+    /// A cancel of the goal in force, sent with `goal_id` (the sender's id for the cancel).
+    pub fn cancel(goal_id: u32) -> Goal {
+        Goal {
+            goal_id,
+            command: GoalCommand::Cancel.code(),
+            ..Goal::default()
+        }
+    }
+}
 
 code_enum! {
     /// Outcome of a (re)plan.

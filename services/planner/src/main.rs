@@ -255,6 +255,7 @@ fn summary(node: &Node, io: &Ports, lost_scans: u64, what: &str) {
         retries = s.retries,
         decayed_cells = s.decayed_cells,
         goals_failed = s.goals_failed,
+        cancels = s.cancels,
         receive_errors = io.receive_errors,
         publish_errors = io.publish_errors,
         lost_scans,

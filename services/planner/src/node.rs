@@ -75,8 +75,8 @@
 //! `mark_scan`'s change lists and a replan's path vectors (once per scan and per replan).
 
 use agv_ipc_types::{
-    GRID_MAX_CELLS, Goal, LASER_MAX_BEAMS, LaserScan, OccupancyGrid as GridSample, PATH_MAX_POINTS,
-    Path, PathStatus, PoseEstimate, PoseStatus,
+    GRID_MAX_CELLS, Goal, GoalCommand, LASER_MAX_BEAMS, LaserScan, OccupancyGrid as GridSample,
+    PATH_MAX_POINTS, Path, PathStatus, PoseEstimate, PoseStatus,
 };
 use agv_model::Pose2;
 use tracing::{debug, error, info, warn};
@@ -189,6 +189,8 @@ pub struct Stats {
     pub decayed_cells: u64,
     /// Goals given up (`GoalFailed`).
     pub goals_failed: u64,
+    /// Goals cancelled ([`GoalCommand::Cancel`]).
+    pub cancels: u64,
 }
 
 /// The planner's policy: the grid and D* Lite ([`Planner`]), the goal, the current path and
@@ -349,9 +351,23 @@ impl Node {
     }
 
     /// A Goal sample at `now_s`: a new `goal_id` is planned for at once (or when the first
-    /// pose comes); a repeated one is ignored.
+    /// pose comes); a repeated one is ignored. A cancel ([`GoalCommand::Cancel`]) drops the
+    /// goal in force and publishes an `Empty` path (the controller stops); a command this
+    /// build does not know is refused, and the goal in force kept.
     pub fn on_goal(&mut self, now_s: f64, g: &Goal) -> Output {
         self.stats.goals += 1;
+        match g.command() {
+            Some(GoalCommand::Go) => {}
+            Some(GoalCommand::Cancel) => return self.cancel(g),
+            None => {
+                warn!(
+                    goal_id = g.goal_id,
+                    command = g.command,
+                    "goal with an unknown command refused; the goal in force is kept"
+                );
+                return Output::default();
+            }
+        }
         if self.goal.is_some_and(|cur| cur.goal_id == g.goal_id) {
             debug!(goal_id = g.goal_id, "goal seen again, ignored");
             return Output::default();
@@ -376,6 +392,45 @@ impl Node {
             info!("the goal waits for the first pose");
             Output::default()
         }
+    }
+
+    /// Drops the goal in force (or the one waiting for a pose) for the cancel `g`: an `Empty`
+    /// path carrying the cancelled goal's id, so that the controller goes Idle and stops.
+    /// Nothing when there is no goal.
+    fn cancel(&mut self, g: &Goal) -> Output {
+        let Some(cur) = self.goal.take() else {
+            debug!(
+                goal_id = g.goal_id,
+                "cancel without a goal in force, ignored"
+            );
+            return Output::default();
+        };
+        self.stats.cancels += 1;
+        self.goal_pending = false;
+        self.start_failed = false;
+        self.failing_since_s = None;
+        self.cells.clear();
+        self.progress = 0;
+        self.planner.clear_goal();
+        self.plan_id = self.plan_id.wrapping_add(1);
+        self.status = PathStatus::Empty;
+        let s = &mut *self.path;
+        s.header.origin_ns = g.header.origin_ns;
+        s.plan_id = self.plan_id;
+        s.goal_id = cur.goal_id;
+        s.goal_theta = cur.theta;
+        s.cost_m = 0.0;
+        s.expansions = 0;
+        s.count = 0;
+        s.status = PathStatus::Empty.code();
+        self.stats.paths += 1;
+        info!(
+            goal_id = cur.goal_id,
+            cancel_id = g.goal_id,
+            plan_id = self.plan_id,
+            "goal cancelled: empty path published (the controller stops)"
+        );
+        Output::path()
     }
 
     /// A new D* Lite search for the goal from the vehicle's cell. A goal outside the grid is

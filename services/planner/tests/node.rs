@@ -527,3 +527,38 @@ fn a_vehicle_outside_the_grid_is_retried_until_it_is_inside() {
     }
     assert_eq!(n.stats().retries, retries);
 }
+
+/// A cancel drops the goal in force: an Empty path with the cancelled goal's id, no replan on
+/// the timer, nothing on the next poses; the same goal id afterwards is a new goal. A cancel
+/// without a goal, and a command this build does not know, publish nothing.
+#[test]
+fn a_cancel_drops_the_goal_and_publishes_an_empty_path() {
+    let (mut n, p) = planned();
+    assert_eq!(p.status(), Some(PathStatus::Valid));
+    let goal_id = p.goal_id;
+    let mut cancel = Goal::cancel(77);
+    cancel.header.origin_ns = 40;
+    let out = n.on_goal(2.0, &cancel);
+    let e = published(&n, out).expect("an Empty path");
+    assert_eq!(e.status(), Some(PathStatus::Empty));
+    assert_eq!((e.goal_id, e.count, e.header.origin_ns), (goal_id, 0, 40));
+    assert!(e.plan_id > p.plan_id);
+    assert_eq!(n.stats().cancels, 1);
+    // Nothing to plan for any more: no retry, no replan when the vehicle moves.
+    assert!(!n.on_tick(5.0).path);
+    assert_eq!(
+        n.on_pose(5.1, &estimate(pose(3.0, -2.0, 0.0), 41)),
+        Output::default()
+    );
+    // A second cancel: nothing.
+    assert_eq!(n.on_goal(6.0, &Goal::cancel(78)), Output::default());
+    assert_eq!(n.stats().cancels, 1);
+    // A command this build does not know: refused, nothing published.
+    let mut odd = goal(9, 7.65, -2.0, 42);
+    odd.command = 200;
+    assert_eq!(n.on_goal(6.5, &odd), Output::default());
+    // The cancelled goal's id again is a new goal.
+    let out = n.on_goal(7.0, &goal(goal_id, 7.65, -2.0, 43));
+    let again = published(&n, out).expect("planned again");
+    assert_eq!(again.status(), Some(PathStatus::Valid));
+}
