@@ -4,7 +4,8 @@
 use std::fmt::Write as _;
 
 use super::error::{CandumpError, WriteLineError};
-use super::frame::{LogFrame, char_at, parse_frame, write_frame};
+use super::frame::LogFrame;
+use super::text::{char_at, parse_frame, write_frame};
 
 /// How many fractional digits a timestamp has: what `candump` prints by default (6) or
 /// with `-N` (9).

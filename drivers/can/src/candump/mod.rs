@@ -3,8 +3,9 @@
 //!
 //! Sans-IO grammar, one concept per file:
 //!
-//! - `frame`: one frame's text ([`LogFrame`], [`parse_frame`], [`write_frame`]) and the
-//!   conversions from and to the transports' [`CanFrame`](crate::CanFrame);
+//! - `frame`: one logged frame ([`LogFrame`], [`CanId`], [`FrameKind`]) and the conversions
+//!   from and to the transports' [`CanFrame`](crate::CanFrame);
+//! - `text`: its text both ways ([`parse_frame`], [`write_frame`]);
 //! - `line`: one line ([`LogRecord`], [`parse_line`], [`write_line`], [`parse_drop_count`]);
 //! - `error`: why a line could not be read or written ([`CandumpError`], [`WriteLineError`]);
 //! - `reader`: the thin I/O layer, [`Reader`] over any `std::io::BufRead` (line numbers,
@@ -90,12 +91,14 @@ mod error;
 mod frame;
 mod line;
 mod reader;
+mod text;
 
 pub use error::{CandumpError, Field, WriteLineError};
-pub(crate) use frame::fmt_frame;
 pub use frame::{
     CANFD_BRS, CANFD_ESI, CANFD_FDF, CANFD_MAX_DLEN, CanId, FrameKind, LogFrame, LogFrameError,
-    NotClassicCan, parse_frame, write_frame,
+    NotClassicCan,
 };
 pub use line::{Direction, LogRecord, Precision, parse_drop_count, parse_line, write_line};
 pub use reader::{MAX_LINE_LEN, ReadError, Reader};
+pub(crate) use text::fmt_frame;
+pub use text::{parse_frame, write_frame};
