@@ -14,6 +14,7 @@ mod config;
 mod decode;
 mod demo;
 mod faults;
+mod goal;
 mod output;
 mod plan;
 mod replay;
@@ -56,6 +57,11 @@ enum Command {
     Run(run::RunArgs),
     /// Show each process of the running set: state, restarts, age of its last sample.
     Status(run::StatusArgs),
+    /// Send a navigation goal to the running set (over the shared memory); with --wait,
+    /// follow it until it is reached or fails.
+    Goal(goal::GoalArgs),
+    /// Cancel the goal in force: the vehicle stops where it is.
+    Cancel(goal::CancelArgs),
 }
 
 fn main() -> ExitCode {
@@ -73,6 +79,8 @@ fn main() -> ExitCode {
         Command::Plan(command) => plan::run(command),
         Command::Run(args) => run::run(args),
         Command::Status(args) => run::status(args),
+        Command::Goal(args) => goal::goal(args),
+        Command::Cancel(args) => goal::cancel(args),
     }
 }
 
