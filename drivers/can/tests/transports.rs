@@ -78,6 +78,10 @@ fn a_missing_socketcan_interface_is_named_in_the_error() {
     assert_eq!(err.kind(), CanErrorKind::Open);
     let text = err.to_string();
     assert!(text.starts_with("CAN nocan7: cannot open: "), "{text}");
+    assert_eq!(err.interface(), "nocan7");
+    // The operating system's error is kept as the source, not only as text.
+    let source = std::error::Error::source(&err).expect("the OS error as source");
+    assert!(text.contains(&source.to_string()), "{text}");
 }
 
 #[test]
