@@ -1045,8 +1045,17 @@ impl Report {
             if self.replans == 1 { "" } else { "s" },
             if causes.is_empty() {
                 String::new()
-            } else {
+            } else if causes.len() <= 6 {
                 format!(", caused by: {}", causes.join(", "))
+            } else {
+                // Many replans (a walker, a flapping path): counted per cause.
+                let count = |c: &str| causes.iter().filter(|x| **x == c).count();
+                let per: Vec<String> = ["goal", "laser", "other"]
+                    .iter()
+                    .filter(|c| count(c) > 0)
+                    .map(|c| format!("{c} x{}", count(c)))
+                    .collect();
+                format!(", caused by: {}", per.join(", "))
             },
             match (
                 self.unknown_obstacle.detected,
