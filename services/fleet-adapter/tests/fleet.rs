@@ -65,6 +65,18 @@ fn bin_dir() -> PathBuf {
     dir
 }
 
+/// The simulated process sets of these tests run one at a time (nextest runs each test in a
+/// process of its own, in parallel): three vehicles at once on a 2-core machine would starve
+/// their control loops. Held for the test's life.
+fn one_simulation_at_a_time() -> std::fs::File {
+    let path = std::env::temp_dir().join("agv-fleet-adapter-sim-tests.lock");
+    let f = std::fs::File::create(&path)
+        .unwrap_or_else(|e| panic!("cannot create {}: {e}", path.display()));
+    f.lock()
+        .unwrap_or_else(|e| panic!("cannot lock {}: {e}", path.display()));
+    f
+}
+
 fn free_port() -> u16 {
     TcpListener::bind("127.0.0.1:0")
         .and_then(|l| l.local_addr())
@@ -126,6 +138,8 @@ struct Master {
     mark: i64,
     /// The serial number of the vehicle the next commands are about.
     vehicle: String,
+    /// The process sets' logs, whose ends a failed wait prints.
+    logs: Vec<PathBuf>,
 }
 
 impl Master {
@@ -161,6 +175,7 @@ impl Master {
             t0_py: 0.0,
             mark: -1,
             vehicle: serials[0].to_string(),
+            logs: Vec::new(),
         };
         // The master's clock (time.monotonic()) against ours: the timeline in one frame.
         let r = m.call(json!({"cmd": "summary"}), 10.0);
@@ -202,11 +217,25 @@ impl Master {
         let req = json!({"cmd": "wait", "topic": topic, "expr": expr, "timeout": timeout_s,
                          "after": after.unwrap_or(self.mark)});
         let r = self.call(req, timeout_s);
-        assert_eq!(
-            r["ok"], true,
-            "waiting for {topic} with {expr}: {}\nlast {topic}: {}",
-            r["error"], r["last"]
-        );
+        if r["ok"] != true {
+            let tails: String = self
+                .logs
+                .iter()
+                .map(|p| {
+                    let text = std::fs::read_to_string(p).unwrap_or_default();
+                    let lines: Vec<&str> = text.lines().collect();
+                    format!(
+                        "--- {} (last 40 lines)\n{}\n",
+                        p.display(),
+                        lines[lines.len().saturating_sub(40)..].join("\n")
+                    )
+                })
+                .collect();
+            panic!(
+                "{}: waiting for {topic} with {expr}: {}\nlast {topic}: {}\n{tails}",
+                self.vehicle, r["error"], r["last"]
+            );
+        }
         let t = r["t"].as_f64().unwrap_or(0.0) - self.t0_py;
         (r["message"].clone(), t)
     }
@@ -381,6 +410,7 @@ impl Vehicle {
 
 #[test]
 fn vda5050_master_drives_the_simulated_vehicle_by_order() {
+    let _one = one_simulation_at_a_time();
     let bins = bin_dir();
     let dir = agv_testkit::temp_dir("fleet-e2e");
     let port = free_port();
@@ -389,6 +419,7 @@ fn vda5050_master_drives_the_simulated_vehicle_by_order() {
     let mut master = Master::start(port, &["sim-1"]);
 
     let mut run = Vehicle::start(&bins, &dir, "sim-1", port);
+    master.logs.push(run.log.with_extension("stderr"));
     let (runtime, run_log) = (run.runtime.clone(), run.log.clone());
     let log = || {
         std::fs::read_to_string(run_log.with_extension("stderr")).unwrap_or_default()
@@ -650,6 +681,7 @@ fn vda5050_master_drives_the_simulated_vehicle_by_order() {
 /// shows the other's.
 #[test]
 fn vda5050_two_vehicles_on_one_broker_each_finish_their_own_order() {
+    let _one = one_simulation_at_a_time();
     let bins = bin_dir();
     let dir = agv_testkit::temp_dir("fleet-two");
     let port = free_port();
@@ -659,6 +691,10 @@ fn vda5050_two_vehicles_on_one_broker_each_finish_their_own_order() {
     let mut vehicles: Vec<Vehicle> = serials
         .iter()
         .map(|s| Vehicle::start(&bins, &dir, s, port))
+        .collect();
+    master.logs = vehicles
+        .iter()
+        .map(|v| v.log.with_extension("stderr"))
         .collect();
     // Both from the start, east along y = -2, to different nodes short of the obstacle.
     let targets = [(3.0, -2.0), (2.6, -2.0)];
