@@ -1420,17 +1420,3 @@ fn cia402_code(s: CoState) -> u8 {
     };
     c.code()
 }
-
-/// The transport's frame as a CANopen frame (`None` for extended, remote and error frames,
-/// which CANopen's predefined connection set does not use).
-pub fn to_canopen(f: &agv_can::CanFrame) -> Option<Frame> {
-    if f.is_extended() || f.kind() != agv_can::Kind::Data {
-        return None;
-    }
-    Frame::new(u16::try_from(f.id()).ok()?, f.data()).ok()
-}
-
-/// A CANopen frame for the transport.
-pub fn to_transport(f: &Frame) -> Option<agv_can::CanFrame> {
-    agv_can::CanFrame::new(f.id(), f.data()).ok()
-}

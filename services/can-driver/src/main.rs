@@ -11,7 +11,7 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use agv_can::{CanEvent, CanTransport};
-use agv_can_driver::{Core, Event, LossReaction, Nodes, Params, to_canopen, to_transport};
+use agv_can_driver::{Core, Event, LossReaction, Nodes, Params};
 use agv_canopen::Frame;
 use agv_ipc_types::clock::monotonic_ns;
 use agv_ipc_types::ipc::{
@@ -181,7 +181,7 @@ fn controlled_stop(
             }
             match transport.recv(wait) {
                 Ok(Some(CanEvent::Frame(f))) => {
-                    let Some(f) = to_canopen(&f) else { continue };
+                    let Ok(f) = Frame::try_from(&f) else { continue };
                     out.clear();
                     let now_s = clock.elapsed().as_secs_f64();
                     if let Some(o) = core.on_frame(now_s, &f, &mut out) {
@@ -228,8 +228,7 @@ fn controlled_stop(
 
 fn send_all(transport: &dyn CanTransport, core: &mut Core, frames: &[Frame]) {
     for f in frames {
-        let sent = to_transport(f).map(|f| transport.send(&f));
-        if !matches!(sent, Some(Ok(()))) {
+        if transport.send(&agv_can::CanFrame::from(f)).is_err() {
             core.on_send_failure();
         }
     }
@@ -422,7 +421,7 @@ impl WakeCtx<'_> {
             Wake::Data(id) if id == self.can_id => loop {
                 match self.transport.recv(Duration::ZERO) {
                     Ok(Some(CanEvent::Frame(f))) => {
-                        let Some(f) = to_canopen(&f) else { continue };
+                        let Ok(f) = Frame::try_from(&f) else { continue };
                         let now_s = self.clock.elapsed().as_secs_f64();
                         if let Some(o) = self.core.on_frame(now_s, &f, &mut self.out) {
                             self.publish_failed |= self.ports.odom.publish(&o).is_err();

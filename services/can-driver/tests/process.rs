@@ -20,7 +20,6 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use agv_can::CanEvent;
-use agv_can_driver::{to_canopen, to_transport};
 use agv_canopen::NodeId;
 use agv_devices::cia402::{Drive, DriveDeviceConfig};
 use agv_ipc_types::clock::monotonic_ns;
@@ -99,7 +98,7 @@ fn run_drives() -> i32 {
         last = t;
         while let Ok(Some(ev)) = bus.recv(Duration::ZERO) {
             if let CanEvent::Frame(f) = ev
-                && let Some(f) = to_canopen(&f)
+                && let Ok(f) = agv_canopen::Frame::try_from(&f)
             {
                 for d in &mut drives {
                     d.on_frame(t, &f, &mut out);
@@ -110,9 +109,7 @@ fn run_drives() -> i32 {
             if muted && f.id() == 0x702 {
                 continue;
             }
-            if let Some(f) = to_transport(&f) {
-                let _ = bus.send(&f);
-            }
+            let _ = bus.send(&agv_can::CanFrame::from(&f));
         }
         std::thread::sleep(Duration::from_micros(500));
     }
@@ -176,7 +173,7 @@ impl Monitor {
                 ready_tx.send(()).unwrap();
                 while !stop.load(Ordering::Relaxed) {
                     if let Ok(Some(CanEvent::Frame(f))) = bus.recv(Duration::from_millis(50))
-                        && let Some(f) = to_canopen(&f)
+                        && let Ok(f) = agv_canopen::Frame::try_from(&f)
                     {
                         frames.lock().unwrap().push((monotonic_ns(), f));
                     }
