@@ -51,6 +51,30 @@ pub mod object {
     pub const VELOCITY_ACTUAL: u16 = 0x606C;
     /// 0x60FF target velocity, INTEGER32 (velocity units, drive specific).
     pub const TARGET_VELOCITY: u16 = 0x60FF;
+    /// 0x6083 profile acceleration, UNSIGNED32 (acceleration units: velocity units per
+    /// second unless the drive says otherwise): the ramp toward a faster target.
+    pub const PROFILE_ACCELERATION: u16 = 0x6083;
+    /// 0x6084 profile deceleration, UNSIGNED32: the ramp toward a slower target (a target
+    /// velocity 0 brakes at this rate).
+    pub const PROFILE_DECELERATION: u16 = 0x6084;
+    /// 0x6085 quick stop deceleration, UNSIGNED32: the ramp of a quick stop (controlword
+    /// 0x0002) with quick stop option code 2 or 6.
+    pub const QUICK_STOP_DECELERATION: u16 = 0x6085;
+}
+
+/// Values of 0x605A quick stop option code (CiA 402, INTEGER16).
+pub mod quick_stop_option {
+    /// 0: disable the drive function (the motor coasts).
+    pub const DISABLE: i16 = 0;
+    /// 1: slow down on the slow-down ramp (0x6084), then Switch On Disabled.
+    pub const SLOW_DOWN_RAMP: i16 = 1;
+    /// 2: slow down on the quick stop ramp (0x6085), then Switch On Disabled.
+    pub const QUICK_STOP_RAMP: i16 = 2;
+    /// 5: slow down on the slow-down ramp (0x6084) and stay in Quick Stop Active.
+    pub const SLOW_DOWN_RAMP_STAY: i16 = 5;
+    /// 6: slow down on the quick stop ramp (0x6085) and stay in Quick Stop Active (the
+    /// power stage keeps holding the motor at rest).
+    pub const QUICK_STOP_RAMP_STAY: i16 = 6;
 }
 
 /// Modes of operation (values of 0x6060 / 0x6061).

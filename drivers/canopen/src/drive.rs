@@ -138,6 +138,91 @@ impl Supervision {
     }
 }
 
+/// How a drive ramps and brakes, written at start-up after the PDOs and the mode (before
+/// [`Supervision`]): 0x6083 profile acceleration, 0x6084 profile deceleration (a target
+/// velocity 0 brakes at it: the protective stop), 0x6085 quick stop deceleration and 0x605A
+/// quick stop option code. Values in the drive's acceleration unit
+/// ([`crate::encoder::WheelScale::acceleration_units`]). Unlike the supervision objects
+/// these are not optional: a braking distance longer than the protective field assumes is
+/// not a state to drive in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Braking {
+    /// 0x6083, acceleration units.
+    pub profile_acceleration: u32,
+    /// 0x6084, acceleration units.
+    pub profile_deceleration: u32,
+    /// 0x6085, acceleration units.
+    pub quick_stop_deceleration: u32,
+    /// 0x605A; [`crate::cia402::quick_stop_option::QUICK_STOP_RAMP_STAY`] (6) brakes on the
+    /// 0x6085 ramp and keeps the motor held in Quick Stop Active.
+    pub quick_stop_option: i16,
+}
+
+/// Which object a request of [`Braking::requests`] writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum BrakeObject {
+    /// 0x6083.
+    ProfileAcceleration,
+    /// 0x6084.
+    ProfileDeceleration,
+    /// 0x6085.
+    QuickStopDeceleration,
+    /// 0x605A.
+    QuickStopOption,
+}
+
+impl BrakeObject {
+    /// The object at `index` / `subindex`, if it is one of these.
+    pub const fn of(index: u16, subindex: u8) -> Option<Self> {
+        match (index, subindex) {
+            (object::PROFILE_ACCELERATION, 0) => Some(Self::ProfileAcceleration),
+            (object::PROFILE_DECELERATION, 0) => Some(Self::ProfileDeceleration),
+            (object::QUICK_STOP_DECELERATION, 0) => Some(Self::QuickStopDeceleration),
+            (object::QUICK_STOP_OPTION_CODE, 0) => Some(Self::QuickStopOption),
+            _ => None,
+        }
+    }
+
+    /// "0x6084 (profile deceleration)" and so on, for log lines.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::ProfileAcceleration => "0x6083 (profile acceleration)",
+            Self::ProfileDeceleration => "0x6084 (profile deceleration)",
+            Self::QuickStopDeceleration => "0x6085 (quick stop deceleration)",
+            Self::QuickStopOption => "0x605A (quick stop option code)",
+        }
+    }
+}
+
+impl Braking {
+    /// The SDO writes, in order: 0x6083, 0x6084, 0x6085 (UNSIGNED32), 0x605A (INTEGER16).
+    pub fn requests(&self, node: NodeId) -> Result<SdoRequestList, SdoListFull> {
+        let mut list = SdoRequestList::new();
+        for (index, value) in [
+            (object::PROFILE_ACCELERATION, self.profile_acceleration),
+            (object::PROFILE_DECELERATION, self.profile_deceleration),
+            (
+                object::QUICK_STOP_DECELERATION,
+                self.quick_stop_deceleration,
+            ),
+        ] {
+            list.push(SdoRequest::download(
+                node,
+                index,
+                0,
+                SdoData::from_u32(value),
+            ))?;
+        }
+        list.push(SdoRequest::download(
+            node,
+            object::QUICK_STOP_OPTION_CODE,
+            0,
+            SdoData::from_i16(self.quick_stop_option),
+        ))?;
+        Ok(list)
+    }
+}
+
 const fn entries<const N: usize>(list: [PdoEntry; N]) -> [PdoEntry; MAX_PDO_ENTRIES] {
     let mut out = [PdoEntry::new(0, 0, 0); MAX_PDO_ENTRIES];
     let mut i = 0;
@@ -512,5 +597,52 @@ mod test {
         assert_eq!(frames[22], "601#2F60600003000000"); // 0x6060 = 3 (PROTOCOLS.md)
         assert_eq!(cfg.nmt_start().emit().to_string(), "000#0101");
         assert!((cfg.heartbeat_period_s() - 0.1).abs() < 1e-12);
+    }
+
+    // The paper's vehicle's ramps (8 rad/s^2 = 104304 counts/s^2 = 0x00019770) on node 2:
+    // expedited downloads of 4 bytes (0x23) and of 2 bytes for the option code (0x2B).
+    #[test]
+    fn test_braking_requests() {
+        let b = Braking {
+            profile_acceleration: 104_304,
+            profile_deceleration: 104_304,
+            quick_stop_deceleration: 0x0102_0304,
+            quick_stop_option: crate::cia402::quick_stop_option::QUICK_STOP_RAMP_STAY,
+        };
+        let list = b.requests(n(2)).unwrap();
+        let frames: Vec<String> = list
+            .as_slice()
+            .iter()
+            .map(|r| r.emit().to_string())
+            .collect();
+        assert_eq!(
+            frames,
+            [
+                "602#2383600070970100",
+                "602#2384600070970100",
+                "602#2385600004030201",
+                "602#2B5A600006000000",
+            ]
+        );
+        let objects: Vec<_> = list
+            .as_slice()
+            .iter()
+            .map(|r| BrakeObject::of(r.index, r.subindex))
+            .collect();
+        assert_eq!(
+            objects,
+            [
+                Some(BrakeObject::ProfileAcceleration),
+                Some(BrakeObject::ProfileDeceleration),
+                Some(BrakeObject::QuickStopDeceleration),
+                Some(BrakeObject::QuickStopOption),
+            ]
+        );
+        assert_eq!(BrakeObject::of(0x6084, 1), None);
+        assert_eq!(BrakeObject::of(0x60FF, 0), None);
+        assert_eq!(
+            BrakeObject::ProfileDeceleration.name(),
+            "0x6084 (profile deceleration)"
+        );
     }
 }

@@ -193,6 +193,31 @@ impl WheelScale {
         self.target_velocity_checked(wheel_rad_s).0
     }
 
+    /// The drive's acceleration value (0x6083 / 0x6084 / 0x6085) for a wheel angular
+    /// acceleration in rad/s^2, taking the acceleration unit to be the velocity unit per
+    /// second (the CiA 402 default with the factor group at 1:1: counts/s^2 for
+    /// [`VelocityUnit::CountsPerSecond`], motor rpm/s for [`VelocityUnit::MotorRpm`], the
+    /// factor per second for [`VelocityUnit::UnitsPerWheelRadPerSecond`]). Rounded to the
+    /// nearest unit; `None` when the acceleration is not finite, not above 0, rounds to 0 or
+    /// does not fit UNSIGNED32 (a drive cannot be told such a ramp).
+    pub fn acceleration_units(&self, wheel_rad_s2: f64) -> Option<u32> {
+        if !(wheel_rad_s2.is_finite() && wheel_rad_s2 > 0.0) {
+            return None;
+        }
+        let units = (wheel_rad_s2 * self.units_per_wheel_rad_s.abs()).round();
+        if units >= 1.0 && units <= f64::from(u32::MAX) {
+            Some(units as u32)
+        } else {
+            None
+        }
+    }
+
+    /// The wheel angular acceleration, rad/s^2, of a drive acceleration value (the inverse
+    /// of [`WheelScale::acceleration_units`]).
+    pub fn wheel_rad_s2(&self, acceleration_units: u32) -> f64 {
+        f64::from(acceleration_units) / self.units_per_wheel_rad_s.abs()
+    }
+
     /// Like [`WheelScale::target_velocity`], and `true` if the value had to be clamped (or
     /// was NaN), so the caller can count or report it.
     pub fn target_velocity_checked(&self, wheel_rad_s: f64) -> (i32, bool) {
@@ -308,6 +333,26 @@ mod test {
         );
         assert_eq!(s.target_velocity_checked(f64::NAN), (0, true));
         assert_eq!(s.target_velocity_checked(0.0), (0, false));
+    }
+
+    // The paper's vehicle: 4096 counts x 20:1 = 81920 counts per wheel revolution, so
+    // 8 rad/s^2 at the wheel is 8 x 81920 / 2 pi = 104303.6 counts/s^2, and a mirrored wheel
+    // (negative gear) gets the same positive ramp. In motor rpm/s: 8 x 20 x 60 / 2 pi.
+    #[test]
+    fn test_acceleration_units() {
+        use VelocityUnit::*;
+        let s = WheelScale::new(4096.0, 20.0, CountsPerSecond).unwrap();
+        assert_eq!(s.acceleration_units(8.0), Some(104_304));
+        let mirrored = WheelScale::new(4096.0, -20.0, CountsPerSecond).unwrap();
+        assert_eq!(mirrored.acceleration_units(8.0), Some(104_304));
+        assert!((s.wheel_rad_s2(104_304) - 8.0).abs() < 1e-4);
+        let rpm = WheelScale::new(4096.0, 20.0, MotorRpm).unwrap();
+        assert_eq!(rpm.acceleration_units(8.0), Some(1528)); // 1527.9 rpm/s
+        let own = WheelScale::new(4096.0, 20.0, UnitsPerWheelRadPerSecond(-1909.86)).unwrap();
+        assert_eq!(own.acceleration_units(1.0), Some(1910));
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY, 1e-9, 1e12] {
+            assert_eq!(s.acceleration_units(bad), None, "{bad}");
+        }
     }
 
     #[test]

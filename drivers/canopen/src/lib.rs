@@ -98,7 +98,7 @@ pub use cia402::{
     TransitionTimeout,
 };
 pub use cob::{CobKind, NodeId, NodeIdError};
-pub use drive::{DriveConfig, DriveFeedback, DrivePdos};
+pub use drive::{BrakeObject, Braking, DriveConfig, DriveFeedback, DrivePdos};
 pub use emcy::{EmcyError, Emergency, ErrorClass};
 pub use encoder::{ScaleError, Unwrapper, VelocityUnit, WheelScale};
 pub use frame::{Frame, FrameError, NotCanopen};
