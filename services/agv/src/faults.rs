@@ -149,6 +149,8 @@ struct Row {
     /// ... and its bound: 3 heartbeat periods of the configuration and one control period, s.
     wheels_zero_bound_s: Option<f64>,
     moving_again_after_s: Option<f64>,
+    /// The longest time between two scans from the fault on (5 s), s.
+    longest_scan_gap_s: Option<f64>,
     ended: String,
     estimator: Vec<(f64, String)>,
     passed: bool,
@@ -345,6 +347,7 @@ fn one_run(
         wheels_zero_after_s,
         wheels_zero_bound_s,
         moving_again_after_s: outcome.as_ref().and_then(|o| o.moving_again_after_s),
+        longest_scan_gap_s: outcome.as_ref().and_then(|o| o.longest_scan_gap_s),
         ended: run.ended,
         estimator: timeline,
         passed,
@@ -358,8 +361,8 @@ fn opt(v: Option<f64>, scale: f64, digits: usize) -> String {
 
 fn markdown(rows: &[Row], a: &TableArgs) -> String {
     let mut out = String::from(
-        "| fault | goal | error mm | closest m | at rest after s | zero command after s | wheels 0 at the drives after s (bound) | moving again after s | estimator (s after goal: status) | verdict |\n\
-         |---|---|---|---|---|---|---|---|---|---|\n",
+        "| fault | goal | error mm | closest m | at rest after s | zero command after s | wheels 0 at the drives after s (bound) | moving again after s | longest scan gap s | estimator (s after goal: status) | verdict |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let timeline: Vec<String> = r
@@ -372,7 +375,7 @@ fn markdown(rows: &[Row], a: &TableArgs) -> String {
             None => "-".to_string(),
         };
         out.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.fault,
             if r.goal_reached {
                 "reached"
@@ -389,6 +392,7 @@ fn markdown(rows: &[Row], a: &TableArgs) -> String {
             opt(r.zero_command_after_s, 1.0, 2),
             wheels_zero,
             opt(r.moving_again_after_s, 1.0, 2),
+            opt(r.longest_scan_gap_s, 1.0, 2),
             timeline.join("; "),
             if r.passed {
                 r.verdict.clone()

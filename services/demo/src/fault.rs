@@ -262,6 +262,10 @@ pub struct Outcome {
     /// agv-sim measured, [`AppliedFault::wheels_zero_after_s`]); `None` for other faults or
     /// when it did not happen.
     pub wheels_zero_after_s: Option<f64>,
+    /// The longest time between two laser scans received up to [`STOP_WINDOW_S`] after the
+    /// fault, counted from the last scan before it, s: the scan age the protective field
+    /// saw (a scanner drop); `None`: no scan after the fault.
+    pub longest_scan_gap_s: Option<f64>,
     /// From the stop to the vehicle moving again (above [`MOVING_M_S`]), s; `None`: it did
     /// not move again (or did not stop).
     pub moving_again_after_s: Option<f64>,
@@ -297,6 +301,22 @@ pub fn analyse(rec: &agv_report::Recording, goal_ns: u64, fault_ns: u64) -> Outc
             (fault_ns..=window_end).contains(&c.recv_ns) && c.sample.wheel_speed_rad_s == [0.0, 0.0]
         })
         .map(|c| s(c.recv_ns, fault_ns));
+    let mut longest_scan_gap_s: Option<f64> = None;
+    let mut prev = rec
+        .laser_scan()
+        .iter()
+        .rev()
+        .find(|l| l.recv_ns <= fault_ns)
+        .map_or(fault_ns, |l| l.recv_ns);
+    for l in rec
+        .laser_scan()
+        .iter()
+        .filter(|l| (fault_ns + 1..=window_end).contains(&l.recv_ns))
+    {
+        let gap = s(l.recv_ns, prev);
+        longest_scan_gap_s = Some(longest_scan_gap_s.map_or(gap, |g: f64| g.max(gap)));
+        prev = l.recv_ns;
+    }
     let mut estimator_timeline = Vec::new();
     let mut last: Option<(u8, u8)> = None;
     let mut last_ns: Option<u64> = None;
@@ -331,6 +351,7 @@ pub fn analyse(rec: &agv_report::Recording, goal_ns: u64, fault_ns: u64) -> Outc
         stopped_after_s,
         zero_command_after_s,
         wheels_zero_after_s: None,
+        longest_scan_gap_s,
         moving_again_after_s,
         estimator_timeline,
     }
@@ -405,6 +426,25 @@ mod test {
         assert_eq!(o.stopped_after_s, None);
         assert_eq!(o.zero_command_after_s, None);
         assert_eq!(o.moving_again_after_s, None);
+    }
+
+    /// The longest scan gap after the fault counts from the last scan before it.
+    #[test]
+    fn the_longest_scan_gap_after_the_fault() {
+        let ms = 1_000_000u64;
+        let mut rec = agv_report::Recording::new();
+        // 25 Hz, none from 1.02 s to 1.30 s, 25 Hz again.
+        for t in (0..3_000u64)
+            .step_by(40)
+            .filter(|t| !(1_020..1_300).contains(t))
+        {
+            rec.push_laser_scan(t * ms, &agv_ipc_types::LaserScan::default());
+        }
+        let o = analyse(&rec, 0, 1_010 * ms);
+        let gap = o.longest_scan_gap_s.unwrap();
+        assert!((gap - 0.32).abs() < 1e-6, "{gap}");
+        assert_eq!(analyse(&rec, 0, 2_000 * ms).longest_scan_gap_s, Some(0.04));
+        assert_eq!(analyse(&rec, 0, 3_000 * ms).longest_scan_gap_s, None);
     }
 
     /// A stop later than [`STOP_WINDOW_S`] after the fault is not the fault's.
