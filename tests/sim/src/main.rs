@@ -7,6 +7,16 @@
 //! obstacles) on theirs with it. Any client can talk to it:
 //! our drivers, can-utils, a third-party CoLa client.
 //!
+//! Without `--config` it runs on the simulator's configuration (`deploy/config/sim.toml`:
+//! the drives on the user-space CAN bus `user:sim`). The LMS151 measures from power-up, as
+//! the device does; the NAV200's pty link is removed when the simulator ends.
+//!
+//! Hardware faults for the fault campaign (`--fault`, or `AGV_SIM_FAULTS` from `agv demo
+//! --fault`; see `agv_sim::fault`): a drive's CAN transceiver cut, the LMS151's client
+//! connection closed, NAV200 garbage; timed from the first goal on the bus (the simulator is
+//! the rig: it reads the goal only for that) or from its start, each start, end and "both
+//! wheels commanded 0 at the drives" published on `agv/v1/rig_fault` and logged.
+//!
 //! `agv-sim export-map WORLD --out DIR` writes the given map (known objects only) in ROS
 //! map_server format for the planner.
 
