@@ -577,3 +577,79 @@ fn drive(
         std::thread::sleep(Duration::from_millis(5));
     }
 }
+
+#[cfg(test)]
+mod test {
+    use super::*;
+
+    fn event(index: u32, phase: RigFaultPhase, origin_ns: u64, after_s: f64) -> RigFault {
+        RigFault {
+            header: Header {
+                origin_ns,
+                ..Header::default()
+            },
+            sim_time_s: origin_ns as f64 / 1e9,
+            after_s,
+            drive_zero_after_s: [after_s, 0.1],
+            index,
+            phase: phase.code(),
+            ..RigFault::default()
+        }
+    }
+
+    /// The simulator's events become the applied faults, matched by their index in the
+    /// list agv-sim was given; one it never started is not done.
+    #[test]
+    fn the_simulators_events_are_the_faults_done() {
+        let faults: Vec<Fault> = [
+            "scanner-drop@3",
+            "drive-silent:left@8+2",
+            "nav200-garbage@9+3",
+        ]
+        .iter()
+        .map(|s| s.parse().unwrap())
+        .collect();
+        let events = [
+            event(1, RigFaultPhase::Started, 8_000, 0.0),
+            event(0, RigFaultPhase::Started, 3_000, 0.0),
+            event(1, RigFaultPhase::WheelsCommandedZero, 8_250, 0.25),
+            event(1, RigFaultPhase::Ended, 10_000, 2.0),
+        ];
+        let mut applied = vec![AppliedFault {
+            fault: "kill:planner@5".parse().unwrap(),
+            done_ns: 5_000,
+            what: "sent SIGKILL".into(),
+            done: true,
+            ended_ns: None,
+            wheels_zero_after_s: None,
+            drive_zero_after_s: None,
+        }];
+        sim_faults_applied(&faults, &events, &mut applied);
+        let order: Vec<String> = applied.iter().map(|a| a.fault.to_string()).collect();
+        assert_eq!(
+            order,
+            [
+                "scanner-drop@3",
+                "kill:planner@5",
+                "drive-silent:left@8+2",
+                "nav200-garbage@9+3"
+            ]
+        );
+        let silent = &applied[2];
+        assert!(
+            silent.done
+                && silent
+                    .what
+                    .starts_with("agv-sim cut the left drive's CAN link")
+        );
+        assert_eq!(silent.done_ns, 8_000);
+        assert_eq!(silent.ended_ns, Some(10_000));
+        assert_eq!(silent.wheels_zero_after_s, Some(0.25));
+        assert_eq!(silent.drive_zero_after_s, Some([0.25, 0.1]));
+        let drop = &applied[0];
+        assert!(drop.done && drop.wheels_zero_after_s.is_none() && drop.ended_ns.is_none());
+        let garbage = &applied[3];
+        assert!(!garbage.done, "{garbage:?}");
+        assert!(garbage.what.contains("did not report it"), "{garbage:?}");
+    }
+}
