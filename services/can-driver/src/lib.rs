@@ -5,7 +5,10 @@
 //! CAN transport, the iceoryx2 ports and the clock.
 //!
 //! Per drive: start-up SDOs while pre-operational (heartbeat producer, PDO mapping, target
-//! velocity 0, profile velocity mode, then the drive's watch of the master: consumer
+//! velocity 0, profile velocity mode, the ramps: profile acceleration 0x6083, profile
+//! deceleration 0x6084, quick stop deceleration 0x6085 and quick stop option code 0x605A =
+//! 6, which a drive may not refuse (it is then not started: the protective field's braking
+//! distance would not hold), then the drive's watch of the master: consumer
 //! heartbeat 0x1016, abort connection option 0x6007, RPDO deadline 0x1400 sub 5, each of
 //! which a drive may refuse), NMT start, then the CiA 402 state machine to Operation
 //! Enabled. Each start-up request is tried up to `sdo_tries` times. A drive that reboots
@@ -47,11 +50,14 @@
 use core::fmt;
 
 use agv_can::BusError;
+use agv_canopen::cia402::quick_stop_option;
 use agv_canopen::cia402::{DriveMaster, DriveMasterConfig, DriveTarget, controlword};
-use agv_canopen::drive::{DriveConfig, DriveFeedback, Supervision, SupervisionObject};
+use agv_canopen::drive::{
+    BrakeObject, Braking, DriveConfig, DriveFeedback, Supervision, SupervisionObject,
+};
 use agv_canopen::encoder::{Unwrapper, VelocityUnit, WheelScale};
 use agv_canopen::nmt::{Heartbeat, HeartbeatEvent, HeartbeatMonitor, Liveness, NmtCommand};
-use agv_canopen::sdo::{AbortCode, SdoSequence, SequenceAction};
+use agv_canopen::sdo::{AbortCode, SdoRequestKind, SdoSequence, SdoTransferError, SequenceAction};
 use agv_canopen::sync::SyncProducer;
 use agv_canopen::{Cia402State as CoState, Frame, Message, NmtState as CoNmt, NodeId};
 use agv_ipc_types::{
@@ -116,6 +122,14 @@ pub struct Params {
     pub stop_timeout_s: f64,
     /// Slower than this a wheel is at rest, rad/s.
     pub at_rest_rad_s: f64,
+    /// Profile acceleration written to 0x6083, wheel rad/s^2 (`vehicle.max_wheel_accel_rad_s2`:
+    /// what the controller's commands assume).
+    pub profile_acceleration_rad_s2: f64,
+    /// Profile deceleration 0x6084 and quick stop deceleration 0x6085, wheel rad/s^2
+    /// (`vehicle.max_wheel_accel_rad_s2`): a protective stop (target 0) and a quick stop
+    /// brake at it. Must be at least `safety.deceleration_m_s2 / wheel_radius_m`, the
+    /// braking the protective field is sized for.
+    pub brake_deceleration_rad_s2: f64,
     /// Right and left drive.
     pub drives: [DriveParams; 2],
     /// Wheel radius and half track (the forward speed of a wheel command).
@@ -161,6 +175,8 @@ impl Params {
             },
             stop_timeout_s: can.stop_timeout_s,
             at_rest_rad_s: can.at_rest_rad_s,
+            profile_acceleration_rad_s2: c.vehicle.max_wheel_accel_rad_s2,
+            brake_deceleration_rad_s2: c.vehicle.max_wheel_accel_rad_s2,
             drives: [drive(&can.right, "right")?, drive(&can.left, "left")?],
             wheels: DiffDrive {
                 wheel_radius: c.vehicle.wheel_radius_m,
@@ -182,6 +198,9 @@ pub enum ParamsError {
     Heartbeat(String),
     /// The drive's start-up list does not fit.
     Startup(String),
+    /// A ramp cannot be written to the drive, or brakes more gently than the protective
+    /// field assumes.
+    Braking(String),
 }
 
 impl fmt::Display for ParamsError {
@@ -191,6 +210,7 @@ impl fmt::Display for ParamsError {
             ParamsError::Scale(w, e) => write!(f, "{w} drive: {e}"),
             ParamsError::Heartbeat(e) => write!(f, "heartbeat: {e}"),
             ParamsError::Startup(e) => write!(f, "{e}"),
+            ParamsError::Braking(e) => write!(f, "braking: {e}"),
         }
     }
 }
@@ -336,6 +356,19 @@ pub enum Event {
         /// The drive's abort code.
         code: AbortCode,
     },
+    /// A drive refused one of its ramps (0x6083, 0x6084, 0x6085, 0x605A): it is not started
+    /// (its braking distance could be longer than the protective field), and start-up tries
+    /// that write again every second (reported once until the drive takes it).
+    BrakeRefused {
+        /// The drive.
+        node: NodeId,
+        /// The object.
+        object: BrakeObject,
+        /// The value written (acceleration units, or the option code).
+        value: u32,
+        /// The drive's abort code.
+        code: AbortCode,
+    },
     /// EMCY received (code 0 = error reset).
     Emergency(NodeId, u16),
     /// The drive master reports a stuck transition.
@@ -384,6 +417,8 @@ struct DriveCtx {
     enabled_reported: bool,
     stuck_reported: bool,
     guard_reported: bool,
+    /// A refused ramp was reported (until the drive is configured).
+    brake_refused_reported: bool,
     /// In Operation Enabled at the last cycle.
     was_enabled: bool,
     loss: Option<Loss>,
@@ -508,6 +543,21 @@ fn keeps_control(cw: u16) -> bool {
 impl Core {
     /// A master for the two drives of `params`.
     pub fn new(params: Params) -> Result<Self, ParamsError> {
+        if let Some(s) = params.safety {
+            let needed = s.safety.deceleration_m_s2 / params.wheels.wheel_radius;
+            if params.brake_deceleration_rad_s2.is_nan()
+                || params.brake_deceleration_rad_s2 < needed
+            {
+                return Err(ParamsError::Braking(format!(
+                    "the drives' deceleration {} rad/s^2 at the wheel is below the {needed:.3} \
+                     rad/s^2 the protective field is sized for (safety.deceleration_m_s2 {} m/s^2 \
+                     / wheel radius {} m): the vehicle would stop beyond the field",
+                    params.brake_deceleration_rad_s2,
+                    s.safety.deceleration_m_s2,
+                    params.wheels.wheel_radius
+                )));
+            }
+        }
         let hb_ms = ms(params.heartbeat_period_s).max(1);
         let supervision = Supervision {
             master: params.master_node,
@@ -526,6 +576,37 @@ impl Core {
             config.heartbeat_ms = hb_ms;
             let mut requests = config
                 .startup_requests()
+                .map_err(|e| ParamsError::Startup(e.to_string()))?;
+            let brake = |what: &str, rad_s2: f64| {
+                scale.acceleration_units(rad_s2).ok_or_else(|| {
+                    ParamsError::Braking(format!(
+                        "{which} drive: {what} {rad_s2} rad/s^2 at the wheel is not a value \
+                         0x6083..0x6085 can hold ({} units per wheel rad/s)",
+                        scale.units_per_wheel_rad_s()
+                    ))
+                })
+            };
+            let braking = Braking {
+                profile_acceleration: brake(
+                    "profile acceleration",
+                    params.profile_acceleration_rad_s2,
+                )?,
+                profile_deceleration: brake(
+                    "profile deceleration",
+                    params.brake_deceleration_rad_s2,
+                )?,
+                quick_stop_deceleration: brake(
+                    "quick stop deceleration",
+                    params.brake_deceleration_rad_s2,
+                )?,
+                quick_stop_option: quick_stop_option::QUICK_STOP_RAMP_STAY,
+            };
+            requests
+                .extend_from(
+                    &braking
+                        .requests(d.node)
+                        .map_err(|e| ParamsError::Startup(e.to_string()))?,
+                )
                 .map_err(|e| ParamsError::Startup(e.to_string()))?;
             let supervision_from = requests.len();
             let watch = supervision
@@ -566,6 +647,7 @@ impl Core {
                 enabled_reported: false,
                 stuck_reported: false,
                 guard_reported: false,
+                brake_refused_reported: false,
                 was_enabled: false,
                 loss: None,
                 last_sent_cw: None,
@@ -655,12 +737,7 @@ impl Core {
                     let d = &mut self.drives[i];
                     if d.phase == Phase::Configuring {
                         match d.sdo.on_frame(frame) {
-                            Err(e) => {
-                                d.info.sdo_errors = d.info.sdo_errors.wrapping_add(1);
-                                d.phase = Phase::RetryAt(now_s + 1.0);
-                                let msg = e.to_string();
-                                self.push_event(Event::SdoFailed(node, msg));
-                            }
+                            Err(e) => self.startup_failed(i, now_s, e),
                             Ok(_) => self.advance_startup(i, now_s, out),
                         }
                     }
@@ -749,19 +826,49 @@ impl Core {
                     }
                 }
                 d.info.supervision_refused = mask;
+                d.brake_refused_reported = false;
                 self.status_dirty = true;
                 for (object, code) in refused.into_iter().flatten() {
                     self.push_event(Event::SupervisionRefused { node, object, code });
                 }
                 self.push_event(Event::Operational(node));
             }
-            Err(e) => {
-                d.info.sdo_errors = d.info.sdo_errors.wrapping_add(1);
-                d.phase = Phase::RetryAt(now_s + 1.0);
-                let msg = e.to_string();
-                self.push_event(Event::SdoFailed(node, msg));
-            }
+            Err(e) => self.startup_failed(i, now_s, e),
         }
+    }
+
+    /// A start-up transfer of drive `i` failed for good: start-up resumes at that request in
+    /// 1 s. A refused ramp is its own event (once until the drive takes it): the drive is
+    /// not started while it brakes at a rate nobody chose.
+    fn startup_failed(&mut self, i: usize, now_s: f64, e: SdoTransferError) {
+        let d = &mut self.drives[i];
+        d.info.sdo_errors = d.info.sdo_errors.wrapping_add(1);
+        d.phase = Phase::RetryAt(now_s + 1.0);
+        let node = d.params.node;
+        if let SdoTransferError::Aborted {
+            index,
+            subindex,
+            code,
+            ..
+        } = e
+            && let Some(object) = BrakeObject::of(index, subindex)
+        {
+            if !d.brake_refused_reported {
+                d.brake_refused_reported = true;
+                let value = match d.sdo.current().map(|r| r.kind) {
+                    Some(SdoRequestKind::Download(v)) => v.to_u32(),
+                    _ => 0,
+                };
+                self.push_event(Event::BrakeRefused {
+                    node,
+                    object,
+                    value,
+                    code,
+                });
+            }
+            return;
+        }
+        self.push_event(Event::SdoFailed(node, e.to_string()));
     }
 
     /// Reports a bus problem from the CAN controller.

@@ -340,6 +340,18 @@ fn log_events(core: &mut Core) {
                  (start-up goes on)",
                 object.name()
             ),
+            Event::BrakeRefused {
+                node,
+                object,
+                value,
+                code,
+            } => error!(
+                node = node.get(),
+                "drive refused {} = {value}: abort {code}; it is NOT started (its braking \
+                 distance could exceed the protective field), the write is tried again every \
+                 1 s",
+                object.name()
+            ),
             Event::Emergency(n, 0) => info!(node = n.get(), "drive error reset (EMCY 0000)"),
             Event::Emergency(n, c) => {
                 error!(node = n.get(), code = format!("0x{c:04X}"), "drive EMCY")

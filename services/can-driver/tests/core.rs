@@ -296,16 +296,18 @@ fn both_drives_reach_operation_enabled_and_odometry_follows_every_sync() {
         (last.wheels[LEFT].velocity_rad_s - 2.0).abs() < 0.01,
         "{last:?}"
     );
-    assert!(rig.drives[RIGHT].motor(rig.t).target_velocity > 0);
-    assert!(rig.drives[LEFT].motor(rig.t).target_velocity < 0);
+    assert!(rig.drives[RIGHT].target_velocity(rig.t) > 0);
+    assert!(rig.drives[LEFT].target_velocity(rig.t) < 0);
     let first = rig.odometry.first().unwrap();
     let turned = last.wheels[RIGHT].position_rad - first.wheels[RIGHT].position_rad;
+    // The drives ramp up on the profile acceleration can-driver wrote (0x6083 = 8 rad/s^2
+    // at the wheel): 0.25 s to 2 rad/s, 0.25 rad short of 2 rad.
     assert!(
-        (turned - 2.0).abs() < 0.1,
-        "turned {turned} rad in 1 s at 2 rad/s"
+        (turned - 1.75).abs() < 0.05,
+        "turned {turned} rad in 1 s at 2 rad/s after a ramp at 8 rad/s^2"
     );
     let expected = rig.scale.target_velocity(2.0);
-    assert_eq!(rig.drives[RIGHT].motor(rig.t).target_velocity, expected);
+    assert_eq!(rig.drives[RIGHT].target_velocity(rig.t), expected);
 }
 
 #[test]
@@ -313,15 +315,15 @@ fn a_stale_command_stops_the_wheels() {
     let mut rig = Rig::new();
     rig.run(1.0);
     rig.drive(0.2, 3.0, 3.0);
-    assert!(rig.drives[RIGHT].motor(rig.t).target_velocity != 0);
+    assert!(rig.drives[RIGHT].target_velocity(rig.t) != 0);
     // No new command: after the command timeout (50 ms) the master sends zero.
     rig.run(0.1);
-    assert_eq!(rig.drives[RIGHT].motor(rig.t).target_velocity, 0);
-    assert_eq!(rig.drives[LEFT].motor(rig.t).target_velocity, 0);
+    assert_eq!(rig.drives[RIGHT].target_velocity(rig.t), 0);
+    assert_eq!(rig.drives[LEFT].target_velocity(rig.t), 0);
     // A Stop command is zero at once.
     rig.drive(0.1, 3.0, 3.0);
     rig.command(CommandMode::Stop, 3.0, 3.0);
-    assert_eq!(rig.drives[RIGHT].motor(rig.t).target_velocity, 0);
+    assert_eq!(rig.drives[RIGHT].target_velocity(rig.t), 0);
 }
 
 #[test]
@@ -336,7 +338,7 @@ fn a_silent_drive_is_detected_and_stops_the_other_wheel_then_recovers() {
     assert_eq!(status.drives[LEFT].fault, 1, "{status:?}");
     assert_eq!(status.drives[RIGHT].fault, 0);
     assert_eq!(
-        rig.drives[RIGHT].motor(rig.t).target_velocity,
+        rig.drives[RIGHT].target_velocity(rig.t),
         0,
         "the other wheel must stop"
     );
@@ -354,7 +356,7 @@ fn a_silent_drive_is_detected_and_stops_the_other_wheel_then_recovers() {
     rig.run(1.0);
     assert!(rig.core.ready(), "{:?}", rig.status);
     rig.drive(0.2, 3.0, 3.0);
-    assert!(rig.drives[RIGHT].motor(rig.t).target_velocity > 0);
+    assert!(rig.drives[RIGHT].target_velocity(rig.t) > 0);
 }
 
 #[test]
@@ -366,7 +368,7 @@ fn a_drive_fault_is_reported_and_reset_once_cleared() {
     let status = rig.status.unwrap();
     assert_eq!(status.drives[RIGHT].last_emcy_code, 0x2310);
     assert_eq!(status.drives[RIGHT].fault, 1);
-    assert_eq!(rig.drives[LEFT].motor(rig.t).target_velocity, 0);
+    assert_eq!(rig.drives[LEFT].target_velocity(rig.t), 0);
     rig.drives[RIGHT].clear_fault();
     rig.drive(1.0, 3.0, 3.0);
     assert!(rig.core.ready(), "{:?}", rig.status);
@@ -375,7 +377,7 @@ fn a_drive_fault_is_reported_and_reset_once_cleared() {
         0,
         "error reset EMCY"
     );
-    assert!(rig.drives[LEFT].motor(rig.t).target_velocity < 0);
+    assert!(rig.drives[LEFT].target_velocity(rig.t) < 0);
 }
 
 #[test]
@@ -453,11 +455,11 @@ fn a_command_computed_from_old_odometry_does_not_move_the_wheels() {
     rig.core.on_command(rig.t, 0.5, &cmd, &mut out);
     rig.deliver(out);
     rig.run(0.02);
-    assert_eq!(rig.drives[RIGHT].motor(rig.t).target_velocity, 0);
+    assert_eq!(rig.drives[RIGHT].target_velocity(rig.t), 0);
     let mut out = Vec::new();
     rig.core.on_command(rig.t, 0.003, &cmd, &mut out);
     rig.deliver(out);
-    assert!(rig.drives[RIGHT].motor(rig.t).target_velocity > 0);
+    assert!(rig.drives[RIGHT].target_velocity(rig.t) > 0);
 }
 
 // ---- The fail-safe ---------------------------------------------------------------------
@@ -494,7 +496,7 @@ fn a_drive_whose_heartbeat_is_lost_gets_target_zero_then_quick_stop_and_rests() 
     let mut rig = Rig::new();
     rig.run(1.0);
     rig.drive(0.5, 2.0, 2.0);
-    assert!(rig.drives[LEFT].motor(rig.t).target_velocity != 0);
+    assert!(rig.drives[LEFT].target_velocity(rig.t) != 0);
     let muted_at = rig.t;
     rig.mute_heartbeat[LEFT] = true;
     rig.events.clear();
@@ -556,14 +558,14 @@ fn a_drive_whose_heartbeat_is_lost_gets_target_zero_then_quick_stop_and_rests() 
     );
     // The lost drive (which still hears us) quick-stopped and its wheel is at rest.
     assert_eq!(rig.drives[LEFT].power_state(), PowerState::QuickStopActive);
-    assert_eq!(rig.drives[LEFT].motor(rig.t).target_velocity, 0);
-    assert_eq!(rig.drives[RIGHT].motor(rig.t).target_velocity, 0);
+    assert_eq!(rig.drives[LEFT].target_velocity(rig.t), 0);
+    assert_eq!(rig.drives[RIGHT].target_velocity(rig.t), 0);
     // Heard again: configured again and back to driving.
     rig.mute_heartbeat[LEFT] = false;
     rig.run(1.5);
     assert!(rig.core.ready(), "{:?}", rig.status);
     rig.drive(0.2, 1.0, 1.0);
-    assert!(rig.drives[LEFT].motor(rig.t).target_velocity < 0);
+    assert!(rig.drives[LEFT].target_velocity(rig.t) < 0);
 }
 
 /// The same loss with `loss_reaction = nmt-stop`: target 0, then NMT stop to the lost drive
@@ -591,8 +593,8 @@ fn the_nmt_stop_loss_reaction_sends_nmt_stop_to_the_lost_drive_only() {
     );
     // 0.7 s minus the detection time (~0.3 s): a few repeats, one per heartbeat period.
     assert!((2..=6).contains(&nmt.len()), "{nmt:?}");
-    assert_eq!(rig.drives[LEFT].motor(rig.t).target_velocity, 0);
-    assert_eq!(rig.drives[RIGHT].motor(rig.t).target_velocity, 0);
+    assert_eq!(rig.drives[LEFT].target_velocity(rig.t), 0);
+    assert_eq!(rig.drives[RIGHT].target_velocity(rig.t), 0);
 }
 
 /// A drive that faults at speed: target 0 to both in the cycle that sees it, and the log
@@ -614,7 +616,7 @@ fn a_drive_fault_at_speed_zeroes_both_targets_in_one_cycle() {
         })
         .unwrap_or_else(|| panic!("{:?}", rig.events));
     assert_eq!(stopping.0, [1, 2]);
-    assert_eq!(rig.drives[LEFT].motor(rig.t).target_velocity, 0);
+    assert_eq!(rig.drives[LEFT].target_velocity(rig.t), 0);
 }
 
 /// No power-stage-off word while the wheel turns: `true` if `cw` switches the power stage
@@ -680,7 +682,7 @@ fn a_controlled_stop_brings_the_wheels_to_rest_before_the_power_stage_goes_off()
     assert_eq!(rig.drives[RIGHT].power_state(), PowerState::Ready);
     // Commands are ignored after the stop.
     rig.drive(0.1, 2.0, 2.0);
-    assert_eq!(rig.drives[RIGHT].motor(rig.t).target_velocity, 0);
+    assert_eq!(rig.drives[RIGHT].target_velocity(rig.t), 0);
 }
 
 /// Wheels that do not come to rest within the stop bound (a drive ignoring target 0): quick
@@ -825,7 +827,7 @@ fn a_drive_that_refuses_supervision_objects_is_reported_and_still_started() {
         .collect();
     assert_eq!(refused.len(), 2, "{refused:?}");
     rig.drive(0.2, 1.0, 1.0);
-    assert!(rig.drives[LEFT].motor(rig.t).target_velocity < 0);
+    assert!(rig.drives[LEFT].target_velocity(rig.t) < 0);
 }
 
 /// One SDO answer lost: that request alone is sent again after the SDO timeout, the rest of
@@ -937,7 +939,7 @@ fn a_beam_in_the_protective_field_sends_target_zero_to_both_drives_with_the_scan
     let mut rig = Rig::new();
     rig.run(1.0);
     rig.drive(0.5, CRUISE_RAD_S, CRUISE_RAD_S);
-    assert!(rig.drives[RIGHT].motor(rig.t).target_velocity > 0);
+    assert!(rig.drives[RIGHT].target_velocity(rig.t) > 0);
     assert_eq!(last_field(&rig).state(), Some(FieldState::Clear));
     // Someone steps in 0.18 m ahead of the front: inside the 0.22 m field of 0.3 m/s.
     rig.scan = Some(with_echo(empty_scan(), FRONT + 0.18, 0.0));
@@ -978,8 +980,9 @@ fn a_beam_in_the_protective_field_sends_target_zero_to_both_drives_with_the_scan
         "{:?}",
         rig.events
     );
-    // The controller keeps commanding: the wheels stay at 0 for the release time (the rig's
-    // wheels stop at once: the field is clear from the next scan on).
+    // The controller keeps commanding: the wheels stay at 0 for the release time (they
+    // brake on the drives' 0x6084 ramp, 0.42 s from 0.3 m/s; the field sized for the
+    // measured speed shrinks meanwhile).
     rig.drive(0.45, CRUISE_RAD_S, CRUISE_RAD_S);
     for node in [1, 2] {
         assert!(
@@ -997,7 +1000,7 @@ fn a_beam_in_the_protective_field_sends_target_zero_to_both_drives_with_the_scan
     assert_eq!(f.state(), Some(FieldState::Warning), "{f:?}");
     assert_eq!(f.protective_stops, 1);
     assert_eq!(
-        rig.drives[RIGHT].motor(rig.t).target_velocity,
+        rig.drives[RIGHT].target_velocity(rig.t),
         rig.scale.target_velocity(0.15 / 0.09)
     );
     // The person leaves: full speed after the release time (0.5 s), not before.
@@ -1005,14 +1008,14 @@ fn a_beam_in_the_protective_field_sends_target_zero_to_both_drives_with_the_scan
     let left_at = rig.t;
     rig.drive(0.4, CRUISE_RAD_S, CRUISE_RAD_S);
     assert_eq!(
-        rig.drives[RIGHT].motor(rig.t).target_velocity,
+        rig.drives[RIGHT].target_velocity(rig.t),
         rig.scale.target_velocity(0.15 / 0.09)
     );
     rig.drive(0.3, CRUISE_RAD_S, CRUISE_RAD_S);
     let f = last_field(&rig);
     assert_eq!(f.state(), Some(FieldState::Clear));
     assert_eq!(
-        rig.drives[RIGHT].motor(rig.t).target_velocity,
+        rig.drives[RIGHT].target_velocity(rig.t),
         rig.scale.target_velocity(CRUISE_RAD_S)
     );
     assert!(
@@ -1052,8 +1055,8 @@ fn a_beam_in_the_warning_field_limits_the_forward_speed_keeping_the_curvature() 
     // An arc at 0.315 m/s (4 rad/s right, 3 rad/s left).
     rig.drive(0.3, 4.0, 3.0);
     let (r0, l0) = (
-        rig.drives[RIGHT].motor(rig.t).target_velocity,
-        rig.drives[LEFT].motor(rig.t).target_velocity,
+        rig.drives[RIGHT].target_velocity(rig.t),
+        rig.drives[LEFT].target_velocity(rig.t),
     );
     assert_eq!(r0, rig.scale.target_velocity(4.0));
     // An echo 0.5 m ahead of the front: in the warning field (0.22 + 0.5 m), not in the
@@ -1064,8 +1067,8 @@ fn a_beam_in_the_warning_field_limits_the_forward_speed_keeping_the_curvature() 
     assert_eq!(f.state(), Some(FieldState::Warning), "{f:?}");
     assert_eq!(f.speed_limit_m_s, 0.15);
     assert_eq!(f.warning_slowdowns, 1);
-    let r = rig.drives[RIGHT].motor(rig.t).target_velocity;
-    let l = rig.drives[LEFT].motor(rig.t).target_velocity;
+    let r = rig.drives[RIGHT].target_velocity(rig.t);
+    let l = rig.drives[LEFT].target_velocity(rig.t);
     // Forward speed 0.15 m/s: both wheels by 0.15 / 0.315.
     let k = 0.15 / 0.315;
     assert_eq!(r, rig.scale.target_velocity(4.0 * k));
@@ -1081,7 +1084,7 @@ fn a_beam_in_the_warning_field_limits_the_forward_speed_keeping_the_curvature() 
     // A slower command than the limit passes unchanged.
     rig.drive(0.1, 1.0, 1.0);
     assert_eq!(
-        rig.drives[RIGHT].motor(rig.t).target_velocity,
+        rig.drives[RIGHT].target_velocity(rig.t),
         rig.scale.target_velocity(1.0)
     );
 }
@@ -1095,10 +1098,10 @@ fn no_scan_while_moving_stops_and_no_scan_while_standing_does_not() {
     rig.scan = None;
     let silent_at = rig.t;
     rig.drive(0.15, CRUISE_RAD_S, CRUISE_RAD_S);
-    assert!(rig.drives[RIGHT].motor(rig.t).target_velocity > 0);
+    assert!(rig.drives[RIGHT].target_velocity(rig.t) > 0);
     rig.drive(0.15, CRUISE_RAD_S, CRUISE_RAD_S);
-    assert_eq!(rig.drives[RIGHT].motor(rig.t).target_velocity, 0);
-    assert_eq!(rig.drives[LEFT].motor(rig.t).target_velocity, 0);
+    assert_eq!(rig.drives[RIGHT].target_velocity(rig.t), 0);
+    assert_eq!(rig.drives[LEFT].target_velocity(rig.t), 0);
     let (t, f) = *rig
         .fields
         .iter()
@@ -1113,7 +1116,7 @@ fn no_scan_while_moving_stops_and_no_scan_while_standing_does_not() {
     // Scans return: released after 0.5 s of clear ones.
     rig.scan = Some(empty_scan());
     rig.drive(0.7, CRUISE_RAD_S, CRUISE_RAD_S);
-    assert!(rig.drives[RIGHT].motor(rig.t).target_velocity > 0);
+    assert!(rig.drives[RIGHT].target_velocity(rig.t) > 0);
     // Standing (command 0, wheels at rest) without scans: no stop.
     rig.drive(0.3, 0.0, 0.0);
     rig.scan = None;
@@ -1137,7 +1140,7 @@ fn without_the_field_commands_pass_with_no_scan_at_all() {
     rig.scan = Some(with_echo(empty_scan(), FRONT + 0.05, 0.0));
     rig.run(1.0);
     rig.drive(0.5, CRUISE_RAD_S, CRUISE_RAD_S);
-    assert!(rig.drives[RIGHT].motor(rig.t).target_velocity > 0);
+    assert!(rig.drives[RIGHT].target_velocity(rig.t) > 0);
     assert!(rig.fields.is_empty());
     assert!(rig.core.field().is_none());
 }
@@ -1166,7 +1169,9 @@ fn the_field_is_sized_for_the_measured_speed_and_watches_a_spot_turn() {
     assert_eq!(last_field(&rig).state(), Some(FieldState::Clear));
     let w = 0.5 * 0.3 / 0.09;
     let n = rig.fields.len();
-    rig.drive(0.1, w, -w);
+    // The drives ramp from the straight run to the turn at 8 rad/s^2 (the left wheel
+    // through zero: 0.625 s), then turn on the spot.
+    rig.drive(1.0, w, -w);
     let (_, f) = rig.fields[n..]
         .iter()
         .find(|(_, f)| f.state() == Some(FieldState::ProtectiveStop))
@@ -1179,5 +1184,163 @@ fn the_field_is_sized_for_the_measured_speed_and_watches_a_spot_turn() {
     // Held while the turn is commanded: the release is judged on the circle too.
     rig.drive(1.0, w, -w);
     assert_eq!(last_field(&rig).state(), Some(FieldState::ProtectiveStop));
-    assert_eq!(rig.drives[RIGHT].motor(rig.t).target_velocity, 0);
+    assert_eq!(rig.drives[RIGHT].target_velocity(rig.t), 0);
+}
+
+/// The ramps the protective field relies on (issue 15): every drive is written 0x6083 profile
+/// acceleration, 0x6084 profile deceleration and 0x6085 quick stop deceleration =
+/// `vehicle.max_wheel_accel_rad_s2` (8 rad/s^2 = 104304 counts/s^2 with 4096 counts x 20:1)
+/// and 0x605A = 6 (quick stop ramp, stay in Quick Stop Active), before NMT start; a protective
+/// stop at 0.3 m/s then brakes on the drive's own ramp in v^2 / (2 a) = 0.09 / (2 x 0.72) =
+/// 0.0625 m, within the 0.09 m the field assumes at 0.5 m/s^2.
+#[test]
+fn the_drives_are_given_their_ramps_and_a_protective_stop_brakes_on_them() {
+    let mut rig = Rig::new();
+    rig.run(1.0);
+    assert!(rig.core.ready());
+    for node in [1u8, 2] {
+        let sdo: Vec<(usize, u16, u8, u32)> = rig
+            .sent
+            .iter()
+            .enumerate()
+            .filter_map(|(k, (_, f))| {
+                let (n, index, sub) = sdo_key(f)?;
+                let d = f.data();
+                (n == node && d[0] & 0xE0 == 0x20)
+                    .then(|| (k, index, sub, u32::from_le_bytes([d[4], d[5], d[6], d[7]])))
+            })
+            .collect();
+        let want = [
+            (0x6083, 0, 104_304),
+            (0x6084, 0, 104_304),
+            (0x6085, 0, 104_304),
+            (0x605A, 0, 6),
+        ];
+        for (index, sub, value) in want {
+            assert!(
+                sdo.iter()
+                    .any(|&(_, i, s, v)| (i, s, v) == (index, sub, value)),
+                "node {node}: 0x{index:04X} = {value} not written: {sdo:x?}"
+            );
+        }
+        // The 0x6084 write frame, byte by byte: 4-byte expedited download.
+        let bytes = [0x23, 0x84, 0x60, 0x00, 0x70, 0x97, 0x01, 0x00];
+        let at_6084 = rig
+            .sent
+            .iter()
+            .position(|(_, f)| f.id() == 0x600 + u16::from(node) && f.data() == bytes)
+            .expect("0x6084 write");
+        let nmt_start = rig
+            .sent
+            .iter()
+            .position(|(_, f)| f.id() == 0 && f.data() == [0x01, node])
+            .expect("NMT start");
+        assert!(at_6084 < nmt_start, "node {node}: ramps before NMT start");
+    }
+    // At 0.3 m/s, a beam 0.18 m ahead of the front: the stop goes out with the scan, and the
+    // wheels brake on the drives' 0x6084 ramp.
+    rig.drive(1.0, CRUISE_RAD_S, CRUISE_RAD_S);
+    let travelled = |rig: &Rig| rig.scale.wheel_rad(rig.counts[RIGHT] as i64) * 0.09;
+    rig.scan = Some(with_echo(empty_scan(), FRONT + 0.18, 0.0));
+    let mut stop: Option<(f64, f64)> = None;
+    let end = rig.t + 1.0;
+    // Until 0.45 s after the stop: at rest (3.33 rad/s at 8 rad/s^2 takes 0.42 s), and
+    // still within the release time (0.5 s).
+    while rig.t < end && stop.is_none_or(|(t0, _)| rig.t < t0 + 0.45) {
+        rig.command(CommandMode::Run, CRUISE_RAD_S, CRUISE_RAD_S);
+        for _ in 0..10 {
+            rig.step();
+            if stop.is_none() && rig.drives[RIGHT].target_velocity(rig.t) == 0 {
+                stop = Some((rig.t, travelled(&rig)));
+            }
+        }
+    }
+    let (t0, x0) = stop.expect("a protective stop");
+    assert_eq!(last_field(&rig).state(), Some(FieldState::ProtectiveStop));
+    assert_eq!(rig.velocity[RIGHT], 0.0, "at rest");
+    let braking_m = travelled(&rig) - x0;
+    let want_m = 0.3f64.powi(2) / (2.0 * 8.0 * 0.09);
+    println!(
+        "measure: protective stop at 0.3 m/s from t = {t0:.3} s: braking distance {braking_m:.4} m \
+         (v^2/(2a) at 0.72 m/s^2: {want_m:.4} m; the field assumes 0.09 m at 0.5 m/s^2)"
+    );
+    assert!(
+        (braking_m - want_m).abs() < 0.003,
+        "braked in {braking_m} m, want {want_m} m"
+    );
+    assert!(braking_m < 0.3f64.powi(2) / (2.0 * 0.5));
+}
+
+/// A drive that refuses its profile deceleration (abort 0x06020000) is not started: it
+/// could brake beyond the protective field. The refusal is reported once with the object,
+/// the value and the abort code; the other drive is not moved either; once the drive takes
+/// the write (tried again every second) it is started.
+#[test]
+fn a_drive_that_refuses_its_profile_deceleration_is_not_started() {
+    let mut rig = Rig::new();
+    rig.refuse = vec![(2, 0x6084, 0)];
+    rig.run(2.5);
+    assert!(!rig.core.ready());
+    assert_ne!(rig.drives[LEFT].power_state(), PowerState::OperationEnabled);
+    assert!(
+        !rig.sent
+            .iter()
+            .any(|(_, f)| f.id() == 0 && f.data() == [0x01, 2]),
+        "no NMT start to node 2"
+    );
+    let refused: Vec<_> = rig
+        .events
+        .iter()
+        .filter(|e| matches!(e, Event::BrakeRefused { .. }))
+        .collect();
+    assert_eq!(refused.len(), 1, "reported once: {refused:?}");
+    assert!(
+        matches!(
+            refused[0],
+            Event::BrakeRefused {
+                node,
+                object: agv_canopen::BrakeObject::ProfileDeceleration,
+                value: 104_304,
+                code,
+            } if node.get() == 2 && code.0 == 0x0602_0000
+        ),
+        "{refused:?}"
+    );
+    // Tried again every second, from the refused request on (not the whole start-up).
+    let tries = rig
+        .sent
+        .iter()
+        .filter(|(_, f)| sdo_key(f) == Some((2, 0x6084, 0)))
+        .count();
+    assert!((2..=4).contains(&tries), "{tries} tries in 2.5 s");
+    rig.drive(0.3, 1.0, 1.0);
+    assert_eq!(
+        rig.drives[RIGHT].target_velocity(rig.t),
+        0,
+        "node 1 not moved"
+    );
+    // The drive takes the write: started.
+    rig.refuse.clear();
+    rig.run(1.5);
+    assert!(rig.core.ready(), "{:?}", rig.status);
+    rig.drive(0.2, 1.0, 1.0);
+    assert!(rig.drives[LEFT].target_velocity(rig.t) < 0);
+}
+
+/// Drives told to brake more gently than the protective field assumes (0.5 m/s^2 / 0.09 m =
+/// 5.56 rad/s^2 at the wheel) are a configuration error, not a start-up.
+#[test]
+fn a_brake_gentler_than_the_field_assumes_is_refused() {
+    let mut p = params();
+    p.brake_deceleration_rad_s2 = 5.0;
+    let e = Core::new(p).unwrap_err().to_string();
+    assert!(e.contains("5 rad/s^2") && e.contains("5.556"), "{e}");
+    p.brake_deceleration_rad_s2 = 5.6;
+    assert!(Core::new(p).is_ok());
+    p.safety = None;
+    p.brake_deceleration_rad_s2 = 5.0;
+    assert!(Core::new(p).is_ok(), "no field, no assumption");
+    p.profile_acceleration_rad_s2 = f64::NAN;
+    let e = Core::new(p).unwrap_err().to_string();
+    assert!(e.contains("profile acceleration NaN"), "{e}");
 }

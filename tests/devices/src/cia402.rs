@@ -8,7 +8,8 @@
 //! - The heartbeat is produced every 0x1017 ms (0: none).
 //! - The SDO server holds the objects this stack configures (0x1000, 0x1001, 0x1016, 0x1017,
 //!   0x1018 identity, the PDO communication and mapping records of RPDO1 and TPDO1/2,
-//!   0x6007, 0x6040, 0x6041, 0x605A, 0x6060, 0x6061, 0x6064, 0x606C, 0x6085, 0x60FF) with
+//!   0x6007, 0x6040, 0x6041, 0x605A, 0x6060, 0x6061, 0x6064, 0x606C, 0x6083, 0x6084, 0x6085,
+//!   0x60FF) with
 //!   their types and access. A missing object or subindex, a write to a read-only object, a
 //!   length that does not match the type or a value out of range is answered with the abort
 //!   code a real device sends. Only expedited transfers are served: every other command
@@ -23,9 +24,16 @@
 //!   time 0x18xx:3 in 100 us, and at the latest after the event timer 0x18xx:5 in ms).
 //! - The controlword drives the CiA 402 state machine (transitions 2 to 16, fault reset on
 //!   the rising edge of bit 7, halt bit 8); a drive in fault reports it in its statusword and
-//!   with an EMCY; clearing it sends the EMCY error reset. In Quick Stop Active the velocity
-//!   demand ramps from the wheel's velocity to zero at the quick stop deceleration 0x6085
-//!   (velocity units per second); statusword bit 10 reports the end of the ramp.
+//!   with an EMCY; clearing it sends the EMCY error reset.
+//! - Profile velocity: in Operation Enabled the velocity demand handed to the motor ramps
+//!   toward the target velocity 0x60FF (0 when halted, timed out or not operational) at the
+//!   profile acceleration 0x6083 while its magnitude grows and at the profile deceleration
+//!   0x6084 while it shrinks (through zero: down at 0x6084, up again at 0x6083), in velocity
+//!   units per second, from the wheel's velocity when the drive was enabled. In Quick Stop
+//!   Active the demand ramps from the wheel's velocity to zero as the quick stop option code
+//!   0x605A says: 1 and 5 at 0x6084, 2 and 6 at 0x6085; 1 and 2 then go to Switch On
+//!   Disabled, 5 and 6 stay; 0 switches the power stage off (the motor coasts); 3, 4, 7, 8
+//!   (current and voltage limit) are refused. Statusword bit 10 reports the end of the ramp.
 //! - Loss of the master: the consumer heartbeat 0x1016 (sub n = node id in bits 16..23,
 //!   time in ms in bits 0..15; 0 disables the entry) starts watching a node at its first
 //!   heartbeat after the entry was written, and the RPDO event timer 0x1400:5 (ms, deadline
@@ -166,6 +174,11 @@ pub mod emcy_code {
 /// limit, so the simulator brakes as before).
 pub const DEFAULT_QUICK_STOP_DECELERATION: u32 = 400_000;
 
+/// The default profile acceleration 0x6083 and deceleration 0x6084, velocity units per
+/// second (the same ~30 rad/s^2: a drive nobody configured ramps faster than the simulator's
+/// motor, as a real drive keeps whatever its EEPROM says).
+pub const DEFAULT_PROFILE_RAMP: u32 = 400_000;
+
 /// Number of entries of the consumer heartbeat time 0x1016.
 pub const CONSUMER_ENTRIES: usize = 4;
 
@@ -182,6 +195,8 @@ const OBJ_MODE: u16 = 0x6060;
 const OBJ_MODE_DISPLAY: u16 = 0x6061;
 const OBJ_POSITION: u16 = 0x6064;
 const OBJ_VELOCITY: u16 = 0x606C;
+const OBJ_PROFILE_ACCELERATION: u16 = 0x6083;
+const OBJ_PROFILE_DECELERATION: u16 = 0x6084;
 const OBJ_QUICK_STOP_DECELERATION: u16 = 0x6085;
 const OBJ_TARGET_VELOCITY: u16 = 0x60FF;
 
@@ -262,6 +277,39 @@ struct Ramp {
     v0: i32,
 }
 
+/// The profile generator's demand `v` (velocity units) at `t_s`, the last poll.
+#[derive(Debug, Clone, Copy)]
+struct Profile {
+    t_s: f64,
+    v: f64,
+}
+
+/// From demand `v` toward `target` over `dt` s: magnitude up at `acc`, down at `dec`
+/// (through zero when the sign changes), never past the target.
+fn ramp_toward(v: f64, target: f64, acc: f64, dec: f64, dt: f64) -> f64 {
+    if !(v.is_finite() && target.is_finite() && dt > 0.0) {
+        return if target.is_finite() { v } else { 0.0 };
+    }
+    let (mut v, mut dt) = (v, dt);
+    let same_side = v == 0.0 || ((v > 0.0) == (target > 0.0) && target != 0.0);
+    if !same_side || target.abs() < v.abs() {
+        // Slowing down: to the target on this side of zero, else to zero first.
+        let to = if same_side { target } else { 0.0 };
+        let need = (v - to).abs() / dec;
+        if dt < need {
+            return v - (dec * dt).copysign(v - to);
+        }
+        dt -= need;
+        v = to;
+    }
+    let step = acc * dt;
+    if (target - v).abs() <= step {
+        target
+    } else {
+        v + step.copysign(target - v)
+    }
+}
+
 /// One emulated drive.
 #[derive(Debug, Clone)]
 pub struct Drive {
@@ -292,6 +340,7 @@ pub struct Drive {
     /// Active communication errors (COMM_ERR_*).
     comm_error: u8,
     ramp: Option<Ramp>,
+    profile: Profile,
     position: i32,
     velocity: i32,
     silent: bool,
@@ -321,6 +370,7 @@ impl Drive {
             rpdo_seen_s: None,
             comm_error: 0,
             ramp: None,
+            profile: Profile { t_s: 0.0, v: 0.0 },
             position: 0,
             velocity: 0,
             silent: false,
@@ -434,6 +484,8 @@ impl Drive {
         put(OBJ_CONTROLWORD, 0, 0, 2, true);
         put(OBJ_STATUSWORD, 0, 0, 2, false);
         put(OBJ_QUICK_STOP_OPTION, 0, 6, 2, true); // 6: brake on the quick stop ramp, stay
+        put(OBJ_PROFILE_ACCELERATION, 0, DEFAULT_PROFILE_RAMP, 4, true);
+        put(OBJ_PROFILE_DECELERATION, 0, DEFAULT_PROFILE_RAMP, 4, true);
         put(OBJ_MODE, 0, 0, 1, true);
         put(OBJ_MODE_DISPLAY, 0, 0, 1, false);
         put(OBJ_POSITION, 0, 0, 4, false);
@@ -534,17 +586,16 @@ impl Drive {
 
     /// What the motor must do at `now_s`.
     pub fn motor(&self, now_s: f64) -> MotorCommand {
-        let fresh = now_s - self.last_command_s <= self.config.command_timeout_s;
-        let halted = self.last_controlword & 0x0100 != 0;
         match self.power {
             PowerState::OperationEnabled => MotorCommand {
                 enabled: true,
-                target_velocity: if fresh && !halted && self.nmt == NmtState::Operational {
-                    self.value(OBJ_TARGET_VELOCITY, 0) as i32
-                } else {
-                    0
-                },
+                target_velocity: self.profile_velocity(now_s, self.target_velocity(now_s)),
                 quick_stop: false,
+            },
+            PowerState::QuickStopActive if self.quick_stop_option() == 0 => MotorCommand {
+                enabled: false,
+                target_velocity: 0,
+                quick_stop: true,
             },
             PowerState::QuickStopActive => MotorCommand {
                 enabled: true,
@@ -564,13 +615,50 @@ impl Drive {
         }
     }
 
+    /// The velocity the drive is heading to at `now_s`, velocity units: in Operation Enabled
+    /// the target velocity 0x60FF (0 when halted, timed out or not operational), which the
+    /// demand of [`Drive::motor`] reaches on its 0x6083 / 0x6084 ramp; 0 in every other
+    /// state (a quick stop ramps to 0).
+    pub fn target_velocity(&self, now_s: f64) -> i32 {
+        let fresh = now_s - self.last_command_s <= self.config.command_timeout_s;
+        let halted = self.last_controlword & 0x0100 != 0;
+        if self.power == PowerState::OperationEnabled
+            && fresh
+            && !halted
+            && self.nmt == NmtState::Operational
+        {
+            self.value(OBJ_TARGET_VELOCITY, 0) as i32
+        } else {
+            0
+        }
+    }
+
+    /// The profile generator's demand at `now_s` toward `target` (velocity units): from the
+    /// demand of the last poll at 0x6083 / 0x6084.
+    fn profile_velocity(&self, now_s: f64, target: i32) -> i32 {
+        let acc = f64::from(self.value(OBJ_PROFILE_ACCELERATION, 0).max(1));
+        let dec = f64::from(self.value(OBJ_PROFILE_DECELERATION, 0).max(1));
+        let dt = now_s - self.profile.t_s;
+        let v = ramp_toward(self.profile.v, f64::from(target), acc, dec, dt);
+        v.round().clamp(f64::from(i32::MIN), f64::from(i32::MAX)) as i32
+    }
+
+    /// 0x605A as a signed value.
+    fn quick_stop_option(&self) -> i16 {
+        self.value(OBJ_QUICK_STOP_OPTION, 0) as u16 as i16
+    }
+
     /// The quick stop ramp's demand at `now_s`: from the velocity at its start towards zero
-    /// at 0x6085.
+    /// at 0x6084 (option code 1, 5) or 0x6085 (2, 6).
     fn ramp_velocity(&self, now_s: f64) -> i32 {
         let Some(r) = self.ramp else {
             return 0;
         };
-        let dec = f64::from(self.value(OBJ_QUICK_STOP_DECELERATION, 0).max(1));
+        let object = match self.quick_stop_option() {
+            1 | 5 => OBJ_PROFILE_DECELERATION,
+            _ => OBJ_QUICK_STOP_DECELERATION,
+        };
+        let dec = f64::from(self.value(object, 0).max(1));
         let dt = (now_s - r.t0_s).max(0.0);
         let left = (f64::from(r.v0).abs() - dec * dt).max(0.0);
         if left.is_nan() {
@@ -638,6 +726,27 @@ impl Drive {
                 .emit(),
             );
             self.schedule_heartbeat(now_s);
+        }
+        self.end_quick_stop();
+        // The profile generator's state: its demand now in Operation Enabled, else the
+        // wheel's velocity (where the ramp starts when the drive is enabled).
+        let v = match self.power {
+            PowerState::OperationEnabled => f64::from(self.motor(now_s).target_velocity),
+            _ => f64::from(self.velocity),
+        };
+        self.profile = Profile { t_s: now_s, v };
+    }
+
+    /// Option codes 1 and 2: at the end of the ramp (the wheel at rest) the drive goes to
+    /// Switch On Disabled.
+    fn end_quick_stop(&mut self) {
+        if self.power == PowerState::QuickStopActive
+            && matches!(self.quick_stop_option(), 1 | 2)
+            && self.velocity == 0
+            && self.ramp.is_some()
+        {
+            self.ramp = None;
+            self.power = PowerState::SwitchOnDisabled;
         }
     }
 
@@ -1124,7 +1233,14 @@ impl Drive {
         if index == OBJ_ABORT_CONNECTION && !(0..=3).contains(&(value as u16 as i16)) {
             return Err(AbortCode::VALUE_RANGE);
         }
-        if index == OBJ_QUICK_STOP_DECELERATION && value == 0 {
+        if matches!(
+            index,
+            OBJ_PROFILE_ACCELERATION | OBJ_PROFILE_DECELERATION | OBJ_QUICK_STOP_DECELERATION
+        ) && value == 0
+        {
+            return Err(AbortCode::VALUE_RANGE);
+        }
+        if index == OBJ_QUICK_STOP_OPTION && !matches!(value as u16 as i16, 0 | 1 | 2 | 5 | 6) {
             return Err(AbortCode::VALUE_RANGE);
         }
         if index == OBJ_MODE && sub == 0 {

@@ -621,3 +621,86 @@ fn reset_communication_clears_the_consumer_configuration() {
     assert_eq!(r.read(0x1400, 5), Ok(0));
     assert_eq!(r.read(0x6007, 0), Ok(1));
 }
+
+/// Profile velocity (issue 15): the demand ramps toward the target at 0x6083 while its
+/// magnitude grows and at 0x6084 while it shrinks (through zero: down at 0x6084, up at
+/// 0x6083); a target 0 brakes in v^2 / (2 x 0x6084); a quick stop ramps as 0x605A says
+/// (5: at 0x6084 and stays in Quick Stop Active, 2: at 0x6085 then Switch On Disabled).
+/// With the ramps ignored (the target handed to the motor) every step of this fails.
+#[test]
+fn the_velocity_ramps_at_0x6083_and_0x6084_and_a_quick_stop_as_0x605a_says() {
+    let mut r = Rig::booted();
+    assert_eq!(r.read(0x6083, 0), Ok(400_000), "the default (an EEPROM's)");
+    r.write(0x6083, 0, SdoData::from_u32(100_000)).unwrap();
+    r.write(0x6084, 0, SdoData::from_u32(50_000)).unwrap();
+    assert_eq!(
+        r.write(0x6084, 0, SdoData::from_u32(0)),
+        Err(AbortCode::VALUE_RANGE)
+    );
+    assert_eq!(
+        r.write(0x605A, 0, SdoData::from_i16(3)),
+        Err(AbortCode::VALUE_RANGE),
+        "current limit: not supported"
+    );
+    r.enable(0);
+    let v_at = |r: &Rig, t: f64| r.trace.iter().find(|s| s.0 >= t - 1e-9).unwrap().1;
+    let near = |got: i32, want: i32| (got - want).abs() <= 200;
+    // Up: 0 -> 20000 at 100000/s: 0.2 s.
+    let t0 = r.t;
+    r.master_for(0.3, 20_000);
+    let (up_half, up_end) = (v_at(&r, t0 + 0.1), v_at(&r, t0 + 0.2));
+    assert!(
+        near(up_half, 10_000) && near(up_end, 20_000),
+        "{up_half} {up_end}"
+    );
+    assert_eq!(r.d.target_velocity(r.t), 20_000);
+    // Through zero: 20000 -> 0 at 50000/s (0.4 s), then 0 -> -10000 at 100000/s (0.1 s).
+    let t1 = r.t;
+    r.master_for(0.6, -10_000);
+    let (a, b, c) = (v_at(&r, t1 + 0.2), v_at(&r, t1 + 0.4), v_at(&r, t1 + 0.5));
+    assert!(
+        near(a, 10_000) && near(b, 0) && near(c, -10_000),
+        "{a} {b} {c}"
+    );
+    // A target 0 from 20000: at rest after 0.4 s, 20000^2 / (2 x 50000) = 4000 counts on.
+    r.master_for(0.5, 20_000);
+    assert_eq!(r.trace.last().unwrap().1, 20_000);
+    let (t2, x2) = (r.t, r.position);
+    r.master_for(0.6, 0);
+    let rest = r.trace.iter().find(|s| s.0 > t2 && s.1 == 0).unwrap().0;
+    assert!(
+        (rest - t2 - 0.4).abs() < 0.012,
+        "at rest {} s after",
+        rest - t2
+    );
+    let braked = r.position - x2;
+    assert!((braked - 4000.0).abs() < 250.0, "braked {braked} counts");
+    // Quick stop with 0x605A = 5: the 0x6084 ramp (20000 at 50000/s: 0.4 s), stays.
+    r.write(0x605A, 0, SdoData::from_i16(5)).unwrap();
+    r.master_for(0.3, 20_000);
+    let t3 = r.t;
+    r.rpdo(0x02, 0);
+    r.run(0.6);
+    let rest = r.trace.iter().find(|s| s.0 > t3 && s.1 == 0).unwrap().0;
+    assert!(
+        (rest - t3 - 0.4).abs() < 0.01,
+        "at rest {} s after",
+        rest - t3
+    );
+    assert_eq!(r.d.power_state(), PowerState::QuickStopActive);
+    // 0x605A = 2: the 0x6085 ramp (20000 at 200000/s: 0.1 s), then Switch On Disabled.
+    r.write(0x605A, 0, SdoData::from_i16(2)).unwrap();
+    r.write(0x6085, 0, SdoData::from_u32(200_000)).unwrap();
+    r.master_for(0.5, 20_000);
+    assert_eq!(r.d.power_state(), PowerState::OperationEnabled);
+    let t4 = r.t;
+    r.rpdo(0x02, 0);
+    r.run(0.3);
+    let rest = r.trace.iter().find(|s| s.0 > t4 && s.1 == 0).unwrap().0;
+    assert!(
+        (rest - t4 - 0.1).abs() < 0.01,
+        "at rest {} s after",
+        rest - t4
+    );
+    assert_eq!(r.d.power_state(), PowerState::SwitchOnDisabled);
+}

@@ -274,6 +274,12 @@ impl SdoSequence {
         self.client.pending()
     }
 
+    /// The request the sequence is at: in flight, failed (until [`SdoSequence::resume`]),
+    /// or next to send; `None` once every request was confirmed.
+    pub fn current(&self) -> Option<&SdoRequest> {
+        self.requests.as_slice().get(self.next)
+    }
+
     /// How many times a request was sent again after a timeout (since construction).
     pub const fn retries(&self) -> u32 {
         self.retries
@@ -337,6 +343,7 @@ mod test {
         assert!(matches!(e, SdoTransferError::Timeout { index: 0x6040, .. }));
         assert_eq!(s.poll(0.9), Err(e));
         assert_eq!(s.failure(), Some(e));
+        assert_eq!(s.current().map(|r| r.index), Some(0x6040));
         s.restart();
         assert!(matches!(s.poll(1.0), Ok(SequenceAction::Send(_))));
         s.on_frame(&frame(0x581, &WRITE_OK)).unwrap();
