@@ -9,8 +9,9 @@ canopen's SdoServer, with this script's checks of PDO mapping writes), and, writ
 python-can frames: RPDO1 and TPDO1/2 as configured in the object dictionary (COB-ID, valid
 bit, transmission type, mapping; an RPDO of the wrong length is dropped with EMCY 0x8210 /
 0x8220), the CiA 402 state machine from the controlword, and a motor whose velocity follows
-the target with an acceleration limit (8 rad/s^2 at the wheel; the quick stop ramp 0x6085)
-so that stops take measurable time.
+the target on the ramps can-driver writes at start-up (0x6083 profile acceleration and
+0x6084 profile deceleration, 8 rad/s^2 at the wheel; in Quick Stop Active the ramp 0x605A
+names: 0x6085 for 2 and 6, 0x6084 for 1 and 5) so that stops take measurable time.
 
 The harness (services/can-driver/tests/canopen_slaves.rs) owns can-driver and the
 WheelCommand publisher. This script tells it what to do with `request: ...` lines on stdout
@@ -56,6 +57,9 @@ COUNTS_PER_WHEEL_REV = 4096 * 20
 WHEEL = 2.0  # rad/s
 TARGET = round(WHEEL * COUNTS_PER_WHEEL_REV / (2 * math.pi))  # 26076 counts/s
 ACCEL = COUNTS_PER_WHEEL_REV / (2 * math.pi) * 8.0  # counts/s^2, 8 rad/s^2 at the wheel
+# What can-driver writes to 0x6083, 0x6084 and 0x6085: vehicle.max_wheel_accel_rad_s2 (8 rad/s^2)
+# in counts/s^2, rounded (104304).
+RAMP = round(ACCEL)
 AT_REST_COUNTS = 0.05 * COUNTS_PER_WHEEL_REV / (2 * math.pi)  # can-driver's at_rest_rad_s
 
 # CiA 402 states (statusword values, without bits 4, 9, 10).
@@ -310,7 +314,7 @@ class Drive:
         v = self.cache.get(key)
         if v is None:
             v = int.from_bytes(self.node.get_data(index, sub), "little")
-            if index < 0x2000 or index in (0x605A, 0x6060, 0x6085):
+            if index < 0x2000 or index in (0x605A, 0x6060, 0x6083, 0x6084, 0x6085):
                 self.cache[key] = v
         return v
 
@@ -431,9 +435,13 @@ class Drive:
         dt = ts - self.t
         self.t = ts
         if self.state == OE and not self.cw & 0x0100:
-            want, accel = float(self.target), ACCEL
+            want = float(self.target)
+            slowing = abs(want) < abs(self.v) or want * self.v < 0
+            accel = float(self.od(0x6084 if slowing else 0x6083) or ACCEL)
         elif self.state == QSA and self.od(0x605A) in (2, 6):
             want, accel = 0.0, float(self.od(0x6085) or ACCEL)
+        elif self.state == QSA and self.od(0x605A) in (1, 5):
+            want, accel = 0.0, float(self.od(0x6084) or ACCEL)
         else:
             want, accel = 0.0, ACCEL  # slow-down ramp, or coasting with the power stage off
         v0 = self.v
@@ -692,7 +700,9 @@ def run(rec, stdin, drives):
             expect += [(comm, 1, 0x80000000 | base), (comm, 2, None), (comm + 0x200, 0, 0)]
             expect += [(comm + 0x200, k + 1, e) for k, e in enumerate(entries)]
             expect += [(comm + 0x200, 0, len(entries)), (comm, 1, base)]
-        expect += [(0x60FF, 0, 0), (0x6060, 0, 3), (0x1016, 1, CONSUMER), (0x6007, 0, 3), (0x1400, 5, 250)]
+        expect += [(0x60FF, 0, 0), (0x6060, 0, 3)]
+        expect += [(0x6083, 0, RAMP), (0x6084, 0, RAMP), (0x6085, 0, RAMP), (0x605A, 0, 6)]
+        expect += [(0x1016, 1, CONSUMER), (0x6007, 0, 3), (0x1400, 5, 250)]
         got = [(i, s, None if (i in (0x1400, 0x1800, 0x1801) and s == 2) else v) for i, s, v in distinct]
         check(sorted(got, key=str) == sorted(expect, key=str),
               f"node {n}: start-up writes {[(hex(i), s, v) for i, s, v in got]}, want (in some order) "
@@ -701,6 +711,8 @@ def run(rec, stdin, drives):
         order = [(r[0], r[1]) for r in distinct]
         check(order.index((0x60FF, 0)) < order.index((0x1016, 1)) and order.index((0x6060, 0)) < order.index((0x1016, 1)),
               f"node {n}: 0x60FF/0x6060 not before the supervision objects: {order}")
+        check(all(order.index((i, 0)) < order.index((0x1016, 1)) for i in (0x6083, 0x6084, 0x6085, 0x605A)),
+              f"node {n}: the ramps not before the supervision objects: {order}")
         for comm in (0x1800, 0x1801):
             kind = [v for i, s, v in distinct if i == comm and s == 2]
             check(kind and all(1 <= k <= 240 for k in kind), f"node {n}: 0x{comm:04X} sub 2 = {kind}, want synchronous")
@@ -710,8 +722,8 @@ def run(rec, stdin, drives):
         responses = [x for ts, cid, x, rx in frames if cid == 0x580 + n]
         check(len(responses) == len(reqs) and all(x[0] == 0x60 for x in responses),
               f"node {n}: {len(reqs)} requests, responses {[x.hex() for x in responses]}")
-        ok(f"node {n}: start-up SDO writes ({len(reqs)}), 0x1017 = {HEARTBEAT_MS}, 0x1016:1 = 0x{CONSUMER:08X}, 0x6007 = 3, "
-           "0x1400:5 = 250")
+        ok(f"node {n}: start-up SDO writes ({len(reqs)}), 0x1017 = {HEARTBEAT_MS}, 0x6083/0x6084/0x6085 = {RAMP}, "
+           f"0x605A = 6, 0x1016:1 = 0x{CONSUMER:08X}, 0x6007 = 3, 0x1400:5 = 250")
         words = [u16(x) for ts, cid, x, rx in rec.since(i_nmt, i_en + 1) if cid == 0x200 + n and len(x) == 6]
         seq = [w for k, w in enumerate(words) if k == 0 or w != words[k - 1]]
         # Before the first TPDO has told it the drive's state, can-driver sends quick stop

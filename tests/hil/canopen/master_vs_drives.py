@@ -202,6 +202,9 @@ def run(net, rec, nodes, a, b):
         check(node.sdo[0x1001].raw == 0, f"node {n}: error register")
         check(node.sdo[0x6007].raw == 1, f"node {n}: 0x6007 default (fault)")
         check(node.sdo[0x1016][0].raw == 4, f"node {n}: 0x1016:0")
+        for index in (0x6083, 0x6084, 0x6085, 0x605A):
+            got, want = node.sdo[index].raw, od[index].default
+            check(got == want, f"node {n}: 0x{index:04X} = {got}, want the EDS default {want}")
     check(all(serials) and serials[0] != serials[1], f"serial numbers {serials}")
     ok(f"0x1018 identity: vendor 0x{od[0x1018][1].default:08X}, serials {[hex(s) for s in serials]}")
 
@@ -222,6 +225,8 @@ def run(net, rec, nodes, a, b):
         expect_abort(lambda: sdo.download(0x6060, 0, b"\x07"), 0x06090030, f"node {n}: mode 7")
         expect_abort(lambda: sdo.download(0x1800, 2, b"\xf1"), 0x06090030, f"node {n}: transmission type 241")
         expect_abort(lambda: sdo.download(0x6007, 0, b"\x04\x00"), 0x06090030, f"node {n}: 0x6007 = 4")
+        expect_abort(lambda: sdo.download(0x6084, 0, b"\x00\x00\x00\x00"), 0x06090030, f"node {n}: 0x6084 = 0")
+        expect_abort(lambda: sdo.download(0x605A, 0, b"\x03\x00"), 0x06090030, f"node {n}: 0x605A = 3 (current limit)")
         expect_abort(lambda: sdo.download(0x1A00, 0, b"\x00"), 0x06010000, f"node {n}: mapping an enabled PDO")
         entry = struct.pack("<I", (MASTER << 16) | 500)
         sdo.download(0x1016, 1, entry)
@@ -385,6 +390,7 @@ def run(net, rec, nodes, a, b):
             node.tpdo[p].save()
         node.sdo[0x6085].raw = 100000
     nodes[a].sdo[0x6007].raw = 3  # quick stop; node b keeps the default 1 (fault)
+    nodes[a].sdo[0x6083].raw = 100000  # profile acceleration: 20000 in 0.2 s
     hb = Periodic(net, 0x700 + MASTER, b"\x05", MASTER_PERIOD_S)
     sync = Periodic(net, 0x80, b"", 0.02)
     for node in nodes.values():
@@ -397,6 +403,11 @@ def run(net, rec, nodes, a, b):
     tasks = {n: Periodic(net, 0x200 + n, struct.pack("<Hi", 0x0F, 20000), 0.02) for n in (a, b)}
     for n in (a, b):
         rec.wait(start, tpdo2_velocity(n, lambda v: v == 20000), f"node {n} at 20000")
+    up = [struct.unpack_from("<i", f[2])[0] for f in rec.since(start) if f[1] == 0x280 + a]
+    up = up[: up.index(20000) + 1] if 20000 in up else up
+    check(sum(1 for v in up if 0 < v < 20000) >= 3 and all(x <= y for x, y in zip(up, up[1:])),
+          f"node {a}: a ramp up at 0x6083, not a step: {up}")
+    ok(f"profile acceleration 0x6083: node {a} ramps to 20000 through {sum(1 for v in up if 0 < v < 20000)} TPDO values")
     # Only now the consumer heartbeat (a Python master on the VM's emulated CPU may stall
     # for a while during the set-up): watching starts at the master's next heartbeat.
     for node in nodes.values():
