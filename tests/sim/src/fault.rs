@@ -14,11 +14,12 @@
 //! T counts from the first goal the simulator sees on the bus ([`Origin::FirstGoal`], what
 //! the demo's fault times mean) or from the simulator's start ([`Origin::Start`]).
 //!
-//! For a silent drive the schedule also watches what the two drives command their motors
-//! (the target each acts on: the 0x60FF it heard, zero after its own command timeout; a
-//! drive braking in its quick stop counts as commanded 0) and reports the first time both
-//! are 0 after the fault began, with each drive's own time: the fault campaign's "both
-//! wheels commanded 0" figure.
+//! For a silent drive the schedule also watches what the two drives are commanded to (the
+//! target each acts on: the 0x60FF it heard, zero after its own command timeout; a drive
+//! braking in its quick stop counts as commanded 0; not the demand of its profile ramp,
+//! which reaches 0 only at the end of the braking) and reports the first time both are 0
+//! after the fault began, with each drive's own time: the fault campaign's "both wheels
+//! commanded 0" figure.
 
 use std::fmt;
 use std::str::FromStr;

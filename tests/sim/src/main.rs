@@ -544,12 +544,10 @@ impl Physics {
             for (i, drive) in drives.iter_mut().enumerate() {
                 drive.poll(t, out);
                 let m = drive.motor(t);
-                // Commanded to stop: target 0, or braking in its quick stop (its ramp).
-                demand[i] = if m.enabled && !m.quick_stop {
-                    m.target_velocity
-                } else {
-                    0
-                };
+                // What the drive is commanded to: the target it heard (0 after its own
+                // command timeout, in a quick stop or not enabled), not its profile ramp's
+                // demand, which reaches 0 only at the end of the braking.
+                demand[i] = drive.target_velocity(t);
                 let sign = if self.inverted[i] { -1.0 } else { 1.0 };
                 sim.vehicle.set_enabled(Self::SIDES[i], m.enabled);
                 sim.vehicle.command(
