@@ -26,11 +26,10 @@
 //! stops the order's progress with a `noRouteError`.
 //!
 //! # Stopping
-//! The shared-memory contract has no "cancel goal". The vehicle is stopped (`cancelOrder`,
-//! `startPause`) by a goal at ([`STOP_GOAL_XY`], [`STOP_GOAL_XY`]), outside any grid: the
-//! planner refuses it for good (`Path` status `InvalidEndpoints`), the controller drops its
-//! path and stops, can-driver ramps the wheels to rest. A `cancelOrder` is `RUNNING` until
-//! the vehicle has been at rest for 0.5 s, then `FINISHED`.
+//! The vehicle is stopped (`cancelOrder`, `startPause`) by a cancel on the Goal topic
+//! (`GoalCommand::Cancel`): the planner drops the goal in force and publishes an `Empty`
+//! path, the controller goes Idle, can-driver ramps the wheels to rest. A `cancelOrder` is
+//! `RUNNING` until the vehicle has been at rest for 0.5 s, then `FINISHED`.
 
 use agv_ipc_types::{
     FieldReason, FieldState, Goal, InitialPose, Path, PathStatus, PoseEstimate, PoseStatus,
@@ -145,8 +144,6 @@ const MAX_ERRORS: usize = 16;
 /// After a stop, the vehicle at rest this long counts as stopped (if the controller did not
 /// report the stop goal reached first), s.
 const REST_S: f64 = 0.5;
-/// x and y of the stop goal, m: outside any grid.
-pub const STOP_GOAL_XY: f64 = 1.0e9;
 /// `initPosition` is FINISHED when the estimator's pose is this near the given one (m, rad)...
 const INIT_XY_M: f64 = 0.1;
 const INIT_THETA_RAD: f64 = 0.1;
@@ -876,21 +873,39 @@ impl Core {
         }
     }
 
-    /// Stops the vehicle where it is: a goal no grid holds, which the planner refuses for
-    /// good (`InvalidEndpoints`), on which the controller drops its path and stops.
+    /// Stops the vehicle where it is: a cancel of the goal in force (the planner publishes
+    /// an `Empty` path, the controller goes Idle).
+    /// Returns whether the vehicle's rest can be watched (a pose is known); without one a
+    /// waiting `cancel_action` is not kept.
     fn stop_vehicle(&mut self, cancel_action: Option<String>, out: &mut Output) -> bool {
-        if self.pose.is_none() {
-            return false;
-        }
-        let goal = self.new_goal(STOP_GOAL_XY, STOP_GOAL_XY, 0.0, 0.0, 0.0);
+        let id = self.new_goal(0.0, 0.0, 0.0, 0.0, 0.0).goal_id;
+        let goal = Goal::cancel(id);
+        let watched = self.pose.is_some();
         self.stop = Some(Stop {
             goal_id: goal.goal_id,
             first_plan: None,
-            cancel_action,
+            cancel_action: cancel_action.filter(|_| watched),
             rest_since: None,
         });
         out.goal = Some(goal);
-        true
+        watched
+    }
+
+    /// At start-up the controller is following a path this core did not ask for: an order of
+    /// an earlier run of the adapter (it died), whose state is lost. The vehicle is stopped
+    /// and the state says why, so that the master does not see a vehicle without an order
+    /// driving somewhere.
+    pub fn on_foreign_goal_at_start(&mut self, now: Now) -> Output {
+        let mut out = Output::default();
+        self.stop_vehicle(None, &mut out);
+        self.add_error(
+            "orderLost",
+            "WARNING",
+            "the fleet adapter started while the vehicle drove to a goal it did not give (an order of its previous run): stopped".into(),
+            Vec::new(),
+        );
+        self.push_state(now, &mut out);
+        out
     }
 
     /// An `order` payload.
@@ -1186,7 +1201,10 @@ impl Core {
                 if self.stop_vehicle(Some(id.to_string()), out) {
                     self.set_action(id, kind, ActionStatus::Running, None);
                 } else {
-                    done(self, "order cancelled (no pose: nothing to stop)");
+                    done(
+                        self,
+                        "order cancelled (no pose: its rest cannot be watched)",
+                    );
                 }
             }
             "startPause" => {

@@ -22,7 +22,9 @@ use agv_config::Config;
 use agv_config::fleet::{Fleet, split_broker};
 use agv_fleet_adapter::{Channel, Core, Now, Output, topic};
 use agv_ipc_types::ipc::{Bus, Publisher, Subscriber, shutdown_requested};
-use agv_ipc_types::{Goal, InitialPose, Path, PoseEstimate, SafetyField, WheelCommand};
+use agv_ipc_types::{
+    Goal, GoalCommand, InitialPose, Path, PoseEstimate, SafetyField, WheelCommand,
+};
 use clap::Parser;
 use crossbeam_channel::{Receiver, Sender};
 use rumqttc::{
@@ -210,6 +212,8 @@ struct Ports<'a> {
     client: Client,
     goals: Publisher<Goal>,
     initial_poses: Publisher<InitialPose>,
+    pending_goal: Option<(Goal, Instant)>,
+    pending_pose: Option<(InitialPose, Instant)>,
     connected: bool,
     io: Io,
 }
@@ -217,32 +221,12 @@ struct Ports<'a> {
 impl Ports<'_> {
     fn apply(&mut self, out: Output) {
         if let Some(g) = out.goal {
-            match self.goals.publish(&g) {
-                Ok(_) => {
-                    self.io.goals_published += 1;
-                    info!(
-                        goal_id = g.goal_id,
-                        x = g.x,
-                        y = g.y,
-                        theta = g.theta,
-                        "goal published"
-                    );
-                }
-                Err(e) => warn!(%e, goal_id = g.goal_id, "Goal not published"),
-            }
+            self.pending_goal = Some((g, Instant::now()));
         }
         if let Some(p) = out.initial_pose {
-            match self.initial_poses.publish(&p) {
-                Ok(_) => info!(
-                    pose_id = p.pose_id,
-                    x = p.x,
-                    y = p.y,
-                    theta = p.theta,
-                    "initPosition: InitialPose published"
-                ),
-                Err(e) => warn!(%e, "InitialPose not published"),
-            }
+            self.pending_pose = Some((p, Instant::now()));
         }
+        self.flush_bus();
         if !self.connected {
             return;
         }
@@ -265,6 +249,71 @@ impl Ports<'_> {
         }
     }
 }
+
+impl Ports<'_> {
+    /// Publishes the pending Goal and InitialPose; one that reached no subscriber (a
+    /// publisher's first sample can go out before the planner's connection is made) is sent
+    /// again on the next call, for up to [`BUS_RETRY`].
+    fn flush_bus(&mut self) {
+        if let Some((g, since)) = self.pending_goal {
+            match self.goals.publish(&g) {
+                Ok(n) if n > 0 => {
+                    self.pending_goal = None;
+                    self.io.goals_published += 1;
+                    info!(
+                        goal_id = g.goal_id,
+                        x = g.x,
+                        y = g.y,
+                        theta = g.theta,
+                        cancel = g.command() == Some(GoalCommand::Cancel),
+                        "goal published"
+                    );
+                }
+                Ok(_) if since.elapsed() < BUS_RETRY => {}
+                Ok(_) => {
+                    self.pending_goal = None;
+                    warn!(
+                        goal_id = g.goal_id,
+                        "Goal reached no subscriber within 2 s: is the planner running?"
+                    );
+                }
+                Err(e) => {
+                    self.pending_goal = None;
+                    warn!(%e, goal_id = g.goal_id, "Goal not published");
+                }
+            }
+        }
+        if let Some((p, since)) = self.pending_pose {
+            match self.initial_poses.publish(&p) {
+                Ok(n) if n > 0 => {
+                    self.pending_pose = None;
+                    info!(
+                        pose_id = p.pose_id,
+                        x = p.x,
+                        y = p.y,
+                        theta = p.theta,
+                        "initPosition: InitialPose published"
+                    );
+                }
+                Ok(_) if since.elapsed() < BUS_RETRY => {}
+                Ok(_) => {
+                    self.pending_pose = None;
+                    warn!(
+                        pose_id = p.pose_id,
+                        "InitialPose reached no subscriber within 2 s: is the estimator running?"
+                    );
+                }
+                Err(e) => {
+                    self.pending_pose = None;
+                    warn!(%e, "InitialPose not published");
+                }
+            }
+        }
+    }
+}
+
+/// How long a Goal or InitialPose that reached no subscriber is sent again.
+const BUS_RETRY: Duration = Duration::from_secs(2);
 
 fn drain<T: agv_ipc_types::ipc::Topic>(sub: &Subscriber<T>, io: &mut Io, mut on: impl FnMut(&T)) {
     loop {
@@ -326,9 +375,27 @@ fn run(config: &Config, fleet: &Fleet) -> Result<(), String> {
         client,
         goals,
         initial_poses,
+        pending_goal: None,
+        pending_pose: None,
         connected: false,
         io: Io::default(),
     };
+    // A controller that follows a path now follows one of an earlier run of this adapter (it
+    // died with an order in progress): stop it, the order's state is lost.
+    let t_start = Instant::now();
+    while t_start.elapsed() < Duration::from_millis(300) {
+        if let Ok(Some(c)) = commands.recv_timeout(Duration::from_millis(50)) {
+            if c.tracking() == Some(agv_ipc_types::TrackingState::Tracking) {
+                warn!(
+                    plan_id = c.plan_id,
+                    "the controller follows a path this adapter did not ask for (an order of its previous run): stopping the vehicle"
+                );
+                let out = core.on_foreign_goal_at_start(now(t0));
+                ports.apply(out);
+            }
+            break;
+        }
+    }
     let mut last_pose_stamp = 0u64;
     let mut last_summary = Instant::now();
     while !shutdown_requested() {
@@ -404,6 +471,7 @@ fn run(config: &Config, fleet: &Fleet) -> Result<(), String> {
         }
         let out = core.on_tick(now(t0));
         ports.apply(out);
+        ports.flush_bus();
         let _ = ports.goals.update_connections();
         if last_summary.elapsed() >= SUMMARY_PERIOD {
             last_summary = Instant::now();

@@ -3,10 +3,10 @@
 //! messages. The vehicle is played by the test: it answers each Goal with a Path of that
 //! goal and, when it "arrives", a WheelCommand GoalReached and a PoseEstimate at the goal.
 
-use agv_fleet_adapter::core::{Channel, Core, Now, Output, Params, STOP_GOAL_XY};
+use agv_fleet_adapter::core::{Channel, Core, Now, Output, Params};
 use agv_fleet_adapter::messages::ActionStatus;
 use agv_ipc_types::{
-    Goal, Path, PathStatus, PoseEstimate, PoseStatus, TrackingState, WheelCommand,
+    Goal, GoalCommand, Path, PathStatus, PoseEstimate, PoseStatus, TrackingState, WheelCommand,
 };
 use serde_json::{Value, json};
 
@@ -444,9 +444,9 @@ fn cancel_order_stops_the_vehicle_and_finishes_once_it_rests() {
     let stop = *s.goals.last().unwrap();
     assert_eq!(s.goals.len(), 2, "a stop goal");
     assert_eq!(
-        (stop.x, stop.y),
-        (STOP_GOAL_XY, STOP_GOAL_XY),
-        "a goal no grid holds: the planner refuses it, the controller stops"
+        stop.command(),
+        Some(GoalCommand::Cancel),
+        "a cancel of the goal in force: the planner drops it, the controller stops"
     );
     let st = s.state().clone();
     assert!(st["nodeStates"].as_array().unwrap().is_empty());
@@ -722,4 +722,18 @@ fn last_error_type(s: &Sim) -> String {
         .and_then(|e| e["errorType"].as_str())
         .unwrap_or("")
         .to_string()
+}
+
+#[test]
+fn a_goal_of_an_earlier_run_in_force_at_start_is_stopped_and_said() {
+    // Before any pose (a restarted adapter): the cancel goes out all the same.
+    let mut c = Core::new(params(), now(0.0));
+    assert!(c.on_foreign_goal_at_start(now(0.0)).goal.is_some());
+    let mut s = Sim::new();
+    let out = s.core.on_foreign_goal_at_start(s.now());
+    let g = out.goal.expect("a stop goal");
+    assert_eq!(g.command(), Some(GoalCommand::Cancel));
+    s.take(out);
+    assert_eq!(last_error_type(&s), "orderLost");
+    assert_eq!(s.state()["orderId"], "");
 }

@@ -607,7 +607,27 @@ fn vda5050_master_drives_the_simulated_vehicle_by_order() {
         t_taken - t_init
     );
 
-    // SIGKILL of the adapter: the broker publishes the last will; the launcher restarts it.
+    // SIGKILL of the adapter while an order drives: the broker publishes the last will; the
+    // launcher restarts it, and the new adapter, which does not know that order, stops the
+    // vehicle and says so.
+    let here = at;
+    master.publish(
+        "order",
+        json!({"orderId": "killed", "orderUpdateId": 0,
+               "nodes": [node("n0", 0, here.0, here.1, None),
+                         node("n1", 2, here.0 - 1.2, here.1, Some(std::f64::consts::PI))],
+               "edges": [{"edgeId": "e1", "sequenceId": 1, "released": true, "startNodeId": "n0",
+                          "endNodeId": "n1", "actions": []}]}),
+    );
+    master.wait(
+        "state",
+        &format!(
+            "m['orderId'] == 'killed' and m['driving'] and m['agvPosition']['x'] < {:.3}",
+            here.0 - 0.1
+        ),
+        30.0,
+        Some(-1),
+    );
     let pid = pid_of(&runtime, "fleet-adapter");
     let t_kill = master.mark();
     let killed = Command::new("kill")
@@ -622,11 +642,24 @@ fn vda5050_master_drives_the_simulated_vehicle_by_order() {
         None,
     );
     let (_, t_back) = master.wait("connection", "m['connectionState'] == 'ONLINE'", 30.0, None);
-    master.wait("state", "True", 10.0, None);
+    let (st, _) = master.wait(
+        "state",
+        "any(e['errorType'] == 'orderLost' for e in m['errors'])",
+        10.0,
+        None,
+    );
+    assert_eq!(st["orderId"], "", "{st}");
+    let (st, t_rest) = master.wait("state", "not m['driving']", 10.0, None);
+    let rest_at = xy(&st);
+    assert!(
+        rest_at.0 > here.0 - 1.2 + 0.1,
+        "it drove on to the lost order's node: {st}"
+    );
     println!(
-        "figure: SIGKILL -> CONNECTIONBROKEN after {:.2} s, restarted and ONLINE after {:.2} s",
+        "figure: SIGKILL mid-drive -> CONNECTIONBROKEN after {:.2} s, restarted and ONLINE after {:.2} s, the vehicle stopped after {:.2} s",
         t_broken - t_kill,
-        t_back - t_kill
+        t_back - t_kill,
+        t_rest - t_kill
     );
 
     // The broker restarted: the adapter reconnects, ONLINE and state again.
@@ -786,7 +819,7 @@ fn vda5050_two_vehicles_on_one_broker_each_finish_their_own_order() {
     let status = vehicles[1].runtime.join("status.json");
     let mut last = Value::Null;
     let deadline = Instant::now() + Duration::from_secs(10);
-    while !(last["goal"]["stop"] == true && last["goal"]["path"] == "InvalidEndpoints") {
+    while !(last["goal"]["stop"] == true && last["goal"]["path"] == "Empty") {
         assert!(
             Instant::now() < deadline,
             "no stop goal in sim-2's status file: {}",

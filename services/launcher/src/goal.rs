@@ -6,9 +6,8 @@
 //! prints the progress until the controller reports it reached or the planner gives up;
 //! [`cancel`] stops the vehicle where it is.
 //!
-//! The contract has no "cancel goal": a cancel is a goal at ([`STOP_GOAL_XY`],
-//! [`STOP_GOAL_XY`]), outside any grid, which the planner refuses for good
-//! (`InvalidEndpoints`) and on which the controller drops its path and stops (the fleet
+//! A cancel is `GoalCommand::Cancel` on the Goal topic: the planner drops the goal in force
+//! and publishes an `Empty` path, the controller goes Idle and the vehicle stops (the fleet
 //! adapter stops the vehicle the same way).
 
 use std::io::Write;
@@ -18,9 +17,6 @@ use agv_ipc_types::ipc::{Bus, shutdown_requested};
 use agv_ipc_types::{Goal, Path, PathStatus, PoseEstimate, TrackingState, WheelCommand};
 
 use crate::LaunchError;
-
-/// x and y of the stop goal, m: outside any grid.
-pub const STOP_GOAL_XY: f64 = 1.0e9;
 
 /// A goal's sample is readable only while its publisher lives: this long after the planner
 /// answered, so that slower readers (the launcher's status) see it too.
@@ -53,6 +49,8 @@ pub enum Progress {
     },
     /// The planner gave up on it (`GoalFailed`).
     Failed,
+    /// It was cancelled (the planner's `Empty` path for it).
+    Cancelled,
 }
 
 /// One goal followed through the planner and the controller.
@@ -99,6 +97,10 @@ impl GoalWatch {
             Some(PathStatus::GoalFailed) => {
                 self.done = true;
                 Some(Progress::Failed)
+            }
+            Some(PathStatus::Empty) => {
+                self.done = true;
+                Some(Progress::Cancelled)
             }
             Some(s @ (PathStatus::NoPath | PathStatus::InvalidEndpoints)) if changed => {
                 Some(Progress::NoPathYet(s))
@@ -179,7 +181,9 @@ pub fn send_goal(
     };
     // Paths of earlier goals are not this one's.
     let _ = paths.latest();
-    goals.publish(&g).map_err(err)?;
+    // A first sample can go out before the planner's connection is made: again until one
+    // subscriber has it.
+    let mut delivered = goals.publish(&g).map_err(err)? > 0;
     let _ = writeln!(
         out,
         "goal {} sent: x {:.3} m, y {:.3} m, theta {:.3} rad",
@@ -191,6 +195,9 @@ pub fn send_goal(
     let mut pose: Option<PoseEstimate> = None;
     let mut last_line = Instant::now();
     loop {
+        if !delivered {
+            delivered = goals.publish(&g).map_err(err)? > 0;
+        }
         let _ = goals.update_connections();
         if let Ok(Some(p)) = poses.latest() {
             pose = Some(*p);
@@ -241,6 +248,9 @@ pub fn send_goal(
                         g.goal_id
                     )));
                 }
+                Progress::Cancelled => {
+                    return Err(LaunchError(format!("goal {}: cancelled", g.goal_id)));
+                }
             }
         }
         let elapsed = start.elapsed().as_secs_f64();
@@ -278,31 +288,37 @@ pub fn send_goal(
 }
 
 /// Stops the vehicle of `domain` where it is (the goal in force is dropped); waits until the
-/// planner has refused the stop goal, which is when the controller stops.
+/// planner has answered the cancel (an `Empty` path, with the cancelled goal's id), on which
+/// the controller stops. With no goal in force the planner does not answer: said so.
 pub fn cancel(domain: Option<&str>, out: &mut dyn Write) -> Result<(), LaunchError> {
     let bus = Bus::open_in("agv-cancel", domain).map_err(err)?;
     let goals = bus.publisher::<Goal>().map_err(err)?;
     let paths = bus.subscriber::<Path>().map_err(err)?;
     let _ = paths.latest();
-    let g = Goal {
-        x: STOP_GOAL_XY,
-        y: STOP_GOAL_XY,
-        goal_id: fresh_goal_id(),
-        ..Goal::default()
-    };
-    goals.publish(&g).map_err(err)?;
+    let g = Goal::cancel(fresh_goal_id());
+    let mut delivered = goals.publish(&g).map_err(err)? > 0;
     let start = Instant::now();
     while start.elapsed() < Duration::from_secs(3) {
+        if !delivered {
+            delivered = goals.publish(&g).map_err(err)? > 0;
+        }
         let _ = goals.update_connections();
         while let Ok(Some(p)) = paths.try_recv() {
-            if p.goal_id == g.goal_id {
+            if p.status() == Some(PathStatus::Empty) {
                 let _ = writeln!(
                     out,
-                    "cancelled: the planner dropped the goal, the controller stops"
+                    "cancelled goal {}: the planner dropped it, the controller stops",
+                    p.goal_id
                 );
                 linger(&goals);
                 return Ok(());
             }
+        }
+        // Delivered and no answer: the planner had no goal to cancel.
+        if delivered && start.elapsed() > Duration::from_secs(1) {
+            let _ = writeln!(out, "no goal was in force: nothing to cancel");
+            linger(&goals);
+            return Ok(());
         }
         std::thread::sleep(Duration::from_millis(10));
     }
@@ -381,5 +397,16 @@ mod test {
             Some(Progress::Failed)
         );
         assert_eq!(w.on_command(&cmd(3, TrackingState::GoalReached)), None);
+    }
+
+    #[test]
+    fn a_cancel_ends_the_goal() {
+        let mut w = GoalWatch::new(4);
+        assert!(w.on_path(&path(1, 4, PathStatus::Valid)).is_some());
+        assert_eq!(
+            w.on_path(&path(2, 4, PathStatus::Empty)),
+            Some(Progress::Cancelled)
+        );
+        assert_eq!(w.on_command(&cmd(2, TrackingState::GoalReached)), None);
     }
 }

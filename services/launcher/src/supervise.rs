@@ -92,7 +92,7 @@ impl GoalTracker {
                 x: g.x,
                 y: g.y,
                 theta: g.theta,
-                stop: g.x == crate::goal::STOP_GOAL_XY,
+                stop: g.command() == Some(GoalCommand::Cancel),
                 path: None,
                 controller: None,
             });
@@ -101,7 +101,10 @@ impl GoalTracker {
             return;
         };
         while let Ok(Some(p)) = self.paths.try_recv() {
-            if p.goal_id == entry.goal_id {
+            // A cancel's answer carries the cancelled goal's id.
+            if entry.stop && p.status() == Some(PathStatus::Empty) {
+                entry.path = Some("Empty".into());
+            } else if p.goal_id == entry.goal_id {
                 self.first_plan.get_or_insert(p.plan_id);
                 entry.path = Some(
                     p.status()
