@@ -107,7 +107,10 @@ pub struct Vehicle {
     pub axle_offset_m: f64,
     /// Largest wheel speed either drive may be commanded, rad/s.
     pub max_wheel_speed_rad_s: f64,
-    /// Largest wheel acceleration commanded, rad/s^2.
+    /// Largest wheel acceleration commanded, rad/s^2. can-driver also writes it to each
+    /// drive's ramps (0x6083 profile acceleration, 0x6084 profile deceleration, 0x6085 quick
+    /// stop deceleration) in the drive's acceleration unit, the velocity unit per second
+    /// (`devices.can.velocity_unit` per s: counts/s^2 or motor rpm/s).
     pub max_wheel_accel_rad_s2: f64,
     /// Distance D in m from the vehicle's centre forward to the laser scanner (eq. (8)).
     pub laser_offset_m: f64,
