@@ -206,6 +206,15 @@ impl Recorder {
 
 /// The vehicle configuration of the run: the simulator's, with the map exported from the
 /// world into the run directory and the NAV200 link there too.
+/// A TCP port on the loopback interface that is free now (the kernel's choice; released at
+/// once for agv-sim to bind).
+fn free_port() -> Result<u16, DemoError> {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .map_err(|e| DemoError(format!("no free loopback port for the simulated LMS151: {e}")))
+}
+
 fn prepare(opts: &Options, world: &World) -> Result<(agv_config::Config, PathBuf), DemoError> {
     std::fs::create_dir_all(&opts.out)
         .map_err(|e| DemoError(format!("cannot create {}: {e}", opts.out.display())))?;
@@ -213,6 +222,11 @@ fn prepare(opts: &Options, world: &World) -> Result<(agv_config::Config, PathBuf
     let mut config = agv_config::load(&opts.config).map_err(err)?;
     config.planner.map = yaml.display().to_string();
     config.devices.nav200.port = opts.out.join("nav200.pty").display().to_string();
+    // The simulated scanner on a port of its own (agv-sim serves it where the configuration
+    // says): demos and tests beside each other do not fight over 2112.
+    config.devices.laser.address = format!("127.0.0.1:{}", free_port()?);
+    // The estimator's checkpoint with the run's other files, not in the temporary directory.
+    config.estimator.checkpoint_path = opts.out.join("estimator.ckpt").display().to_string();
     if let Some(can) = &opts.can {
         config.devices.can.interface = can.clone();
     }

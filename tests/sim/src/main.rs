@@ -1,8 +1,10 @@
 //! agv-sim: the hardware of the HIL rig, over the real protocols.
 //!
 //! `agv-sim --world FILE` runs the world in real time: the vehicle's physics at 1 kHz, two
-//! CiA 402 drives on the CAN interface of the configuration, an LMS151 on TCP (CoLa-B on
-//! 2112, CoLa-A on 2111 by default) streaming ray-cast scans at the world's scan rate, and
+//! CiA 402 drives on the CAN interface of the configuration, an LMS151 on TCP (at the
+//! configuration's `devices.laser.address` in its dialect, 127.0.0.1:2112 CoLa-B in the
+//! simulator's; the other dialect only with `--laser-cola-a/-b`) streaming ray-cast scans at
+//! the world's scan rate, and
 //! the ground truth on its own topic (for the evaluation only), and the world's walkers (moving
 //! obstacles) on theirs with it. Any client can talk to it:
 //! our drivers, can-utils, a third-party CoLa client.
@@ -94,12 +96,14 @@ struct RunArgs {
     /// The CAN interface of the drives (default: the configuration's `devices.can.interface`).
     #[arg(long)]
     can: Option<String>,
-    /// Address of the LMS151's CoLa-B port.
-    #[arg(long, default_value = "127.0.0.1:2112")]
-    laser_cola_b: String,
-    /// Address of the LMS151's CoLa-A port.
-    #[arg(long, default_value = "127.0.0.1:2111")]
-    laser_cola_a: String,
+    /// Address of the LMS151's CoLa-B port (default: the configuration's
+    /// `devices.laser.address` when its dialect is CoLa-B, else none).
+    #[arg(long)]
+    laser_cola_b: Option<String>,
+    /// Address of the LMS151's CoLa-A port (default: the configuration's
+    /// `devices.laser.address` when its dialect is CoLa-A, else none).
+    #[arg(long)]
+    laser_cola_a: Option<String>,
     /// Stop after this many seconds (default: run until SIGINT/SIGTERM).
     #[arg(long)]
     duration: Option<f64>,
@@ -324,10 +328,30 @@ fn run(args: &RunArgs) -> ExitCode {
     let world = Arc::new(world);
     let clock = Instant::now();
     let mut servers = Vec::new();
-    for (addr, dialect) in [
-        (&args.laser_cola_b, Dialect::ColaB),
-        (&args.laser_cola_a, Dialect::ColaA),
-    ] {
+    // The scanner is served where the vehicle's configuration says it is (so that two
+    // simulated vehicles, or a test beside a demo, do not fight over one port), and in the
+    // other dialect only where asked.
+    let configured = |d: agv_config::ColaDialect| {
+        (config.devices.laser.dialect == d).then(|| config.devices.laser.address.clone())
+    };
+    let endpoints = [
+        (
+            args.laser_cola_b
+                .clone()
+                .or_else(|| configured(agv_config::ColaDialect::ColaB)),
+            Dialect::ColaB,
+        ),
+        (
+            args.laser_cola_a
+                .clone()
+                .or_else(|| configured(agv_config::ColaDialect::ColaA)),
+            Dialect::ColaA,
+        ),
+    ];
+    for (addr, dialect) in endpoints
+        .iter()
+        .filter_map(|(a, d)| a.as_ref().map(|a| (a, *d)))
+    {
         let listener = match TcpListener::bind(addr.as_str()) {
             Ok(l) => l,
             Err(e) => {
