@@ -212,7 +212,11 @@ fn free_port() -> Result<u16, DemoError> {
     std::net::TcpListener::bind("127.0.0.1:0")
         .and_then(|l| l.local_addr())
         .map(|a| a.port())
-        .map_err(|e| DemoError(format!("no free loopback port for the simulated LMS151: {e}")))
+        .map_err(|e| {
+            DemoError(format!(
+                "no free loopback port for the simulated LMS151: {e}"
+            ))
+        })
 }
 
 fn prepare(opts: &Options, world: &World) -> Result<(agv_config::Config, PathBuf), DemoError> {
