@@ -886,11 +886,17 @@ pub struct WalkerState {
     pub radius_m: f64,
     /// 1 while it walks, 0 while it stands (before its start, after its last waypoint).
     pub walking: u8,
+    /// 1 when it starts by distance (the world file's `start_when_within_m`), 0 when it
+    /// starts at its start time.
+    pub triggered: u8,
     /// Explicit padding, always zero.
-    pub _reserved: [u8; 7],
+    pub _reserved: [u8; 2],
+    /// When it starts (started) walking, s of simulated time: its start time, or, starting by
+    /// distance, the time the vehicle came that close (infinite until then).
+    pub start_s: f32,
 }
 assert_layout!(WalkerState, size = 48, align = 8, {
-    x: 0, y: 8, vx: 16, vy: 24, radius_m: 32, walking: 40
+    x: 0, y: 8, vx: 16, vy: 24, radius_m: 32, walking: 40, triggered: 41, start_s: 44
 });
 
 /// The simulator's walkers (moving obstacles), published with each [`GroundTruth`] at the

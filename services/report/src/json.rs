@@ -333,6 +333,8 @@ impl ToJson for WalkerState {
             ("vy", f64_value(self.vy)),
             ("radius_m", f64_value(self.radius_m)),
             ("walking", self.walking.into()),
+            ("triggered", self.triggered.into()),
+            ("start_s", f64_value(f64::from(self.start_s))),
         ])
     }
 }

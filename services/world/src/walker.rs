@@ -5,7 +5,10 @@
 //! radius about the origin, or a polygon around it); the footprint is translated along the
 //! path, not rotated. Its position is a pure function of time ([`Walker::position`]):
 //!
-//! - before its start time it stands at its first waypoint;
+//! - before its start time it stands at its first waypoint (with a start trigger,
+//!   `start_when_within_m`, until the trigger fired: [`Walker::trigger_fires`] says when, the
+//!   simulator, which knows the vehicle's true position, records that time in
+//!   [`Walker::triggered_at`]; the position stays a pure function of the walker and `t`);
 //! - from then on it walks the polyline at `speed`, waypoint after waypoint, standing at a
 //!   waypoint for that waypoint's wait (a third element of the waypoint, s; 0 by default)
 //!   before walking on;
@@ -47,6 +50,14 @@ pub struct Walker {
     /// When the walker starts walking, s of simulated time (the simulator's clock, 0 at its
     /// start).
     pub start_time: f64,
+    /// Start by distance: the walker starts walking when the vehicle's true reference point
+    /// (the axle's centre) comes within this distance (m) of its first waypoint, at or after
+    /// `start_time`; `None`: it starts at `start_time`.
+    pub start_when_within_m: Option<f64>,
+    /// When the start trigger fired, s of simulated time: set by the simulator (it knows the
+    /// vehicle's true position), `None` from a file and until it fires. Only used with
+    /// `start_when_within_m`.
+    pub triggered_at: Option<f64>,
     /// After the last waypoint, walk back to the first and around again.
     pub looped: bool,
     /// Fraction of the laser's light returned, [0, 1].
@@ -54,6 +65,33 @@ pub struct Walker {
 }
 
 impl Walker {
+    /// When the walker starts (started) walking, s: `start_time`, or with a start trigger the
+    /// time it fired (never before `start_time`), infinite while it has not fired.
+    pub fn start(&self) -> f64 {
+        match self.start_when_within_m {
+            None => self.start_time,
+            Some(_) => self
+                .triggered_at
+                .filter(|t| t.is_finite())
+                .map_or(f64::INFINITY, |t| t.max(self.start_time)),
+        }
+    }
+
+    /// True when the start trigger fires at time `t` with the vehicle's reference point at
+    /// `vehicle` (world frame): the walker has a trigger that has not fired, `t` is at or after
+    /// `start_time`, and `vehicle` is within `start_when_within_m` of the first waypoint. The
+    /// caller records `t` in [`Walker::triggered_at`].
+    pub fn trigger_fires(&self, vehicle: Vec2, t: f64) -> bool {
+        match (
+            self.start_when_within_m,
+            self.triggered_at,
+            self.path.first(),
+        ) {
+            (Some(d), None, Some(&first)) => t >= self.start_time && vehicle.dist(first) <= d,
+            _ => false,
+        }
+    }
+
     /// Length of one lap, m: the polyline, plus the closing segment back to the first
     /// waypoint when the walker loops.
     pub fn lap_length(&self) -> f64 {
@@ -94,14 +132,14 @@ impl Walker {
         if self.looped {
             f64::INFINITY
         } else {
-            self.start_time + self.lap_duration()
+            self.start() + self.lap_duration()
         }
     }
 
     /// True while the walker is on its way at time `t` (from its start time until it has
     /// arrived at its last waypoint for good, its waits included).
     pub fn walking(&self, t: f64) -> bool {
-        t >= self.start_time && t < self.end_time()
+        t >= self.start() && t < self.end_time()
     }
 
     /// The walker's position at time `t` (s), world frame. Total: a non-finite time, a
@@ -111,7 +149,7 @@ impl Walker {
             return Vec2::new(0.0, 0.0);
         };
         let lap = self.lap_duration();
-        let mut tau = t - self.start_time;
+        let mut tau = t - self.start();
         if !(tau.is_finite() && tau > 0.0 && lap.is_finite() && lap > 0.0 && self.speed > 0.0) {
             return first;
         }
@@ -214,6 +252,8 @@ mod test {
             waits: Vec::new(),
             speed: 1.0,
             start_time: 2.0,
+            start_when_within_m: None,
+            triggered_at: None,
             looped,
             reflectivity: 0.4,
         }
@@ -273,6 +313,35 @@ mod test {
         assert!(near(l.position(2.0 + 2.5 + 0.25), (0.0, 0.0)));
         assert!(near(l.position(2.0 + 2.5 + 1.0), (0.5, 0.0)));
         assert!(near(l.position(2.0 + 2.5 + 2.0), (0.5, 0.0)));
+    }
+
+    #[test]
+    fn a_triggered_walker_stands_until_the_vehicle_comes_close_then_walks_from_then() {
+        // From (0, 0) to (0, -2) at 1 m/s, armed from t = 2 s, fires within 1.5 m.
+        let mut w = walker(&[(0.0, 0.0), (0.0, -2.0)], false);
+        w.start_when_within_m = Some(1.5);
+        let (far, near_by) = (Vec2::new(-3.0, -1.0), Vec2::new(-1.0, -1.0));
+        // Not armed before start_time, not fired while the vehicle is far.
+        assert!(!w.trigger_fires(near_by, 1.0));
+        assert!(!w.trigger_fires(far, 5.0));
+        assert!(near(w.position(100.0), (0.0, 0.0)));
+        assert!(!w.walking(100.0));
+        assert_eq!(w.end_time(), f64::INFINITY);
+        assert_eq!(w.velocity(100.0), Vec2::new(0.0, 0.0));
+        // Fires at 7 s: it walks from then, as a walker with start_time = 7 would.
+        assert!(w.trigger_fires(near_by, 7.0));
+        w.triggered_at = Some(7.0);
+        assert!(!w.trigger_fires(near_by, 8.0), "it fires once");
+        assert_eq!(w.start(), 7.0);
+        assert!(near(w.position(6.9), (0.0, 0.0)));
+        assert!(near(w.position(8.0), (0.0, -1.0)));
+        assert!(w.walking(8.0) && !w.walking(9.0));
+        assert_eq!(w.end_time(), 9.0);
+        assert!(near(w.position(50.0), (0.0, -2.0)));
+        // Without a trigger the recorded time is not used.
+        w.start_when_within_m = None;
+        assert_eq!(w.start(), 2.0);
+        assert!(!w.trigger_fires(near_by, 8.0));
     }
 
     #[test]

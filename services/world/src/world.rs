@@ -95,11 +95,13 @@
 //! | `path` | `[[x, y], ...]` | required | 2 to 1024 waypoints, world frame, not all the same point; a waypoint `[x, y, wait]` has the walker stand there for `wait` s (>= 0) before walking on |
 //! | `speed` | float | required | walking speed along the path, m/s, (0, 10] |
 //! | `start_time` | float | 0 | when it starts walking, s of simulated time (the simulator's clock, 0 at its start), [0, 1e6] |
+//! | `start_when_within_m` | float | - | start by distance: it starts walking when the vehicle's true reference point (the axle's centre) comes within this distance of its first waypoint, m, (0, 1000], at or after `start_time` (which then only arms it); the simulator records the time it fired in the walkers' truth (`start_s`) |
 //! | `loop` | bool | false | after the last waypoint, walk back to the first and around again |
 //! | `name` | string | - | for messages and plots |
 //! | `reflectivity` | float | 0.4 | in [0, 1] |
 //!
-//! Exactly one of `radius` and `points`. Before its start time a walker stands at its first
+//! Exactly one of `radius` and `points`. Before its start time (or, with
+//! `start_when_within_m`, until the vehicle has come that close) a walker stands at its first
 //! waypoint; without `loop` it stands at its last one once it has arrived (put that one out
 //! of the way to have it leave). It must not stand on the vehicle's footprint at the start
 //! pose at time 0.
@@ -876,6 +878,7 @@ mod file {
         speed: f64,
         #[serde(default)]
         start_time: f64,
+        start_when_within_m: Option<f64>,
         #[serde(default, rename = "loop")]
         looped: bool,
         name: Option<String>,
@@ -1223,6 +1226,8 @@ mod file {
             waits,
             speed: w.speed,
             start_time: w.start_time,
+            start_when_within_m: w.start_when_within_m,
+            triggered_at: None,
             looped: w.looped,
             reflectivity: w.reflectivity.unwrap_or(WALKER_REFLECTIVITY),
         })
@@ -1290,6 +1295,13 @@ mod file {
             || format!("must be within (0, 10] m/s (got {})", w.speed),
         )?;
         within(w.start_time, 0.0, 1e6, at.key("start_time"))?;
+        if let Some(d) = w.start_when_within_m {
+            check(
+                d.is_finite() && d > 0.0 && d <= 1000.0,
+                at.key("start_when_within_m"),
+                || format!("must be within (0, 1000] m (got {d})"),
+            )?;
+        }
         within(w.reflectivity, 0.0, 1.0, at.key("reflectivity"))
     }
 
@@ -1756,6 +1768,17 @@ mod test {
     const PERSON: &str = "[[walker]]\nname = \"person\"\nradius = 0.2\npath = [[5.0, 3.0], [5.0, -3.0]]\nspeed = 1.2\n";
 
     #[test]
+    fn a_walker_can_start_by_distance() {
+        let w = parse(&format!("{MINIMAL}{PERSON}start_when_within_m = 2.5\n")).unwrap();
+        let p = &w.walkers[0];
+        assert_eq!((p.start_when_within_m, p.triggered_at), (Some(2.5), None));
+        // It waits for the vehicle: still at its first waypoint long after start_time.
+        assert!(p.position(100.0).dist(Vec2::new(5.0, 3.0)) < 1e-9);
+        assert!(p.trigger_fires(Vec2::new(5.0, 0.5), 3.0));
+        assert!(!p.trigger_fires(Vec2::new(5.0, 0.4), 3.0));
+    }
+
+    #[test]
     fn walkers_are_read_with_their_defaults() {
         let w = parse(&format!(
             "{MINIMAL}{PERSON}start_time = 4.5\n[[walker]]\npoints = [[-0.3, -0.2], [0.3, -0.2], [0.3, 0.2], [-0.3, 0.2]]\npath = [[2.0, 2.0], [3.0, 2.0, 1.5], [3.0, 3.0]]\nspeed = 0.5\nloop = true\n"
@@ -1769,6 +1792,7 @@ mod test {
         assert_eq!(p.reflectivity, 0.4);
         // 6 m at 1.2 m/s from 4.5 s: halfway (y = 0) at 7 s.
         assert!(p.position(7.0).dist(Vec2::new(5.0, 0.0)) < 1e-9);
+        assert_eq!((p.start_when_within_m, p.triggered_at), (None, None));
         let t = &w.walkers[1];
         assert!(t.looped && t.start_time == 0.0);
         assert_eq!(t.waits, vec![0.0, 1.5, 0.0]);
@@ -1831,6 +1855,16 @@ mod test {
             (
                 "[[walker]]\nradius = 0.2\npath = [[0.0, 3.0], [1.0, 3.0]]\nspeed = 1.0\nstart_time = -1.0\n",
                 "walker[0].start_time",
+                12,
+            ),
+            (
+                "[[walker]]\nradius = 0.2\npath = [[0.0, 3.0], [1.0, 3.0]]\nspeed = 1.0\nstart_when_within_m = 0.0\n",
+                "walker[0].start_when_within_m",
+                12,
+            ),
+            (
+                "[[walker]]\nradius = 0.2\npath = [[0.0, 3.0], [1.0, 3.0]]\nspeed = 1.0\nstart_when_within_m = \"near\"\n",
+                "walker[0].start_when_within_m",
                 12,
             ),
             (

@@ -87,9 +87,27 @@ impl Sim {
         }
     }
 
-    /// Advances the vehicle by `dt` seconds.
+    /// Advances the vehicle by `dt` seconds, then fires the walkers' start triggers
+    /// (`start_when_within_m`) that the vehicle's new true position sets off, recording the
+    /// vehicle's time in [`Walker::triggered_at`].
     pub fn step(&mut self, dt: f64) -> Result<(), StepError> {
-        self.vehicle.step(&self.world, dt)
+        let stepped = self.vehicle.step(&self.world, dt);
+        self.fire_walker_triggers();
+        stepped
+    }
+
+    /// Fires the start triggers the vehicle's true position sets off now; true when one did.
+    pub fn fire_walker_triggers(&mut self) -> bool {
+        let (pose, t) = (self.vehicle.pose(), self.vehicle.time());
+        let at = geometry::Vec2::new(pose.x, pose.y);
+        let mut fired = false;
+        for w in &mut self.world.walkers {
+            if w.trigger_fires(at, t) {
+                w.triggered_at = Some(t);
+                fired = true;
+            }
+        }
+        fired
     }
 
     /// One scan from the vehicle's current true pose, at the vehicle's time (the walkers
@@ -107,5 +125,35 @@ impl Sim {
     /// The vehicle's true pose.
     pub fn pose(&self) -> Pose2 {
         self.vehicle.pose()
+    }
+}
+
+#[cfg(test)]
+mod test {
+    use super::*;
+
+    fn sim(within: f64) -> Sim {
+        let text = format!(
+            "seed = 1\n[start]\nx = 0.0\ny = 0.0\n[goal]\nx = 5.0\ny = 0.0\n[[walker]]\nradius = 0.2\npath = [[2.0, 0.0], [2.0, -3.0]]\nspeed = 1.0\nstart_when_within_m = {within}\n"
+        );
+        Sim::new(World::parse(&text, std::path::Path::new("w.toml")).unwrap())
+    }
+
+    #[test]
+    fn a_walker_starts_when_the_vehicle_comes_within_its_distance() {
+        // The vehicle at rest 2 m from the walker's first waypoint.
+        let mut far = sim(1.5);
+        for _ in 0..10 {
+            far.step(0.01).unwrap();
+        }
+        assert_eq!(far.world.walkers[0].triggered_at, None);
+        let mut near = sim(2.5);
+        near.step(0.01).unwrap();
+        let t = near.world.walkers[0].triggered_at.expect("fired");
+        assert!((t - 0.01).abs() < 1e-9, "{t}");
+        near.step(0.01).unwrap();
+        assert_eq!(near.world.walkers[0].triggered_at, Some(t), "fires once");
+        let w = &near.world.walkers[0];
+        assert!(w.position(t + 1.0).dist(geometry::Vec2::new(2.0, -1.0)) < 1e-9);
     }
 }

@@ -152,6 +152,9 @@ struct Snapshot {
     time_s: f64,
     pose: Pose2,
     twist: agv_model::Twist,
+    /// When each walker's start trigger fired (`Walker::triggered_at`, in the world's order):
+    /// the laser's copy of the world walks them from then.
+    walker_starts: [Option<f64>; agv_sim::walker::MAX_WALKERS],
 }
 
 impl Snapshot {
@@ -324,6 +327,7 @@ fn run(args: &RunArgs) -> ExitCode {
         time_s: 0.0,
         pose: world.start,
         twist: agv_model::Twist::default(),
+        walker_starts: [None; agv_sim::walker::MAX_WALKERS],
     }));
     let world = Arc::new(world);
     let clock = Instant::now();
@@ -604,11 +608,27 @@ impl Physics {
         let t = self.time_s();
         let pose = sim.pose();
         let twist = sim.vehicle.twist();
+        let mut walker_starts = [None; agv_sim::walker::MAX_WALKERS];
+        for (slot, w) in walker_starts.iter_mut().zip(&sim.world.walkers) {
+            *slot = w.triggered_at;
+        }
         if let Ok(mut s) = shared.lock() {
+            for (i, (old, new)) in s.walker_starts.iter().zip(walker_starts).enumerate() {
+                if let (None, Some(at)) = (old, new) {
+                    info!(
+                        walker = i,
+                        t = at,
+                        x = pose.x,
+                        y = pose.y,
+                        "walker started: the vehicle came within its start_when_within_m"
+                    );
+                }
+            }
             *s = Snapshot {
                 time_s: t,
                 pose,
                 twist,
+                walker_starts,
             };
         }
         let wheels = sim.vehicle.wheel_angles();
@@ -657,7 +677,9 @@ fn fill_walkers(s: &mut WalkerTruth, world: &World, t: f64) {
             vy: v.y,
             radius_m: w.bounding_radius(),
             walking: u8::from(w.walking(t)),
-            _reserved: [0; 7],
+            triggered: u8::from(w.start_when_within_m.is_some()),
+            _reserved: [0; 2],
+            start_s: w.start() as f32,
         };
     }
 }
@@ -895,6 +917,8 @@ fn serve_laser(
         ..Lms151Config::default()
     });
     let mut lidar = Lidar::new(world);
+    // A copy whose walkers start when the physics thread's triggers fired.
+    let mut world = world.clone();
     let mut deframer = Deframer::new(dialect, agv_cola::DEFAULT_MAX_TELEGRAM);
     let mut buf = [0u8; 4096];
     let mut out = Vec::with_capacity(8192);
@@ -949,9 +973,15 @@ fn serve_laser(
             } else {
                 next_scan + period
             };
-            let pose = shared.lock().map(|s| s.pose_at(now)).unwrap_or(world.start);
+            let (pose, starts) = shared
+                .lock()
+                .map(|s| (s.pose_at(now), s.walker_starts))
+                .unwrap_or((world.start, [None; agv_sim::walker::MAX_WALKERS]));
+            for (w, start) in world.walkers.iter_mut().zip(starts) {
+                w.triggered_at = start;
+            }
             // The walkers where they are at the scan's time (the simulator's clock).
-            lidar.scan_at_into(world, now, pose, &mut scan);
+            lidar.scan_at_into(&world, now, pose, &mut scan);
             ranges.clear();
             ranges.extend(scan.ranges.iter().map(|&r| r as f32));
             let telegram = device.scan(now, &ranges, &scan.intensities);

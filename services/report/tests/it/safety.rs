@@ -35,6 +35,8 @@ fn walker() -> Walker {
         waits: vec![0.0, 2.0, 0.0],
         speed: 1.2,
         start_time: 13.0,
+        start_when_within_m: None,
+        triggered_at: None,
         looped: false,
         reflectivity: 0.4,
     }
