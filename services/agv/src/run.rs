@@ -35,6 +35,10 @@ pub struct RunArgs {
     /// More `{KEY}` values for the profile, `KEY=VALUE`.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
+    /// The MQTT broker of the fleet adapter, `HOST:PORT` (overrides the configuration's
+    /// `fleet.broker`; the same as `--set broker=HOST:PORT`).
+    #[arg(long, value_name = "HOST:PORT")]
+    broker: Option<String>,
     /// IPC domain of the process set (default: the default domain, or AGV_IPC_DOMAIN).
     #[arg(long, env = "AGV_IPC_DOMAIN")]
     domain: Option<String>,
@@ -56,6 +60,12 @@ pub struct StatusArgs {
 
 /// Runs `agv run`.
 pub fn run(args: &RunArgs) -> ExitCode {
+    if let Some(b) = &args.broker
+        && !agv_config::host_port(b)
+    {
+        eprintln!("agv run: --broker {b:?}: expected HOST:PORT (e.g. 127.0.0.1:1883)");
+        return ExitCode::from(EXIT_BAD_INPUT);
+    }
     let path = if args.profile.contains('/') || args.profile.ends_with(".toml") {
         PathBuf::from(&args.profile)
     } else {
@@ -79,6 +89,9 @@ pub fn run(args: &RunArgs) -> ExitCode {
             return ExitCode::from(EXIT_BAD_INPUT);
         };
         vars.insert(k.to_string(), v.to_string());
+    }
+    if let Some(b) = &args.broker {
+        vars.insert("broker".to_string(), b.clone());
     }
     let config = vars
         .get("config")

@@ -1119,7 +1119,9 @@ fn validate(c: &Config) -> Result<(), Invalid> {
     Ok(())
 }
 
-fn host_port(s: &str) -> bool {
+/// True for a `HOST:PORT` address: a non-empty host and a port 1-65535 (what the laser's
+/// address and the fleet's broker take).
+pub fn host_port(s: &str) -> bool {
     match s.rsplit_once(':') {
         Some((host, port)) => !host.is_empty() && port.parse::<u16>().is_ok_and(|p| p > 0),
         None => false,

@@ -240,3 +240,17 @@ fn bench_ipc_reports_every_transport_and_payload_as_json() {
         "the benchmark left shared memory behind: {left:?}"
     );
 }
+
+/// `agv run --broker` takes `HOST:PORT` only, and says so before anything starts.
+#[test]
+fn run_refuses_a_broker_that_is_not_host_port() {
+    for bad in ["nonsense", "host:", ":1883", "host:0", "host:70000"] {
+        let out = agv(&["run", "--profile", "sim", "--broker", bad]);
+        assert_eq!(out.status.code(), Some(2), "--broker {bad}: {out:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains(&format!("--broker {bad:?}")) && err.contains("HOST:PORT"),
+            "{err}"
+        );
+    }
+}
