@@ -1952,16 +1952,23 @@ mod test {
         assert_eq!(w.poles, paper.poles);
         assert_eq!(w.reflectors, paper.reflectors);
         assert_eq!(w.walkers.len(), 1);
-        let p = &w.walkers[0];
+        let mut p = w.walkers[0].clone();
         // A person: 0.4 m across, walking at 1.2 m/s.
         assert_eq!(p.footprint.bound().radius, 0.2);
         assert_eq!(p.speed, 1.2);
-        // It crosses the route's centre line (y = -0.215) 1.05 s after its start.
-        let t = p.start_time + (1.05 + 0.215) / 1.2;
+        // It starts when the vehicle comes near: with the axle on the route's centre line
+        // (y = -0.215) 1.05 m short of the person's line (x = 4.25), not at 4.14.
+        let d = p.start_when_within_m.expect("the person starts by distance");
+        assert!(p.trigger_fires(Vec2::new(4.25, -0.215), 0.0));
+        assert!(!p.trigger_fires(Vec2::new(4.14, -0.215), 0.0), "{d}");
+        assert_eq!(p.position(1e3), Vec2::new(5.3, 1.05), "it waits for the vehicle");
+        // Fired at 10 s: it crosses the centre line 1.055 s later.
+        p.triggered_at = Some(10.0);
+        let t = p.start() + (1.05 + 0.215) / 1.2;
         assert!(p.position(t).dist(Vec2::new(5.3, -0.215)) < 1e-9);
         // Never inside a still object along its way.
         for k in 0..=100 {
-            let at = p.position(p.start_time + k as f64 * 0.05);
+            let at = p.position(p.start() + k as f64 * 0.05);
             for body in w.bodies().filter(|b| b.id.kind != ObjectKind::Reflector) {
                 let d = body.object.shape.distance_to_point(at);
                 assert!(d > 0.2, "{at:?} is {d} m from {}", body.id);
