@@ -195,6 +195,20 @@ fn judge(report: &Value, log: &str, expected: &Expected) -> Vec<String> {
         ));
     }
     bound(&mut fail, &["min_clearance_m"], &|v| v > 0.0, "> 0 m");
+    // The paper's world has nobody stepping in: the protective field never stops the vehicle
+    // there (it was judged: the recording holds its states).
+    bound(
+        &mut fail,
+        &["safety", "protective_stops"],
+        &|v| v == 0.0,
+        "0 (nothing steps in front of the vehicle in the paper's world)",
+    );
+    bound(
+        &mut fail,
+        &["safety", "samples"],
+        &|v| v > 0.0,
+        "> 0 field states recorded",
+    );
     // A replan (not the goal's first plan) caused by a LaserScan: the unknown obstacle seen.
     let plans = report["plans"].as_array().map_or(&[][..], Vec::as_slice);
     let causes: Vec<&str> = plans
@@ -321,6 +335,7 @@ fn good_run() -> (Value, String, Expected) {
         },
         "params": {"inflation_radius_m": 0.583},
         "can_interface": "user:sim",
+        "safety": {"protective_stops": 0, "samples": 780},
     });
     // As the launcher writes it: the process tag, then tracing's line (with colours).
     let log = "[agv-sim] agv-sim started interface=user:sim\n\
@@ -379,6 +394,15 @@ fn judge_passes_a_good_run_and_fails_each_broken_one() {
         "min_clearance_m: 0",
     );
     fails_with(|r, _, _| r["goal_error_m"] = json!(0.06), "goal_error_m");
+    // A protective stop in the paper's world, or no field state recorded at all.
+    fails_with(
+        |r, _, _| r["safety"]["protective_stops"] = json!(1),
+        "safety.protective_stops: 1",
+    );
+    fails_with(
+        |r, _, _| r["safety"]["samples"] = json!(0),
+        "safety.samples: 0",
+    );
     fails_with(|r, _, _| r["goal_reached"] = json!(false), "goal_reached");
     fails_with(
         |r, _, _| r["positioning"]["slam"]["y_rms_m"] = json!(0.021),
