@@ -447,9 +447,15 @@ fn kill_cycles(a: &KillCyclesArgs) -> ExitCode {
         );
         return ExitCode::from(EXIT_BAD_INPUT);
     };
-    // The cycles test what a crash leaves behind, not the restart budget.
+    // The cycles test what a crash leaves behind, not the restart budget nor the back-off:
+    // every run until the next kill (at least the 0.3 s settle) counts as stable, so each
+    // restart comes after 0.1 s instead of the doubling back-off of a crash loop.
     spec.max_restarts = a.cycles.saturating_add(1);
     spec.restart_backoff_s = 0.1;
+    spec.stable_after_s = 0.25;
+    // Ctrl-C / SIGTERM stop the cycles and the set (the handler is installed here, before
+    // anything starts).
+    let _ = agv_ipc_types::ipc::shutdown_requested();
     let domain = format!("kc{}", std::process::id());
     let (_, total_before) = shm_counts(&domain);
     let mut vars = std::collections::BTreeMap::new();
@@ -478,7 +484,7 @@ fn kill_cycles(a: &KillCyclesArgs) -> ExitCode {
     };
     let settle = |l: &mut agv_launcher::Launcher, d: Duration| {
         let end = Instant::now() + d;
-        while Instant::now() < end {
+        while Instant::now() < end && !agv_ipc_types::ipc::shutdown_requested() {
             l.poll();
             std::thread::sleep(Duration::from_millis(10));
         }
@@ -488,6 +494,10 @@ fn kill_cycles(a: &KillCyclesArgs) -> ExitCode {
     let mut max_during = domain_start;
     let mut failure = None;
     for i in 0..a.cycles {
+        if agv_ipc_types::ipc::shutdown_requested() {
+            failure = Some(format!("interrupted after {i} cycles"));
+            break;
+        }
         let Some(pid) = launcher.pid(&a.process) else {
             failure = Some(format!("cycle {i}: {} is not running", a.process));
             break;
@@ -500,6 +510,10 @@ fn kill_cycles(a: &KillCyclesArgs) -> ExitCode {
         loop {
             launcher.poll();
             if launcher.pid(&a.process).is_some_and(|p| p != pid) {
+                break;
+            }
+            if agv_ipc_types::ipc::shutdown_requested() {
+                failure = Some(format!("interrupted in cycle {i}"));
                 break;
             }
             if Instant::now() > deadline {
