@@ -36,7 +36,7 @@ pub struct DemoArgs {
     /// `user:sim`); e.g. `vcan0` for the kernel's SocketCAN (`ip link add dev vcan0 type vcan`).
     #[arg(long, value_name = "IFACE")]
     can: Option<String>,
-    /// A fault to inject, KIND[:ARG]@T[+D] with T in s after the goal and D its duration:
+    /// A fault to inject, `KIND[:ARG]@T[+D]` with T in s after the goal and D its duration:
     /// `kill:PROCESS@T` sends SIGKILL to a process of the profile; the simulator's:
     /// `drive-silent:right|left|both@T+D` (the drive's CAN link cut for D s),
     /// `scanner-drop@T` (the LMS151 closes the connection), `nav200-garbage@T+D` (random

@@ -1,5 +1,5 @@
 //! The protective field and the walkers in the report: what the recorded
-//! [`SafetyField`](agv_ipc_types::SafetyField) samples say (stops, slowdowns, time held), how
+//! [`SafetyField`] samples say (stops, slowdowns, time held), how
 //! close the vehicle came to each walker (its true footprint against the walker's true
 //! footprint at the same time), and the field's outline for the plots and Foxglove.
 //!
