@@ -226,9 +226,12 @@ pub struct Figure<'a> {
 
 /// Whether a report can be a measurement at all, not a statement about speed: every line
 /// has samples and a non-zero median, and for each payload and touch mode the floor is
-/// below iceoryx2 with a polling receiver, which is below the Unix socket, at p50 (each
-/// does strictly more work than the one before: a cache line; a cache line plus the
-/// iceoryx2 sample; that plus two copies through the kernel and a wake-up). The three
+/// below iceoryx2 with a polling receiver at p50, and, where the receiver reads only the
+/// header, iceoryx2 (polling) below the Unix socket (each does strictly more work than the
+/// one before: a cache line; a cache line plus the iceoryx2 sample; that plus two copies of
+/// the whole payload through the kernel and a wake-up). When the receiver checksums every
+/// byte, that pass dominates both iceoryx2 and the socket and their order is the machine's
+/// noise (32 KiB Path on 2 shared cores: 238 vs 199 us once), so it is not judged. The three
 /// must be present for each payload and mode. Returns the first violation.
 pub fn check_plausible(figures: &[Figure<'_>]) -> Result<(), String> {
     if figures.is_empty() {
@@ -259,12 +262,20 @@ pub fn check_plausible(figures: &[Figure<'_>]) -> Result<(), String> {
                 .map(|f| f.p50_ns)
                 .ok_or_else(|| format!("{payload} {touch}: no {t} result"))
         };
-        let order = [
+        let (floor, poll, uds) = (
             Transport::Floor.name(),
             Transport::Iox2Poll.name(),
             Transport::Uds.name(),
-        ];
-        for w in order.windows(2) {
+        );
+        // Present for every payload and mode, ordered where the order is the work's.
+        p50(uds)?;
+        let header_only = touch == Touch::Header.name();
+        let pairs: &[[&str; 2]] = if header_only {
+            &[[floor, poll], [poll, uds]]
+        } else {
+            &[[floor, poll]]
+        };
+        for w in pairs {
             let (lo, hi) = (p50(w[0])?, p50(w[1])?);
             if lo >= hi {
                 return Err(format!(
@@ -989,6 +1000,10 @@ mod test {
     }
 
     fn good() -> Vec<Figure<'static>> {
+        let header = |f: Figure<'static>| Figure {
+            touch: "header",
+            ..f
+        };
         vec![
             fig("floor", "Path", 40),
             fig("iceoryx2-poll", "Path", 300),
@@ -997,6 +1012,9 @@ mod test {
             fig("floor", "LaserScan", 170),
             fig("iceoryx2-poll", "LaserScan", 440),
             fig("uds", "LaserScan", 32_000),
+            header(fig("floor", "LaserScan", 30)),
+            header(fig("iceoryx2-poll", "LaserScan", 400)),
+            header(fig("uds", "LaserScan", 9_000)),
         ]
     }
 
@@ -1035,14 +1053,15 @@ mod test {
             Err("Path checksum: floor p50 300 ns is not below iceoryx2-poll p50 300 ns".into())
         );
         let mut v = good();
-        v[5].p50_ns = 40_000; // iceoryx2 slower than the socket
+        v[8].p50_ns = 40_000; // iceoryx2 slower than the socket, reading the header only
         assert_eq!(
             check_plausible(&v),
-            Err(
-                "LaserScan checksum: iceoryx2-poll p50 40000 ns is not below uds p50 32000 ns"
-                    .into()
-            )
+            Err("LaserScan header: iceoryx2-poll p50 40000 ns is not below uds p50 9000 ns".into())
         );
+        // Checksumming every byte, the pass dominates both: their order is not judged.
+        let mut v = good();
+        v[5].p50_ns = 40_000;
+        assert_eq!(check_plausible(&v), Ok(()));
         let mut v = good();
         v.remove(3);
         assert_eq!(

@@ -171,9 +171,10 @@ fn a_usage_error_is_one_line_and_exit_2() {
 }
 
 /// The benchmark machinery works end to end and measures something: every line has samples
-/// and a non-zero median, and at p50 the floor is below iceoryx2 (polling), which is below
-/// the Unix socket, for every payload and both touch modes (`check_plausible`, whose unit
-/// tests show it failing on all-zero and inverted figures). Nothing else about speed.
+/// and a non-zero median, and at p50 the floor is below iceoryx2 (polling) for every payload
+/// and both touch modes, and iceoryx2 (polling) below the Unix socket where the receiver
+/// reads the header only (`check_plausible`, whose unit tests show it failing on all-zero and
+/// inverted figures). Nothing else about speed.
 #[test]
 fn bench_ipc_reports_every_transport_and_payload_as_json() {
     let out = agv(&[
