@@ -649,7 +649,14 @@ fn vda5050_master_drives_the_simulated_vehicle_by_order() {
         None,
     );
     assert_eq!(st["orderId"], "", "{st}");
-    let (st, t_rest) = master.wait("state", "not m['driving']", 10.0, None);
+    // A restarted adapter may publish its first state before its first pose (agvPosition is
+    // optional until then): wait for one that has it.
+    let (st, t_rest) = master.wait(
+        "state",
+        "not m['driving'] and m.get('agvPosition') is not None",
+        10.0,
+        None,
+    );
     let rest_at = xy(&st);
     assert!(
         rest_at.0 > here.0 - 1.2 + 0.1,
