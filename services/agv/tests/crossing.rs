@@ -1,12 +1,11 @@
 //! `agv demo --world services/world/worlds/crossing.toml` headless: a person steps into the
-//! path of the moving vehicle when it comes within 1.65 m (issue 15, the walker's
-//! `start_when_within_m`). Judged from the run's `report.json` and `processes.log`: the goal
-//! reached within 5 cm, no collision, the closest approach to the person at least
-//! [`MIN_APPROACH_M`], and the person started by its distance trigger. The protective stops
-//! are printed, not required: in this world the planner stops the vehicle before the person
-//! reaches the field, and a stop by the field could not leave 0.15 m (ARCHITECTURE.md,
-//! "Protective field (can-driver)", the crossing world). A functional test: nothing about time
-//! is asserted; nextest's watchdog (and the demo's own `--timeout`) bound a hang.
+//! path of the moving vehicle when it comes within 1.72 m (issue 15, the walker's
+//! `start_when_within_m`). Judged from the run's `report.json` and `processes.log`: at least
+//! one protective stop (the field, not the planner, stops the vehicle for the person), the
+//! goal reached within 5 cm, no collision, the closest approach to the person at least
+//! [`MIN_APPROACH_M`], and the person started by its distance trigger (ARCHITECTURE.md,
+//! "Protective field (can-driver)", the crossing world). A functional test: nothing about
+//! time is asserted; nextest's watchdog (and the demo's own `--timeout`) bound a hang.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -97,6 +96,12 @@ fn judge(report: &Value) -> Vec<String> {
         failures.push(format!("collision: {}, want false", report["collision"]));
     }
     let safety = &report["safety"];
+    match safety["protective_stops"].as_u64() {
+        Some(n) if n >= 1 => {}
+        other => failures.push(format!(
+            "safety.protective_stops: {other:?}, want >= 1 (the field stops for the person)"
+        )),
+    }
     let walkers = safety["walkers"].as_array().map_or(&[][..], Vec::as_slice);
     if walkers.is_empty() {
         failures.push("safety.walkers: none, want the person".to_string());
@@ -118,7 +123,7 @@ fn judge_fails_a_run_too_close_to_the_person_or_off_the_goal() {
         "goal_reached": true,
         "goal_error_m": 0.012,
         "collision": false,
-        "safety": {"protective_stops": 0, "walkers": [{"closest_approach_m": 0.27}]}
+        "safety": {"protective_stops": 1, "walkers": [{"closest_approach_m": 0.2}]}
     });
     assert!(judge(&good).is_empty(), "{:?}", judge(&good));
     let mut hit = good.clone();
@@ -130,6 +135,9 @@ fn judge_fails_a_run_too_close_to_the_person_or_off_the_goal() {
     let mut no_walker = good.clone();
     no_walker["safety"]["walkers"] = serde_json::json!([]);
     assert!(judge(&no_walker)[0].contains("walkers"));
+    let mut unstopped = good.clone();
+    unstopped["safety"]["protective_stops"] = 0.into();
+    assert!(judge(&unstopped)[0].contains("protective_stops"));
     let mut missed = good;
     missed["goal_error_m"] = 0.08.into();
     assert!(judge(&missed)[0].contains("goal_error_m"));

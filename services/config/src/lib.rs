@@ -323,6 +323,11 @@ pub struct Planner {
     pub laser_decay_s: f64,
     /// A goal without a path for this long fails (Path status `GoalFailed`), s.
     pub give_up_s: f64,
+    /// A laser echo's cell becomes an obstacle for the planner only once echoes have hit it
+    /// for this long, s (0: at the first echo). Something that passes through the route (a
+    /// person walking across) is then the protective field's to stop for, not a replan; it
+    /// needs `safety.enabled`.
+    pub laser_confirm_s: f64,
 }
 
 impl Default for Planner {
@@ -335,6 +340,7 @@ impl Default for Planner {
             retry_period_s: 1.0,
             laser_decay_s: 10.0,
             give_up_s: 60.0,
+            laser_confirm_s: 0.0,
         }
     }
 }
@@ -944,6 +950,24 @@ fn validate(c: &Config) -> Result<(), Invalid> {
     non_negative(p.clearance_m, "planner.clearance_m")?;
     within(p.retry_period_s, 0.05, 60.0, "planner.retry_period_s")?;
     positive(p.laser_decay_s, "planner.laser_decay_s")?;
+    within(
+        p.laser_confirm_s,
+        0.0,
+        p.laser_decay_s,
+        "planner.laser_confirm_s",
+    )?;
+    check(
+        p.laser_confirm_s == 0.0 || c.safety.enabled,
+        "planner.laser_confirm_s",
+        || {
+            format!(
+                "{} s needs safety.enabled = true: without the protective field nothing \
+                 would stop for an obstacle the planner has not confirmed yet (set it to 0 or \
+                 enable [safety])",
+                p.laser_confirm_s
+            )
+        },
+    )?;
     check(
         p.give_up_s.is_finite() && p.give_up_s >= p.retry_period_s,
         "planner.give_up_s",
@@ -1221,6 +1245,21 @@ mod test {
         let e = p("schema_version = 1\n[devices.can.right]\nnode_id = 300\n").unwrap_err();
         assert_eq!(e.key, "devices.can.right.node_id");
         assert_eq!(e.line, Some(3));
+    }
+
+    #[test]
+    fn a_laser_confirmation_time_needs_the_protective_field() {
+        let c = p("schema_version = 1\n[planner]\nlaser_confirm_s = 1.0\n").unwrap();
+        assert_eq!(c.planner.laser_confirm_s, 1.0);
+        let e =
+            p("schema_version = 1\n[planner]\nlaser_confirm_s = 1.0\n[safety]\nenabled = false\n")
+                .unwrap_err();
+        assert_eq!(e.key, "planner.laser_confirm_s");
+        assert!(e.message.contains("safety.enabled"), "{e}");
+        let e = p("schema_version = 1\n[planner]\nlaser_confirm_s = 20.0\n").unwrap_err();
+        assert!(e.message.contains("[0, 10]"), "{e}");
+        let off = p("schema_version = 1\n[safety]\nenabled = false\n").unwrap();
+        assert_eq!(off.planner.laser_confirm_s, 0.0);
     }
 
     #[test]

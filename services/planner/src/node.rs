@@ -5,9 +5,14 @@
 //! - **LaserScan** ([`Node::on_scan`]): with the latest pose, the scanner's pose is the
 //!   vehicle's moved `vehicle.laser_offset_m` along the heading; beams shorter than the scan's
 //!   `range_min_m` or longer than its `range_max_m` are treated as no echo; echoes up to
-//!   `planner.max_obstacle_range_m` are marked ([`crate::OccupancyGrid::mark_scan`]: the
+//!   `planner.max_obstacle_range_m` are marked ([`crate::OccupancyGrid::mark_scan_with`]: the
 //!   cells before an echo cleared, its cell occupied, obstacles inflated by the footprint's
-//!   circumradius plus `planner.clearance_m`). The latest pose is used as it is (the scan may
+//!   circumradius plus `planner.clearance_m`). **Only what persists is an obstacle**: an
+//!   echo's cell is marked occupied once echoes have hit it for `planner.laser_confirm_s`
+//!   without a pause longer than [`CONFIRM_GAP_S`] (0: at the first echo). A person walking
+//!   across the route is for the protective field (can-driver) to stop for; the planner
+//!   plans around what stays, e.g. a person who stands in front of the held vehicle, or the
+//!   obstacle nobody mapped. The latest pose is used as it is (the scan may
 //!   be some tens of ms older: a few cm at the paper's speed, a fraction of a 40 cm cell).
 //!   Scans before the first pose are not used.
 //! - **Goal** ([`Node::on_goal`], a new `goal_id`): a new D* Lite search from the vehicle's
@@ -95,6 +100,9 @@ pub const DEVIATION_CELLS: usize = 2;
 pub const PROGRESS_WINDOW: usize = 16;
 /// Period of the grid publication (when it changed), s.
 pub const GRID_PERIOD_S: f64 = 1.0;
+/// An echo streak on a cell ends when no echo hit the cell for longer than this, s (five
+/// scans at 25 Hz: a beam or two missing an edge does not restart the confirmation).
+pub const CONFIRM_GAP_S: f64 = 0.2;
 
 /// The node's settings (from the vehicle configuration).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -111,6 +119,9 @@ pub struct NodeParams {
     pub laser_decay_s: f64,
     /// A goal without a path for this long fails, s (`planner.give_up_s`).
     pub give_up_s: f64,
+    /// A laser echo's cell becomes an obstacle once echoes have hit it for this long, s
+    /// (`planner.laser_confirm_s`; 0: at the first echo).
+    pub laser_confirm_s: f64,
 }
 
 impl NodeParams {
@@ -122,6 +133,7 @@ impl NodeParams {
             retry_period_s: c.planner.retry_period_s,
             laser_decay_s: c.planner.laser_decay_s,
             give_up_s: c.planner.give_up_s,
+            laser_confirm_s: c.planner.laser_confirm_s,
         }
     }
 }
@@ -187,6 +199,8 @@ pub struct Stats {
     pub retries: u64,
     /// Laser-only obstacle cells forgotten because no echo hit them for `laser_decay_s`.
     pub decayed_cells: u64,
+    /// Echoes not marked because their cell had not been hit for `laser_confirm_s` yet.
+    pub unconfirmed_echoes: u64,
     /// Goals given up (`GoalFailed`).
     pub goals_failed: u64,
     /// Goals cancelled ([`GoalCommand::Cancel`]).
@@ -217,6 +231,9 @@ pub struct Node {
     last_failure_s: f64,
     /// When each cell's laser echo last came, s (per grid index).
     echo_s: Vec<f64>,
+    /// When each cell's current echo streak began, s (per grid index; for
+    /// `laser_confirm_s`).
+    streak_s: Vec<f64>,
     /// Cells whose laser layer may say occupied, not in the given map (indices), and a flag
     /// per cell saying it is in the list.
     laser_cells: Vec<usize>,
@@ -261,6 +278,7 @@ impl Node {
             last_attempt_s: f64::NEG_INFINITY,
             last_failure_s: f64::NEG_INFINITY,
             echo_s: vec![f64::NEG_INFINITY; geometry.len()],
+            streak_s: vec![f64::NEG_INFINITY; geometry.len()],
             laser_cells: Vec::with_capacity(1024),
             tracked: vec![false; geometry.len()],
             forget: Vec::with_capacity(256),
@@ -702,12 +720,21 @@ impl Node {
             }
         }));
         let sensor = sensor_pose(pose, self.params.laser_offset_m);
-        let report = match self.planner.mark_scan(
+        let confirm_s = self.params.laser_confirm_s;
+        let (echo_s, streak_s) = (&self.echo_s, &mut self.streak_s);
+        let confirmed = |i: usize| {
+            if now_s - echo_s[i] > CONFIRM_GAP_S {
+                streak_s[i] = now_s;
+            }
+            now_s - streak_s[i] >= confirm_s
+        };
+        let report = match self.planner.mark_scan_with(
             sensor,
             &self.ranges,
             scan.start_angle_rad,
             scan.angle_step_rad,
             self.params.max_obstacle_range_m,
+            confirmed,
         ) {
             Ok(r) => r,
             Err(e) => {
@@ -716,8 +743,9 @@ impl Node {
                 return Output::default();
             }
         };
-        // When each laser obstacle was last seen (for the decay); the given map's own
-        // obstacles are never forgotten, so not followed.
+        self.stats.unconfirmed_echoes += report.unconfirmed as u64;
+        // When each laser obstacle was last seen (for the decay and the confirmation); the
+        // given map's own obstacles are never forgotten, so not followed.
         let grid = self.planner.grid();
         let geometry = *grid.geometry();
         for &c in &report.echoes {

@@ -327,6 +327,9 @@ pub struct ScanReport {
     /// once per beam): the cells this scan saw occupied, for the caller's own bookkeeping
     /// (the planner node's decay of laser obstacles no longer seen).
     pub echoes: Vec<Cell>,
+    /// Echoes whose cell was not marked because the caller's check refused them
+    /// ([`OccupancyGrid::mark_scan_with`]).
+    pub unconfirmed: usize,
 }
 
 /// The planner's grid. See the [module documentation](self) for the layers, the inflation and
@@ -649,6 +652,24 @@ impl OccupancyGrid {
         step: f64,
         max_range: f64,
     ) -> Result<ScanReport, ScanError> {
+        self.mark_scan_with(sensor, ranges, start_angle, step, max_range, |_| true)
+    }
+
+    /// [`OccupancyGrid::mark_scan`] where `confirmed` decides, per echo (the grid index of
+    /// its cell, once per beam), whether the echo's cell is marked occupied: an echo it
+    /// refuses still clears the cells its beam passed through before it, and leaves its own
+    /// cell as it was (listed in [`ScanReport::echoes`], counted in
+    /// [`ScanReport::unconfirmed`]). The planner node uses it to mark only obstacles that
+    /// persist (`planner.laser_confirm_s`).
+    pub fn mark_scan_with(
+        &mut self,
+        sensor: Pose2,
+        ranges: &[f32],
+        start_angle: f64,
+        step: f64,
+        max_range: f64,
+        mut confirmed: impl FnMut(usize) -> bool,
+    ) -> Result<ScanReport, ScanError> {
         if !(sensor.x.is_finite() && sensor.y.is_finite() && sensor.theta.is_finite()) {
             return Err(ScanError::NotFinitePose { pose: sensor });
         }
@@ -700,10 +721,14 @@ impl OccupancyGrid {
         }
         report.echoes.reserve(hits.len());
         for j in hits {
+            report.echoes.push(self.geometry.cell_of(j));
+            if !confirmed(j) {
+                report.unconfirmed += 1;
+                continue;
+            }
             if self.seen[j] != CellState::Occupied {
                 self.write(j, None, Some(CellState::Occupied), &mut touched);
             }
-            report.echoes.push(self.geometry.cell_of(j));
         }
         report.changed = self.settle(touched);
         Ok(report)

@@ -108,6 +108,24 @@ impl Planner {
         Ok(report)
     }
 
+    /// [`OccupancyGrid::mark_scan_with`] (an echo's cell marked only when `confirmed` says
+    /// so), the changes handed to D* Lite.
+    pub fn mark_scan_with(
+        &mut self,
+        sensor: Pose2,
+        ranges: &[f32],
+        start_angle: f64,
+        step: f64,
+        max_range: f64,
+        confirmed: impl FnMut(usize) -> bool,
+    ) -> Result<ScanReport, ScanError> {
+        let report =
+            self.grid
+                .mark_scan_with(sensor, ranges, start_angle, step, max_range, confirmed)?;
+        self.apply(&report.changed);
+        Ok(report)
+    }
+
     /// Edits the given map ([`OccupancyGrid::set_known`]) and hands the changes to D* Lite.
     pub fn set_known(&mut self, cell: Cell, state: CellState) -> Result<Vec<Cell>, SetCellError> {
         let changed = self.grid.set_known(cell, state)?;

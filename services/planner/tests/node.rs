@@ -33,6 +33,7 @@ fn params() -> NodeParams {
         retry_period_s: 1.0,
         laser_decay_s: 10.0,
         give_up_s: 60.0,
+        laser_confirm_s: 0.0,
     }
 }
 
@@ -561,4 +562,116 @@ fn a_cancel_drops_the_goal_and_publishes_an_empty_path() {
     let out = n.on_goal(7.0, &goal(goal_id, 7.65, -2.0, 43));
     let again = published(&n, out).expect("planned again");
     assert_eq!(again.status(), Some(PathStatus::Valid));
+}
+
+/// A node like [`planned`]'s with `planner.laser_confirm_s` = `confirm_s`, the vehicle at
+/// the first path's highest point looking along it, and a place on the path ahead.
+fn planned_confirming(confirm_s: f64) -> (Node, Pose2, (f64, f64)) {
+    let grid = OccupancyGrid::from_map(&hall(), GridConfig::default()).unwrap();
+    let mut n = Node::new(
+        Planner::new(grid, PathStyle::CellCentres),
+        NodeParams {
+            laser_confirm_s: confirm_s,
+            ..params()
+        },
+    );
+    let _ = n.on_pose(0.0, &estimate(START, 1));
+    let out = n.on_goal(0.1, &goal(7, 8.0, -2.0, 2));
+    let first = published(&n, out).expect("a path for the new goal");
+    let pts = points(&first);
+    let top = *pts.iter().max_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
+    let ahead = *samples(&first).iter().find(|p| p.0 > 6.0).unwrap();
+    let here = pose(top.0, top.1, (ahead.1 - top.1).atan2(ahead.0 - top.0));
+    let _ = n.on_pose(0.2, &estimate(here, 3));
+    (n, here, ahead)
+}
+
+#[test]
+fn with_laser_confirm_s_a_person_walking_across_the_path_is_not_an_obstacle() {
+    let (mut n, here, ahead) = planned_confirming(1.0);
+    // A person (0.2 m radius) walks across the path at 1.2 m/s, from 1.2 m on one side to
+    // 1.2 m on the other, seen at 25 Hz.
+    let mut t = 1.0;
+    let mut y = ahead.1 + 1.2;
+    let mut scans = 0;
+    while y > ahead.1 - 1.2 {
+        let person = Disc {
+            x: ahead.0,
+            y,
+            r: 0.2,
+        };
+        let out = n.on_scan(t, &scan(here, &[person], 100 + scans));
+        assert!(
+            !out.path,
+            "replanned for a person passing at y {y:.2} (t {t:.2})"
+        );
+        t += 0.04;
+        y -= 1.2 * 0.04;
+        scans += 1;
+    }
+    assert_eq!(n.stats().replans, 1, "only the first plan");
+    assert!(n.stats().unconfirmed_echoes > 0);
+
+    // The same with laser_confirm_s 0 (every echo an obstacle at once): it replans.
+    let (mut n, here, ahead) = planned_confirming(0.0);
+    let person = Disc {
+        x: ahead.0,
+        y: ahead.1,
+        r: 0.2,
+    };
+    assert!(n.on_scan(1.0, &scan(here, &[person], 100)).path);
+    assert_eq!(n.stats().unconfirmed_echoes, 0);
+}
+
+#[test]
+fn with_laser_confirm_s_what_stays_on_the_path_is_planned_around_after_that_time() {
+    let (mut n, here, ahead) = planned_confirming(1.0);
+    let person = Disc {
+        x: ahead.0,
+        y: ahead.1,
+        r: 0.2,
+    };
+    let mut t = 1.0;
+    let mut replanned_at = None;
+    for k in 0..50 {
+        if n.on_scan(t, &scan(here, &[person], 200 + k)).path {
+            replanned_at = Some(t);
+            break;
+        }
+        t += 0.04;
+    }
+    let at = replanned_at.expect("a person standing on the path for 2 s is planned around");
+    assert!(
+        (at - 1.0 - 1.0).abs() < 0.041,
+        "replanned {:.2} s after the first echo, want laser_confirm_s (1.0 s)",
+        at - 1.0
+    );
+    let mut p = Path::default();
+    n.write_path(&mut p);
+    assert_eq!(p.status(), Some(PathStatus::Valid));
+    for q in samples(&p) {
+        assert!(
+            (q.0 - ahead.0).hypot(q.1 - ahead.1) > INFLATION,
+            "{q:?} within the person's inflation"
+        );
+    }
+
+    // A pause longer than CONFIRM_GAP_S restarts the confirmation: seen 0.6 s, unseen 0.3 s,
+    // seen 0.6 s again: never 1 s in a row, no obstacle.
+    let (mut n, here, ahead) = planned_confirming(1.0);
+    let person = Disc {
+        x: ahead.0,
+        y: ahead.1,
+        r: 0.2,
+    };
+    let mut t = 1.0;
+    for phase in 0..2 {
+        for k in 0..15 {
+            let out = n.on_scan(t, &scan(here, &[person], 300 + phase * 100 + k));
+            assert!(!out.path, "replanned at t {t:.2}");
+            t += 0.04;
+        }
+        t += 0.3;
+    }
+    assert_eq!(n.stats().replans, 1);
 }
