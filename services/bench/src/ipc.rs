@@ -397,7 +397,8 @@ pub fn run(
                     Transport::Crossbeam => crossbeam(payload, touch, opts)?,
                     _ => two_process(transport, payload, touch, opts, spawn_peer)?,
                 };
-                let latency = percentiles(&mut samples);
+                samples.sort_unstable();
+                let latency = percentiles(&samples);
                 out.push(Measurement {
                     transport: transport.name(),
                     payload: payload.name(),

@@ -303,10 +303,10 @@ impl Drop for SyncProbe {
     }
 }
 
-fn hop(name: &str, mut v: Vec<u64>) -> Hop {
+fn hop(name: &str, v: Vec<u64>) -> Hop {
     Hop {
         name: name.to_string(),
-        latency: percentiles(&mut v),
+        latency: percentiles(&v),
     }
 }
 

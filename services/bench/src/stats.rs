@@ -1,8 +1,19 @@
-//! Percentiles, and an HDR-style latency-by-percentile plot.
+//! Percentiles from an HdrHistogram ([`hdrhistogram`], 3 significant figures), and an
+//! HDR-style latency-by-percentile plot.
+//!
+//! Precision: a percentile is the top of the histogram bucket that holds the sample of that
+//! nearest rank, so it is at or above that sample by less than 1/1024 of it (0.1 %; values
+//! below 2048 ns are exact), and never above the largest sample. The largest sample is
+//! exact.
 
+use hdrhistogram::Histogram;
 use serde::Serialize;
 
-/// Latency percentiles of one set of samples, in ns.
+/// Significant figures of the histograms: a value is resolved to 1/1024 of itself.
+pub const SIGNIFICANT_FIGURES: u8 = 3;
+
+/// Latency percentiles of one set of samples, in ns (see the [module](self) for their
+/// precision).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
 pub struct Percentiles {
     /// Number of samples.
@@ -15,44 +26,51 @@ pub struct Percentiles {
     pub p99_ns: u64,
     /// 99.9th percentile.
     pub p999_ns: u64,
-    /// Largest sample.
+    /// Largest sample (exact).
     pub max_ns: u64,
 }
 
-/// The value at quantile `q` (0..=1) of sorted samples: the smallest sample with at least
-/// `q` of all samples at or below it (nearest rank).
-pub fn quantile(sorted: &[u64], q: f64) -> u64 {
-    if sorted.is_empty() {
-        return 0;
+/// A histogram of `samples` (any order) at [`SIGNIFICANT_FIGURES`], sized for their largest.
+pub fn histogram(samples: &[u64]) -> Histogram<u64> {
+    let max = samples.iter().copied().max().unwrap_or(0);
+    // Bounds 1..=max(max, 2) with 3 figures are always valid (high >= 2 * low).
+    let mut h = Histogram::<u64>::new_with_max(max.max(2), SIGNIFICANT_FIGURES)
+        .expect("bounds 1..=max(max, 2) at 3 significant figures are valid");
+    for &v in samples {
+        // Every sample is within the bounds, so none is clamped.
+        h.saturating_record(v);
     }
-    let rank = (q * sorted.len() as f64).ceil() as usize;
-    sorted[rank.clamp(1, sorted.len()) - 1]
+    h
 }
 
-/// Sorts `samples` in place and returns their percentiles.
-pub fn percentiles(samples: &mut [u64]) -> Percentiles {
-    samples.sort_unstable();
+/// The percentiles of `samples` (any order; all zero for no sample).
+pub fn percentiles(samples: &[u64]) -> Percentiles {
+    let Some(&max_ns) = samples.iter().max() else {
+        return Percentiles::default();
+    };
+    let h = histogram(samples);
+    let at = |q: f64| h.value_at_quantile(q).min(max_ns);
     Percentiles {
         samples: samples.len() as u64,
-        p50_ns: quantile(samples, 0.50),
-        p90_ns: quantile(samples, 0.90),
-        p99_ns: quantile(samples, 0.99),
-        p999_ns: quantile(samples, 0.999),
-        max_ns: samples.last().copied().unwrap_or(0),
+        p50_ns: at(0.50),
+        p90_ns: at(0.90),
+        p99_ns: at(0.99),
+        p999_ns: at(0.999),
+        max_ns,
     }
 }
 
-/// One curve of [`hdr_svg`]: a label and its sorted samples in ns.
+/// One curve of [`hdr_svg`]: a label and its samples in ns.
 pub struct Curve<'a> {
     /// Legend text.
     pub label: String,
-    /// Samples, sorted ascending.
+    /// Samples in ns, in any order.
     pub sorted: &'a [u64],
 }
 
 /// An SVG plot of latency against percentile in the HdrHistogram style: the x axis is
 /// 1 / (1 - percentile) on a log scale (50 %, 90 %, 99 %, 99.9 %, ...), the y axis latency
-/// in µs on a log scale, one curve per transport.
+/// in µs on a log scale, one curve per transport, read from each curve's [`histogram`].
 pub fn hdr_svg(title: &str, curves: &[Curve<'_>]) -> String {
     const W: f64 = 900.0;
     const H: f64 = 560.0;
@@ -116,17 +134,18 @@ pub fn hdr_svg(title: &str, curves: &[Curve<'_>]) -> String {
     ));
     for (i, c) in curves.iter().enumerate() {
         let colour = colours[i % colours.len()];
-        let n = c.sorted.len();
-        if n == 0 {
+        if c.sorted.is_empty() {
             continue;
         }
+        let h = histogram(c.sorted);
+        let max_ns = c.sorted.iter().copied().max().unwrap_or(0);
         let mut points = String::new();
         // At most ~400 points per curve, spaced evenly in log(1 / (1 - q)).
         let steps = 400;
         for j in 0..=steps {
             let x = max_x * f64::from(j) / f64::from(steps);
             let q = 1.0 - 10f64.powf(-x);
-            let v = quantile(c.sorted, q.min(1.0)) as f64 / 1000.0;
+            let v = h.value_at_quantile(q.min(1.0)).min(max_ns) as f64 / 1000.0;
             points.push_str(&format!("{:.1},{:.1} ", px(x), py(v)));
         }
         s.push_str(&format!(
@@ -152,16 +171,54 @@ fn xml(s: &str) -> String {
 mod test {
     use super::*;
 
+    /// The nearest-rank sample of quantile `q` of sorted `v`.
+    fn nearest_rank(v: &[u64], q: f64) -> u64 {
+        let rank = (q * v.len() as f64).ceil() as usize;
+        v[rank.clamp(1, v.len()) - 1]
+    }
+
     #[test]
-    fn nearest_rank_percentiles() {
-        let mut v: Vec<u64> = (1..=1000).rev().collect();
-        let p = percentiles(&mut v);
+    fn percentiles_are_the_nearest_rank_within_a_thousandth() {
+        // Below 2048 ns every value has its own bucket: exact.
+        let v: Vec<u64> = (1..=1000).rev().collect();
+        let p = percentiles(&v);
         assert_eq!(
             (p.samples, p.p50_ns, p.p90_ns, p.p99_ns, p.p999_ns, p.max_ns),
             (1000, 500, 900, 990, 999, 1000)
         );
-        assert_eq!(percentiles(&mut []), Percentiles::default());
-        assert_eq!(quantile(&[7], 0.999), 7);
+        // Latencies from 1 µs to ~100 ms, spread over the decades, in no order.
+        let mut v: Vec<u64> = (0..20_000u64)
+            .map(|i| 1_000 + (i * 7_919 % 20_000).pow(3) / 80_000)
+            .collect();
+        let p = percentiles(&v);
+        v.sort_unstable();
+        for (q, got) in [
+            (0.5, p.p50_ns),
+            (0.9, p.p90_ns),
+            (0.99, p.p99_ns),
+            (0.999, p.p999_ns),
+        ] {
+            let exact = nearest_rank(&v, q);
+            assert!(
+                got >= exact && got - exact <= exact / 1024,
+                "q {q}: {got} ns against the sample {exact} ns"
+            );
+        }
+        assert_eq!(p.max_ns, *v.last().unwrap());
+        assert!(p.p999_ns <= p.max_ns);
+    }
+
+    #[test]
+    fn no_sample_one_sample_and_zeros() {
+        assert_eq!(percentiles(&[]), Percentiles::default());
+        let p = percentiles(&[123_456_789]);
+        assert_eq!(
+            (p.samples, p.p50_ns, p.p999_ns, p.max_ns),
+            (1, 123_456_789, 123_456_789, 123_456_789)
+        );
+        let p = percentiles(&[0, 0, 0, 1]);
+        assert_eq!((p.samples, p.p50_ns, p.max_ns), (4, 0, 1));
+        assert_eq!(percentiles(&[u64::MAX]).max_ns, u64::MAX);
     }
 
     #[test]

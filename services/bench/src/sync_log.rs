@@ -149,15 +149,19 @@ pub fn analyse(
         Some(p) if p.is_finite() && p > 0.0 => ((p * 1e9).round() as u64, false),
         Some(p) => return Err(SyncLogError::BadPeriod { period_s: p }),
         None => {
+            // The exact median interval (nearest rank), not a histogram's: it is the period
+            // every interval is compared with, and at 10 ms a bucket of 3 significant figures
+            // is 8 µs wide, the size of the jitter measured.
             let mut sorted = intervals.clone();
-            (percentiles(&mut sorted).p50_ns, true)
+            let rank = sorted.len().div_ceil(2) - 1;
+            (*sorted.select_nth_unstable(rank).1, true)
         }
     };
     let gaps = intervals
         .iter()
         .filter(|&&i| i > period_ns + period_ns / 2)
         .count() as u64;
-    let mut jitter: Vec<u64> = intervals.iter().map(|&i| i.abs_diff(period_ns)).collect();
+    let jitter: Vec<u64> = intervals.iter().map(|&i| i.abs_diff(period_ns)).collect();
     Ok(SyncLogReport {
         syncs: stamps.len() as u64,
         interface: seen.unwrap_or_default(),
@@ -165,7 +169,7 @@ pub fn analyse(
         period_from_median: from_median,
         jitter: Hop {
             name: "sync_jitter (candump)".into(),
-            latency: percentiles(&mut jitter),
+            latency: percentiles(&jitter),
         },
         gaps,
         dropped_frames: reader.dropped_frames(),
@@ -224,9 +228,14 @@ mod test {
     fn intervals_against_the_given_period() {
         let r = analyse(LOG.as_bytes(), None, Some(0.01)).unwrap();
         assert_eq!((r.syncs, r.gaps, r.interface.as_str()), (5, 1, "vcan0"));
-        // Intervals 10020, 9970, 10010, 20000 us: deviations 20, 30, 10, 10000 us.
+        // Intervals 10020, 9970, 10010, 20000 us: deviations 20, 30, 10, 10000 us; the median
+        // (nearest rank) 20 us within the histogram's 1/1024, the largest exact.
         let l = r.jitter.latency;
-        assert_eq!((l.samples, l.p50_ns, l.max_ns), (4, 20_000, 10_000_000));
+        assert_eq!((l.samples, l.max_ns), (4, 10_000_000));
+        assert!(
+            (20_000..=20_000 + 20_000 / 1024).contains(&l.p50_ns),
+            "{l:?}"
+        );
         assert!(!r.period_from_median);
     }
 
