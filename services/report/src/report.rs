@@ -432,6 +432,10 @@ pub(crate) fn max_abs(v: &[f64]) -> Option<f64> {
 }
 
 /// The nearest-rank percentile `p` (0 < p <= 100) of `sorted` (ascending).
+///
+/// Kept rather than hdrhistogram (which agv-bench uses): a run's latencies, a few thousand
+/// f64 already in memory and sorted, give the exact sample of that rank, which report.json
+/// states and its tests assert, at no cost and without a histogram's 1/1024 rounding.
 pub(crate) fn percentile(sorted: &[f64], p: f64) -> Option<f64> {
     if sorted.is_empty() {
         return None;
