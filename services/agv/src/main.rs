@@ -18,6 +18,7 @@ mod goal;
 mod output;
 mod plan;
 mod replay;
+mod replay_recording;
 mod run;
 
 /// The AGV stack's command-line front end.
@@ -47,9 +48,10 @@ enum Command {
     /// Decode device captures: a laser scanner TCP stream, a CAN bus log.
     #[command(subcommand)]
     Decode(decode::DecodeCommand),
-    /// Replay recorded logs through the estimator; convert datasets to the log format.
-    #[command(subcommand)]
-    Replay(replay::ReplayCommand),
+    /// Replay a demo's recording through the estimator, planner and controller nodes
+    /// (`agv replay RECORDING.mcap`); replay text logs through the estimator; convert
+    /// datasets to the log format.
+    Replay(replay::ReplayArgs),
     /// Run the path planner on benchmark maps.
     #[command(subcommand)]
     Plan(plan::PlanCommand),
@@ -75,7 +77,7 @@ fn main() -> ExitCode {
         Command::Faults(command) => faults::run(command),
         Command::Bench(command) => bench::run(command),
         Command::Decode(command) => decode::run(command),
-        Command::Replay(command) => replay::run(command),
+        Command::Replay(args) => replay::run(args),
         Command::Plan(command) => plan::run(command),
         Command::Run(args) => run::run(args),
         Command::Status(args) => run::status(args),

@@ -121,12 +121,74 @@ pub(crate) struct MrclamArgs {
     out: PathBuf,
 }
 
-/// Runs one `agv replay` subcommand.
-pub(crate) fn run(command: &ReplayCommand) -> ExitCode {
-    match command {
-        ReplayCommand::Ekf(args) => finish("agv replay ekf", ekf(args)),
-        ReplayCommand::MrclamLog(args) => finish("agv replay mrclam-log", mrclam_log(args)),
+/// Arguments of `agv replay`: a recording, or one of the subcommands.
+#[derive(Debug, clap::Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+pub(crate) struct ReplayArgs {
+    #[command(subcommand)]
+    command: Option<ReplayCommand>,
+    #[command(flatten)]
+    recording: RecordingArgs,
+}
+
+/// Arguments of `agv replay RECORDING.mcap`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct RecordingArgs {
+    /// A recording of `agv demo` (`recording.mcap`): its sensor samples (odometry, scans,
+    /// NAV200, goal, protective field) go through the real estimator, planner and controller
+    /// nodes in simulated time, faster than real time; what they make is written to --out,
+    /// and compared with what the live run made (one JSON summary on stdout). The same
+    /// recording gives a byte-identical output every time. Exit code: 0 on success, 2 for an
+    /// unreadable or malformed recording or configuration, 1 if the output cannot be written.
+    #[arg(value_name = "RECORDING.mcap", required = true)]
+    recording: Option<PathBuf>,
+    /// The vehicle configuration of the nodes (default: the `vehicle.toml` beside the
+    /// recording, which `agv demo` writes; else deploy/config/vehicle.toml).
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// The new recording (default: `replay.mcap` beside the recording).
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
+}
+
+/// Runs `agv replay RECORDING` or one `agv replay` subcommand.
+pub(crate) fn run(args: &ReplayArgs) -> ExitCode {
+    match &args.command {
+        Some(ReplayCommand::Ekf(args)) => finish("agv replay ekf", ekf(args)),
+        Some(ReplayCommand::MrclamLog(args)) => finish("agv replay mrclam-log", mrclam_log(args)),
+        None => finish("agv replay", recording(&args.recording)),
     }
+}
+
+fn recording(args: &RecordingArgs) -> Result<ExitCode, Failure> {
+    use crate::replay_recording::{ReplayRecordingError as E, replay_recording};
+    let Some(rec) = &args.recording else {
+        return Err(Failure::bad_input(
+            "no recording given (agv replay RECORDING.mcap)",
+        ));
+    };
+    let beside = |name: &str| rec.parent().unwrap_or(Path::new(".")).join(name);
+    let config_path = match &args.config {
+        Some(c) => c.clone(),
+        None if beside("vehicle.toml").is_file() => beside("vehicle.toml"),
+        None => PathBuf::from("deploy/config/vehicle.toml"),
+    };
+    let config = agv_config::load(&config_path)
+        .map_err(|e| Failure::bad_input(format!("configuration error: {e}")))?;
+    let out = args.out.clone().unwrap_or_else(|| beside("replay.mcap"));
+    let summary = replay_recording(rec, &config, &out).map_err(|e| match e {
+        E::Write(..) => Failure::other(e),
+        _ => Failure::bad_input(e),
+    })?;
+    let mut o = Out::stdout();
+    o.json(&json!({
+        "recording": rec.display().to_string(),
+        "config": config_path.display().to_string(),
+        "out": out.display().to_string(),
+        "summary": summary,
+    }))?;
+    o.flush()?;
+    Ok(ExitCode::SUCCESS)
 }
 
 /// A flag's value, checked: finite and > 0 (or >= 0 when `zero_ok`).

@@ -163,7 +163,63 @@ fn demo(agv: &Path, can: Option<&str>) {
         "the demo left in {SHM} (domain {domain}, {seen_during_run} files at most during the run): {left:?}"
     );
     println!("domain {domain}: up to {seen_during_run} files in {SHM} during the run, none after");
+    if can.is_none() {
+        replay_twice(agv, &out);
+    }
     let _ = std::fs::remove_dir_all(&out);
+}
+
+/// `agv replay` of the run's recording, twice: the two new recordings byte-identical, and the
+/// replayed poses those of the live run up to the timing noise (issue 13).
+fn replay_twice(agv: &Path, out: &Path) {
+    let run = |name: &str| -> (Value, Vec<u8>) {
+        let dest = out.join(name);
+        let mut cmd = Command::new(agv);
+        cmd.arg("replay")
+            .arg(out.join("recording.mcap"))
+            .arg("--out")
+            .arg(&dest)
+            .current_dir(repo())
+            .stdin(Stdio::null())
+            .stdout(std::fs::File::create(dest.with_extension("json")).expect("stdout file"))
+            .stderr(std::fs::File::create(dest.with_extension("err")).expect("stderr file"));
+        let status = Proc::spawn("agv replay", &mut cmd).wait(Duration::from_secs(300));
+        let stderr = std::fs::read_to_string(dest.with_extension("err")).unwrap_or_default();
+        assert!(status.success(), "agv replay: {status}; stderr: {stderr}");
+        let summary: Value = serde_json::from_slice(
+            &std::fs::read(dest.with_extension("json")).expect("the replay's summary"),
+        )
+        .expect("agv replay prints JSON");
+        (
+            summary,
+            std::fs::read(&dest).expect("the replay's recording"),
+        )
+    };
+    let (first, a) = run("replay-a.mcap");
+    let (_, b) = run("replay-b.mcap");
+    println!("agv replay: {first}");
+    assert!(
+        a == b,
+        "two replays of one recording differ ({} and {} bytes)",
+        a.len(),
+        b.len()
+    );
+    let live = &first["summary"]["against_live"];
+    let matched = live["matched_poses"].as_u64().unwrap_or(0);
+    let unmatched = live["unmatched_live_poses"].as_u64().unwrap_or(u64::MAX);
+    assert!(
+        matched > 0 && unmatched * 20 <= matched,
+        "replayed poses matched to the live run's: {matched}, live poses unmatched: {unmatched}"
+    );
+    let max_m = live["position_max_m"].as_f64().unwrap_or(f64::INFINITY);
+    assert!(
+        max_m <= 0.05,
+        "the replay's poses are {max_m} m from the live run's: more than the timing noise"
+    );
+    assert!(
+        live["replay_paths"].as_u64().unwrap_or(0) >= 1,
+        "no path replayed: {live}"
+    );
 }
 
 /// Every bound the run of the demo breaks (empty: it passes), from its `report.json`, its
