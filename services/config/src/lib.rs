@@ -467,6 +467,10 @@ pub struct Nav200 {
     pub poll_period_s: f64,
     /// A reply not complete within this time is a timeout, s.
     pub reply_timeout_s: f64,
+    /// How long before the middle of a request/reply exchange the device measured the pose
+    /// it answers with, s: a NavPose's `origin_ns` is that middle minus this (0: the middle;
+    /// the real device's figure is not known).
+    pub measurement_age_s: f64,
 }
 
 impl Default for Nav200 {
@@ -480,6 +484,7 @@ impl Default for Nav200 {
             byte_order: ByteOrder::Little,
             poll_period_s: 0.15,
             reply_timeout_s: 0.3,
+            measurement_age_s: 0.0,
         }
     }
 }
@@ -1036,6 +1041,12 @@ fn validate(c: &Config) -> Result<(), Invalid> {
     )?;
     positive(n.poll_period_s, "devices.nav200.poll_period_s")?;
     positive(n.reply_timeout_s, "devices.nav200.reply_timeout_s")?;
+    within(
+        n.measurement_age_s,
+        0.0,
+        1.0,
+        "devices.nav200.measurement_age_s",
+    )?;
 
     let b = &c.devices.can;
     check(

@@ -13,8 +13,18 @@
 //!   the same error again is logged at debug, so a missing adapter does not flood the log.
 //! - **An open port** ([`Node::on_opened`]) restarts the [`Poller`]: positioning mode (`PA`)
 //!   first, then the position (`PP`) every poll period (the table of the [crate]
-//!   documentation says what each answer publishes). Each sample's `origin_ns` is the time of
-//!   the read that completed the reply, or of the tick that found the request timed out.
+//!   documentation says what each answer publishes).
+//! - **Stamps**: a sample's `origin_ns` is the time the pose was measured, as well as the
+//!   host can tell: the middle of its request/reply exchange (the write of the request and
+//!   the read that completed the reply) minus [`NodeConfig::measurement_age_s`]
+//!   (`devices.nav200.measurement_age_s`). The protocol carries no time, and the public
+//!   sources give the device's update period (a nominal 135 ms) but not how old the pose it
+//!   answers with is; with an age of 0 the stamp is the middle of the exchange. A device
+//!   that answers with its last measurement, taken every T s independently of the
+//!   requests, answers with a pose on average T/2 older than the request (`agv-sim`'s:
+//!   T = 0.1 s, age 0.05 s). The receive time would stamp every pose late by that age
+//!   plus the exchange. A sample for a request that timed out carries the time of the tick
+//!   that found it so. `stamp_ns` is the publisher's (the publish time).
 //! - **Device faults** (timeouts, error replies, no fix, a bad BCC, garbage) are never fatal:
 //!   counted, published as `valid = 0` where the table says so, and logged at warn the first
 //!   time of each kind per summary period, at debug after that. Once the device answers again
@@ -65,6 +75,10 @@ pub struct NodeConfig {
     pub reopen_max_s: f64,
     /// Period of the summary line, s.
     pub summary_period_s: f64,
+    /// How long before the middle of its request/reply exchange the device measured the
+    /// pose it answers with, s (`devices.nav200.measurement_age_s`; see the
+    /// [module documentation](self)).
+    pub measurement_age_s: f64,
 }
 
 impl NodeConfig {
@@ -77,6 +91,7 @@ impl NodeConfig {
             reopen_min_s: REOPEN_MIN_S,
             reopen_max_s: REOPEN_MAX_S,
             summary_period_s: SUMMARY_PERIOD_S,
+            measurement_age_s: c.measurement_age_s,
         })
     }
 }
@@ -151,7 +166,7 @@ pub enum SinkError {
 pub enum Effect<'a> {
     /// Write these bytes (one request frame) to the port.
     Send(&'a [u8]),
-    /// Publish this sample (`origin_ns` set).
+    /// Publish this sample (`origin_ns` set: the estimated measurement time).
     Publish(&'a NavPose),
     /// Close the port ([`Node::open_in_s`] says when to open it again).
     Close,
@@ -238,6 +253,7 @@ impl Event {
                 byte_order = %c.poller.byte_order,
                 poll_period_s = c.poller.poll_period_s,
                 reply_timeout_s = c.poller.reply_timeout_s,
+                measurement_age_s = c.measurement_age_s,
                 "nav200-reader started"
             ),
             Event::Opened { line } => info!(port = %port, line = %line, "serial port open"),
@@ -351,7 +367,19 @@ struct State {
     open_error: Option<serialport::Error>,
     /// The first write error of the current batch of outputs.
     failure: Option<PortError>,
+    /// When the last request was written (the one outstanding), ns.
+    sent_ns: Option<u64>,
+    /// [`NodeConfig::measurement_age_s`] in ns.
+    age_ns: u64,
     sample: NavPose,
+}
+
+/// What called the poller: a read (its replies are stamped from their exchange) or a tick
+/// (its samples are timeouts, stamped with the tick).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Trigger {
+    Read,
+    Tick,
 }
 
 /// The nav200-reader node: see the [module documentation](self).
@@ -382,6 +410,8 @@ impl Node {
                 port_failures: 0,
                 open_error: None,
                 failure: None,
+                sent_ns: None,
+                age_ns: age_ns(config.measurement_age_s),
                 sample: NavPose::default(),
             },
             summary: Periodic::new(config.summary_period_s, 0.0),
@@ -452,6 +482,7 @@ impl Node {
         self.state.open = true;
         self.state.open_error = None;
         self.state.failure = None;
+        self.state.sent_ns = None;
         self.poller.restart(now_s);
         let _ = out(Effect::Log(Event::Opened {
             line: self.config.line,
@@ -505,7 +536,9 @@ impl Node {
         }
         let Self { poller, state, .. } = self;
         let order = poller.config().byte_order;
-        poller.on_bytes(bytes, &mut |o| state.handle(o, now_ns, order, out));
+        poller.on_bytes(bytes, &mut |o| {
+            state.handle(o, now_ns, Trigger::Read, order, out)
+        });
         if let Some(e) = self.state.failure.take() {
             self.fail(now_ns, e, out);
         }
@@ -522,7 +555,9 @@ impl Node {
         if self.state.open {
             let Self { poller, state, .. } = self;
             let order = poller.config().byte_order;
-            poller.poll(now_s, &mut |o| state.handle(o, now_ns, order, out));
+            poller.poll(now_s, &mut |o| {
+                state.handle(o, now_ns, Trigger::Tick, order, out)
+            });
             if let Some(e) = self.state.failure.take() {
                 self.fail(now_ns, e, out);
             }
@@ -566,6 +601,7 @@ impl State {
         &mut self,
         output: Output,
         now_ns: u64,
+        trigger: Trigger,
         order: agv_nav200::ByteOrder,
         out: &mut impl FnMut(Effect<'_>) -> Result<(), SinkError>,
     ) {
@@ -575,6 +611,7 @@ impl State {
                     return;
                 }
                 let frame = request.to_frame(order);
+                self.sent_ns = Some(now_ns);
                 if let Err(SinkError::Write(source)) = out(Effect::Send(frame.as_bytes())) {
                     self.failure = Some(PortError::Write {
                         request: request.code(),
@@ -587,7 +624,10 @@ impl State {
                     self.answering(out);
                 }
                 self.sample = sample;
-                self.sample.header.origin_ns = now_ns;
+                self.sample.header.origin_ns = match (trigger, self.sent_ns) {
+                    (Trigger::Read, Some(sent_ns)) => measured_ns(sent_ns, now_ns, self.age_ns),
+                    _ => now_ns,
+                };
                 if let Err(SinkError::Publish(error)) = out(Effect::Publish(&self.sample)) {
                     self.publish_errors += 1;
                     let count = self.publish_errors;
@@ -622,4 +662,21 @@ impl State {
             self.silent = 0;
         }
     }
+}
+
+/// `age_s` in ns (negative, NaN: 0; the configuration allows 0..=1 s).
+fn age_ns(age_s: f64) -> u64 {
+    if age_s > 0.0 {
+        (age_s.min(1.0) * 1e9).round() as u64
+    } else {
+        0
+    }
+}
+
+/// The estimated measurement time of the pose of an exchange whose request was written at
+/// `sent_ns` and whose reply was read at `read_ns`: the middle of the exchange, `age_ns`
+/// earlier.
+pub fn measured_ns(sent_ns: u64, read_ns: u64, age_ns: u64) -> u64 {
+    let middle = sent_ns.min(read_ns) + read_ns.saturating_sub(sent_ns) / 2;
+    middle.saturating_sub(age_ns)
 }

@@ -15,6 +15,11 @@
 //!   that has just powered up (standby) is put in positioning mode and polled again. This is
 //!   the real close / back-off / re-open path, not just a silent line.
 //!
+//! - `a_slow_answer_is_stamped_before_its_reception`: a device that answers 0.1 s after each
+//!   request, with `measurement_age_s` 0.02: each pose's `origin_ns` is the middle of the
+//!   exchange less the age, so at least 0.05 + 0.02 s before the reply was read (and
+//!   published, `stamp_ns`); stamped at the reception it would be microseconds before.
+//!
 //! Every wait has a watchdog; nothing asserts how long anything took.
 
 use std::io::{Read, Write};
@@ -60,6 +65,8 @@ struct Control {
     silent: bool,
     /// Replies still to corrupt: a garbage burst in front, a flipped BCC.
     corrupt: u32,
+    /// How long the device waits after a request before it answers.
+    delay: Duration,
     /// Ends the thread (and closes the master side).
     stop: bool,
 }
@@ -102,6 +109,7 @@ impl Peer {
                 if dev.push(&buf[..n], &mut out) == 0 || ctl.silent {
                     continue;
                 }
+                std::thread::sleep(ctl.delay);
                 if ctl.corrupt > 0 {
                     c.lock().unwrap().corrupt -= 1;
                     // Line noise with a false frame start (STX, length 9, "PE") in front,
@@ -210,12 +218,17 @@ fn temp_dir(name: &str) -> PathBuf {
 }
 
 fn write_config(dir: &Path, port: &Path, order: &str) -> PathBuf {
+    write_config_with(dir, port, order, "")
+}
+
+/// [`write_config`] with more `[devices.nav200]` lines.
+fn write_config_with(dir: &Path, port: &Path, order: &str, more: &str) -> PathBuf {
     let path = dir.join("vehicle.toml");
     std::fs::write(
         &path,
         format!(
             "schema_version = 1\n[devices.nav200]\nport = \"{}\"\nbyte_order = \"{order}\"\n\
-             poll_period_s = 0.05\nreply_timeout_s = 0.3\n",
+             poll_period_s = 0.05\nreply_timeout_s = 0.3\n{more}",
             port.display()
         ),
     )
@@ -331,6 +344,45 @@ fn stream_scenario(order: ByteOrder, name: &str) {
     assert!(counter(&last, "timeouts") >= 4, "{last}");
     assert!(counter(&last, "device_errors") >= 4, "{last}");
     assert!(counter(&last, "positions") >= 12, "{last}");
+    drop((sub, bus, slave));
+    shm::assert_clean(&domain);
+}
+
+#[test]
+fn a_slow_answer_is_stamped_before_its_reception() {
+    let dir = temp_dir("slow");
+    let (master, slave) = pty_pair();
+    let slave_path = PathBuf::from(slave.name().unwrap());
+    let config = write_config_with(&dir, &slave_path, "little", "measurement_age_s = 0.02\n");
+    let domain = format!("tnslow{}", std::process::id());
+    let _scratch = Scratch {
+        dir: dir.clone(),
+        domain: domain.clone(),
+    };
+    let bus = Bus::open_in("nav200-test", Some(&domain)).unwrap();
+    let sub = bus.subscriber::<NavPose>().unwrap();
+    let peer = Peer::spawn(master, ByteOrder::Little, Some(POSE));
+    let delay = Duration::from_millis(100);
+    peer.set(|c| c.delay = delay);
+    let reader = Reader::spawn(&config, &domain);
+
+    // The request was written at least `delay` before the reply was read, so the middle of
+    // the exchange is at least delay / 2 before the read; the age is 0.02 s before that.
+    // The publisher stamps `stamp_ns` after the read.
+    let least = (delay.as_nanos() / 2) as u64 + 20_000_000;
+    for k in 0..4 {
+        let s = wait_for(&sub, "the pose", is_pose);
+        let before = s.header.stamp_ns.saturating_sub(s.header.origin_ns);
+        assert!(
+            before >= least,
+            "pose {k}: origin_ns {} ns before stamp_ns, want >= {least}",
+            before
+        );
+    }
+
+    let (status, _) = reader.terminate();
+    assert!(status.success(), "{status}");
+    peer.stop();
     drop((sub, bus, slave));
     shm::assert_clean(&domain);
 }

@@ -2,8 +2,8 @@
 //! emulated NAV200 answers the node's requests over a simulated line whose bytes the test
 //! delivers in the chunks it chooses; the device can lose its fix, stop answering or be
 //! unplugged, the port can fail a read or a write. The process's rules: what is published
-//! and when (no fix and timeouts as `valid = 0`, stamped with the read or tick that made
-//! them), positioning mode first and again after silence, garbage and split replies, the
+//! and when (no fix and timeouts as `valid = 0`; an answer stamped at the estimated
+//! measurement time, a timeout with the tick that found it), positioning mode first and again after silence, garbage and split replies, the
 //! first of each kind of fault at warn, a failed port closed and re-opened with back-off, the
 //! repeated open error logged once, a publish failure that keeps the port, the summary.
 
@@ -23,6 +23,8 @@ const EPOCH_NS: u64 = 3_000_000_000;
 const STEP_S: f64 = 0.01;
 /// How long the device takes to answer, s (about 135 ms on the real one; shorter here).
 const ANSWER_S: f64 = 0.03;
+/// How old the pose the device answers with is at the middle of the exchange, s.
+const AGE_S: f64 = 0.05;
 
 fn ns(t_s: f64) -> u64 {
     EPOCH_NS + (t_s * 1e9).round() as u64
@@ -48,6 +50,10 @@ struct Wire {
     pending: Vec<(f64, Vec<u8>)>,
     /// Request codes the device received (`PA`, `PP`).
     requests: Vec<String>,
+    /// When each request was written, ns.
+    sent_ns: Vec<u64>,
+    /// When each reply was delivered to the node (its last byte), ns.
+    read_ns: Vec<u64>,
     /// The device reads requests but answers none.
     silent: bool,
     /// Writes fail (the adapter went away between two reads).
@@ -68,6 +74,7 @@ impl Wire {
                 }
                 self.requests
                     .push(String::from_utf8_lossy(&bytes[2..4]).into_owned());
+                self.sent_ns.push(ns(self.t));
                 let mut reply = Vec::new();
                 self.dev.push(bytes, &mut reply);
                 if !self.silent && !reply.is_empty() {
@@ -119,6 +126,7 @@ impl Rig {
             reopen_min_s: REOPEN_MIN_S,
             reopen_max_s: REOPEN_MAX_S,
             summary_period_s: 30.0,
+            measurement_age_s: AGE_S,
         };
         let mut dev = Nav200Device::new(ByteOrder::Little);
         dev.set_pose(Some(POSE));
@@ -130,6 +138,8 @@ impl Rig {
                 open: false,
                 pending: Vec::new(),
                 requests: Vec::new(),
+                sent_ns: Vec::new(),
+                read_ns: Vec::new(),
                 silent: false,
                 write_fails: false,
                 bus_down: false,
@@ -172,6 +182,7 @@ impl Rig {
         let bytes: Vec<u8> = w.pending[i].1.drain(..n).collect();
         if w.pending[i].1.is_empty() {
             w.pending.remove(i);
+            w.read_ns.push(now);
         }
         node.on_bytes(now, &bytes, &mut |e| w.apply(e));
     }
@@ -212,7 +223,7 @@ fn is_pose(s: &NavPose) -> bool {
 }
 
 #[test]
-fn positioning_mode_first_then_a_position_every_period_stamped_with_its_read() {
+fn positioning_mode_first_then_a_position_every_period_stamped_at_its_measurement() {
     let mut r = Rig::new();
     r.run(1.0);
     assert_eq!(r.w.requests[0], "PA");
@@ -224,9 +235,18 @@ fn positioning_mode_first_then_a_position_every_period_stamped_with_its_read() {
     // PA at 0, its answer at 0.03; PP at 0.15, 0.30, ... 0.90: six answered by 0.93.
     assert_eq!(r.w.published.len(), 6, "{:?}", r.w.published);
     assert!(r.w.published.iter().all(is_pose));
-    // Each sample carries the time of the read that completed its reply.
+    // Each sample carries the middle of its exchange (request written, reply read) minus
+    // the measurement age: 0.015 - 0.05 s from its request, not the read 0.03 s after it.
     for (k, s) in r.w.published.iter().enumerate() {
-        let want = 0.15 * (k + 1) as f64 + ANSWER_S;
+        let (sent, read) = (r.w.sent_ns[k + 1], r.w.read_ns[k + 1]);
+        // 30 ms, or a step later when the float sum of the steps falls just short.
+        assert!((29_000_000..=41_000_000).contains(&(read - sent)), "{k}");
+        assert_eq!(
+            s.header.origin_ns,
+            sent + (read - sent) / 2 - 50_000_000,
+            "{k}"
+        );
+        let want = 0.15 * (k + 1) as f64 + ANSWER_S / 2.0 - AGE_S;
         assert!(
             (s.header.origin_ns as f64 - ns(want) as f64).abs() < 1.5e7,
             "{k}: {}",
@@ -499,4 +519,52 @@ fn the_stop_closes_the_port_and_logs_the_totals() {
     assert!(!s.open);
     assert_eq!(s.counters.positions, r.w.published.len() as u64);
     assert_eq!(r.node.open_in_s(ns(1e6)), Some(f64::INFINITY));
+}
+
+#[test]
+fn a_reply_split_across_reads_is_stamped_from_the_read_that_completes_it() {
+    let mut r = Rig::new();
+    // Four bytes per read, one read per 10 ms step: a 17-byte PP reply takes five reads.
+    r.chunk = 4;
+    r.run(1.0);
+    let answered: Vec<_> = r.w.published.iter().filter(|s| is_pose(s)).collect();
+    assert!(answered.len() >= 4, "{:?}", r.w.published);
+    for (k, s) in answered.iter().enumerate() {
+        let (sent, read) = (r.w.sent_ns[k + 1], r.w.read_ns[k + 1]);
+        // The first chunk is due 30 ms after the request, the last one 40 ms later.
+        assert!(read - sent >= 60_000_000, "{k}: {}", read - sent);
+        assert_eq!(
+            s.header.origin_ns,
+            agv_nav200_reader::node::measured_ns(sent, read, ns(AGE_S) - EPOCH_NS),
+            "{k}"
+        );
+        assert_eq!(s.header.origin_ns, sent + (read - sent) / 2 - 50_000_000);
+    }
+}
+
+#[test]
+fn measured_ns_is_the_middle_of_the_exchange_less_the_age_and_never_underflows() {
+    use agv_nav200_reader::node::measured_ns;
+    assert_eq!(measured_ns(1_000, 3_000, 0), 2_000);
+    assert_eq!(measured_ns(1_000, 3_001, 500), 1_500);
+    // A read before the write (clocks of two threads) is the read's time.
+    assert_eq!(measured_ns(3_000, 1_000, 0), 1_000);
+    assert_eq!(measured_ns(10, 20, 1_000), 0);
+}
+
+#[test]
+fn the_measurement_age_comes_from_the_configuration_and_is_range_checked() {
+    let parse = |text: &str| agv_config::parse(text, std::path::Path::new("vehicle.toml"));
+    let c = parse("schema_version = 1\n[devices.nav200]\nmeasurement_age_s = 0.05\n").unwrap();
+    let n = NodeConfig::from_config(&c.devices.nav200).unwrap();
+    assert_eq!(n.measurement_age_s, 0.05);
+    // Not given: 0, the middle of the exchange.
+    let c = parse("schema_version = 1\n").unwrap();
+    assert_eq!(c.devices.nav200.measurement_age_s, 0.0);
+    for bad in ["-0.01", "1.5", "nan"] {
+        let text = format!("schema_version = 1\n[devices.nav200]\nmeasurement_age_s = {bad}\n");
+        let e = parse(&text).unwrap_err();
+        assert_eq!(e.key, "devices.nav200.measurement_age_s", "{bad}: {e}");
+        assert!(e.message.contains("[0, 1]"), "{bad}: {e}");
+    }
 }
