@@ -1,22 +1,35 @@
-//! Predict and update times of the filter at 10, 50, 100 and 200 landmarks (median over many
-//! iterations, std::time::Instant). Not a test: `cargo bench -p agv-estimator`.
+//! Predict and update times of the filter at 10, 50, 100 and 200 landmarks, on criterion:
+//! `cargo bench -p agv-estimator --bench ekf` (add `-- --quick`, or
+//! `-- --warm-up-time 1 --measurement-time 3`, for a shorter run; a name after `--` filters,
+//! e.g. `-- update/gated`). Each figure is criterion's estimate of the time of one call.
 //!
 //! The storage is always allocated for the default cap (200 landmarks); the time depends on
 //! the *active* size n = 3 + 2 m. Observations are generated from the current estimate (zero
-//! innovation on average), so the filter stays in its regime however long it runs.
+//! innovation on average), so the filter stays in its regime however long it runs; every
+//! sample of criterion starts again from the same filter.
+//!
+//! - `predict/m`: one prediction (a 0.01 s step with both wheels turning).
+//! - `update/one-id/m`: an update with one identified observation, after a prediction (not
+//!   timed).
+//! - `update/gated/m`: an update with up to ten observations without identity (gating against
+//!   all m landmarks): those of ten chosen landmarks that are in view, after a prediction.
+//! - `update/gated-per-obs/m`: the same updates, each one's time divided by its own number of
+//!   observations (the range of those numbers is printed before it).
 
 use std::hint::black_box;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use agv_estimator::equations::observe;
 use agv_estimator::{Ekf, EkfParams, Observation};
 use agv_model::{Pose2, Wheels};
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use nalgebra::Vector2;
 
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
+const LANDMARKS: [usize; 4] = [10, 50, 100, 200];
+const WHEELS: Wheels = Wheels {
+    right: 0.05,
+    left: 0.049,
+};
 
 fn filter(m: usize) -> Ekf {
     let params = EkfParams {
@@ -71,91 +84,87 @@ fn scan(e: &Ekf, count: usize, identified: bool, out: &mut Vec<Observation>) {
     }
 }
 
-fn main() {
-    const PREDICT_BATCHES: usize = 400;
-    const PER_BATCH: usize = 100;
-    const UPDATES: usize = 400;
-    println!(
-        "EKF timings, median ({PREDICT_BATCHES} x {PER_BATCH} predictions; {UPDATES} updates each), storage for 200 landmarks"
-    );
-    println!(
-        "| landmarks | n | predict [us] | update, 1 obs with id [us] | update, up to 10 obs by gating [us] | obs per update (min-max) | per obs [us] |"
-    );
-    println!("|---:|---:|---:|---:|---:|---:|---:|");
-    let mut obs = Vec::with_capacity(16);
-    for m in [10usize, 50, 100, 200] {
-        let mut e = filter(m);
-        let mut t = 1.0;
-        // Predict.
-        let mut times = Vec::with_capacity(PREDICT_BATCHES);
-        for _ in 0..PREDICT_BATCHES {
-            let start = Instant::now();
-            for _ in 0..PER_BATCH {
-                t += 0.01;
-                e.predict(
-                    black_box(t),
-                    black_box(Wheels {
-                        right: 0.05,
-                        left: 0.049,
-                    }),
-                )
-                .expect("predicts");
-            }
-            times.push(start.elapsed().as_secs_f64() * 1e6 / PER_BATCH as f64);
-        }
-        let predict = median(&mut times);
-        // Update with one identified observation.
-        let mut one = Vec::with_capacity(UPDATES);
-        for _ in 0..UPDATES {
-            t += 0.01;
-            e.predict(
-                t,
-                Wheels {
-                    right: 0.05,
-                    left: 0.049,
-                },
-            )
-            .expect("predicts");
-            scan(&e, 1, true, &mut obs);
-            let start = Instant::now();
-            let c = e.update(black_box(t), black_box(&obs)).expect("updates");
-            one.push(start.elapsed().as_secs_f64() * 1e6);
-            assert_eq!(c.associated, 1);
-        }
-        // Update with up to ten observations without identity (gating against all m
-        // landmarks): those of the ten chosen landmarks that are in view. "Per obs" is the
-        // median of each update's time divided by its own number of observations.
-        let mut ten = Vec::with_capacity(UPDATES);
-        let mut per_obs = Vec::with_capacity(UPDATES);
-        let (mut fewest, mut most) = (usize::MAX, 0);
-        for _ in 0..UPDATES {
-            t += 0.01;
-            e.predict(
-                t,
-                Wheels {
-                    right: 0.05,
-                    left: 0.049,
-                },
-            )
-            .expect("predicts");
-            scan(&e, 10, false, &mut obs);
-            let start = Instant::now();
-            let c = e.update(black_box(t), black_box(&obs)).expect("updates");
-            let us = start.elapsed().as_secs_f64() * 1e6;
-            assert_eq!(c.associated as usize, obs.len());
-            assert!(!obs.is_empty(), "no landmark in view");
-            ten.push(us);
-            per_obs.push(us / obs.len() as f64);
-            fewest = fewest.min(obs.len());
-            most = most.max(obs.len());
-        }
-        println!(
-            "| {m} | {} | {predict:.3} | {:.1} | {:.1} | {fewest}-{most} | {:.1} |",
-            e.n(),
-            median(&mut one),
-            median(&mut ten),
-            median(&mut per_obs)
-        );
-        e.check_covariance().expect("healthy after the benchmark");
-    }
+/// A prediction 0.01 s on from `t`, then the observations of `count` landmarks.
+fn step(e: &mut Ekf, t: &mut f64, count: usize, identified: bool, obs: &mut Vec<Observation>) {
+    *t += 0.01;
+    e.predict(*t, WHEELS).expect("predicts");
+    scan(e, count, identified, obs);
 }
+
+fn predict(c: &mut Criterion) {
+    let mut g = c.benchmark_group("predict");
+    for m in LANDMARKS {
+        let base = filter(m);
+        g.bench_with_input(BenchmarkId::from_parameter(m), &base, |b, base| {
+            b.iter_custom(|iters| {
+                let mut e = base.clone();
+                let mut t = 1.0;
+                let start = Instant::now();
+                for _ in 0..iters {
+                    t += 0.01;
+                    e.predict(black_box(t), black_box(WHEELS))
+                        .expect("predicts");
+                }
+                start.elapsed()
+            });
+        });
+        base.check_covariance().expect("healthy");
+    }
+    g.finish();
+}
+
+fn update(c: &mut Criterion) {
+    let mut g = c.benchmark_group("update");
+    let mut obs = Vec::with_capacity(16);
+    for m in LANDMARKS {
+        let base = filter(m);
+        g.bench_with_input(BenchmarkId::new("one-id", m), &base, |b, base| {
+            b.iter_custom(|iters| {
+                let mut e = base.clone();
+                let mut t = 1.0;
+                let mut took = Duration::ZERO;
+                for _ in 0..iters {
+                    step(&mut e, &mut t, 1, true, &mut obs);
+                    let start = Instant::now();
+                    let c = e.update(black_box(t), black_box(&obs)).expect("updates");
+                    took += start.elapsed();
+                    assert_eq!(c.associated, 1);
+                }
+                e.check_covariance().expect("healthy after the benchmark");
+                took
+            });
+        });
+        // Per update, and per observation: each update's time over its own count.
+        let (mut fewest, mut most) = (usize::MAX, 0);
+        for per_obs in [false, true] {
+            let id = if per_obs { "gated-per-obs" } else { "gated" };
+            if per_obs {
+                println!("update/gated/{m}: {fewest}-{most} observations per update");
+            }
+            g.bench_with_input(BenchmarkId::new(id, m), &base, |b, base| {
+                b.iter_custom(|iters| {
+                    let mut e = base.clone();
+                    let mut t = 1.0;
+                    let mut took = Duration::ZERO;
+                    for _ in 0..iters {
+                        step(&mut e, &mut t, 10, false, &mut obs);
+                        assert!(!obs.is_empty(), "no landmark in view");
+                        let start = Instant::now();
+                        let c = e.update(black_box(t), black_box(&obs)).expect("updates");
+                        let dt = start.elapsed();
+                        assert_eq!(c.associated as usize, obs.len());
+                        took += if per_obs { dt / obs.len() as u32 } else { dt };
+                        fewest = fewest.min(obs.len());
+                        most = most.max(obs.len());
+                    }
+                    e.check_covariance().expect("healthy after the benchmark");
+                    took
+                });
+            });
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, predict, update);
+criterion_main!(benches);
