@@ -3,8 +3,8 @@
 //! - [`recording`]: [`Recording`], every sample of every topic in receive order with its
 //!   receive time, and can-driver's command receipts.
 //! - [`json`]: each sample as a JSON object.
-//! - [`mcap`]: a minimal MCAP writer and the recording as an MCAP file, with plain channels
-//!   and Foxglove's own schemas for its 3-D panel.
+//! - [`mcap`]: the recording as an MCAP file (the `mcap` crate, zstd-compressed chunks), with
+//!   plain channels and Foxglove's own schemas for its 3-D panel.
 //! - [`report`]: [`Report`], the figures of the run (goal error, positioning error of the
 //!   encoders, SLAM and the NAV200 against the ground truth, tracking errors, replans, the
 //!   unknown obstacle, clearance, control-chain latency, the protective field's stops and the
@@ -44,7 +44,7 @@
 //! let dir = std::env::temp_dir().join("agv-report-doc");
 //! write_plots(&dir, &rec, &world, &report).unwrap(); // map.svg, tracking.svg, positioning.svg
 //! let (mcap, _stats) = write_recording(Vec::new(), &rec, &McapOptions::default()).unwrap();
-//! assert_eq!(&mcap[..8], &agv_report::mcap::MAGIC);
+//! assert_eq!(&mcap[..8], agv_report::mcap::MAGIC);
 //! # std::fs::remove_dir_all(&dir).ok();
 //! ```
 

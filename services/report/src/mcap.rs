@@ -1,22 +1,30 @@
-//! A minimal MCAP writer (<https://mcap.dev/spec>, major version 0), and the recording as an
-//! MCAP file for Foxglove.
+//! The recording as an MCAP file for Foxglove (<https://mcap.dev/spec>), written by the
+//! `mcap` crate: chunked, zstd-compressed, with message indexes and a summary.
 //!
 //! # The file
 //!
 //! ```text
-//! <magic> Header  Schema* Channel* Message*  DataEnd          (data section)
-//!         Schema* Channel* Statistics                          (summary section)
-//!         SummaryOffset(0x03) SummaryOffset(0x04) SummaryOffset(0x0B)
-//!         Footer <magic>
+//! <magic> Header  (Chunk MessageIndex*)*  DataEnd                         (data section)
+//!         Schema* Channel* Statistics ChunkIndex*                          (summary section)
+//!         SummaryOffset*  Footer <magic>
 //! ```
 //!
-//! Schemas and channels are written to the data section when they are added, before any
-//! message refers to them, and again in the summary. No chunks, no compression, no message
-//! indexes: a reader reads the file from start to end (every reader does when there are no
-//! chunk indexes). Both CRCs are written: the data section's (magic through the last record
-//! before DataEnd) in DataEnd, the summary's (summary start through the footer's
-//! `summary_offset_start`) in the Footer. Integers are little-endian, strings and byte
-//! fields `u32`-length-prefixed, as the specification says.
+//! Each chunk holds about 1 MiB of records before compression ([`CHUNK_SIZE`]); the schemas
+//! and channels go into the first chunk and again into the summary. Chunks
+//! are compressed with zstd at its default level ([`COMPRESSION`]) on the calling thread, so
+//! the same recording gives the same bytes on every machine. The CRCs (each chunk's, the data
+//! section's, the summary's) are the crate's. Readers either stream the file from its start
+//! or seek through the summary's chunk indexes (Python's `mcap` reader does both in the
+//! tests).
+//!
+//! The demo's recording (`agv demo`, the paper's hall, 23 channels, about 30,500 messages):
+//! written by the earlier hand-written writer (no chunks, no compression), 19,127,219 bytes
+//! for 31.5 s recorded, 607 kB per recorded second; written here, 4,575,946 bytes for 31.4 s
+//! recorded (19 chunks, 19.1 MB before compression), 146 kB per recorded second, 4.2 times
+//! smaller. The earlier run's messages re-written here give 4,562,022 bytes; zstd level 19
+//! would save another 20 % (3,672,346 bytes) for 60 times the compression time. The
+//! messages stay JSON, so that the plain channels stay readable by any JSON tool (protobuf
+//! was not tried).
 //!
 //! # The recording's channels ([`write_recording`])
 //!
@@ -34,7 +42,7 @@
 //! last grid written and at least the interval (1 s by default) has passed since it; the
 //! recording's last grid is always written when it differs. The planner may publish a grid on
 //! every scan, and a 256 x 256 grid is 200 kB of JSON (plus 90 kB for `/grid`): written at
-//! 25 Hz, a 3-minute run would make a 1.5 GB file.
+//! 25 Hz, a 3-minute run would make a 1.5 GB file before compression.
 //!
 //! With [`McapOptions::foxglove`], the same data also goes on channels with Foxglove's own
 //! JSON schemas, so that its 3-D panel shows them without a plug-in (field names as in
@@ -48,13 +56,20 @@
 //! | `/scan` | `foxglove.LaserScan` | each LaserScan (no-echo beams stay 0 m) | `laser` |
 //! | `/pose/truth`, `/pose/slam`, `/pose/nav200` | `foxglove.PoseInFrame` | ground truth, PoseEstimate, NavPose with `valid` = 1 | `map` |
 //! | `/path` | `foxglove.PosesInFrame` | each Path, headings along its segments | `map` |
-//! | `/grid` | `foxglove.Grid` | each grid written (one `uint8` field `occupancy`: 0 free, 100 occupied, 255 unknown) | `map` |
+//! | `/grid` | `foxglove.Grid` | each grid written (one `uint8` field `occupancy`: 0 free, 100 occupied, 255 unknown; `data` base64, as JSON carries bytes) | `map` |
 //! | `/safety/field` | `foxglove.SceneUpdate` | each SafetyField: the protective (red, thick while stopped), warning (amber) and turning-on-the-spot outlines ([`crate::safety::FieldGeometry`], [`McapOptions::field`]), entity `field` | `base_link` |
 //! | `/walkers` | `foxglove.SceneUpdate` | each WalkerTruth: a 1.7 m cylinder of each walker's bounding radius, entity `walker-I` | `map` |
 //!
 //! Foxglove's `timestamp` is the sample's sensor time, `header.origin_ns` (the truth's
 //! `stamp_ns`), so the transform looked up for a scan is the SLAM pose of that time.
+//!
+//! # Reading it back
+//!
+//! With the same crate: [`::mcap::MessageStream`] over the file's bytes gives every message
+//! with its channel and schema, [`::mcap::Summary::read`] the statistics and the chunk
+//! indexes.
 
+use std::collections::BTreeMap;
 use std::io::{self, Write};
 
 use agv_ipc_types::service::*;
@@ -62,94 +77,37 @@ use agv_ipc_types::{
     DriveStatus, FieldState, Goal, GroundTruth, LandmarkMap, LaserScan, NavPose, OccupancyGrid,
     Path, PoseEstimate, SafetyField, WalkerTruth, WheelCommand, WheelOdometry,
 };
+use base64::Engine as _;
+use base64::engine::general_purpose::STANDARD as BASE64;
 use serde_json::{Value, json};
 
 use crate::json::{ToJson, f64_value, schema_of};
 use crate::recording::Recording;
 
-/// The magic bytes at both ends of an MCAP file (major version `0`).
-pub const MAGIC: [u8; 8] = [0x89, b'M', b'C', b'A', b'P', b'0', b'\r', b'\n'];
+pub use ::mcap::MAGIC;
 
-/// Record opcodes of the MCAP specification.
-pub mod op {
-    /// Header.
-    pub const HEADER: u8 = 0x01;
-    /// Footer.
-    pub const FOOTER: u8 = 0x02;
-    /// Schema.
-    pub const SCHEMA: u8 = 0x03;
-    /// Channel.
-    pub const CHANNEL: u8 = 0x04;
-    /// Message.
-    pub const MESSAGE: u8 = 0x05;
-    /// Chunk (not written here).
-    pub const CHUNK: u8 = 0x06;
-    /// Message index (not written here).
-    pub const MESSAGE_INDEX: u8 = 0x07;
-    /// Chunk index (not written here).
-    pub const CHUNK_INDEX: u8 = 0x08;
-    /// Attachment (not written here).
-    pub const ATTACHMENT: u8 = 0x09;
-    /// Attachment index (not written here).
-    pub const ATTACHMENT_INDEX: u8 = 0x0A;
-    /// Statistics.
-    pub const STATISTICS: u8 = 0x0B;
-    /// Metadata (not written here).
-    pub const METADATA: u8 = 0x0C;
-    /// Metadata index (not written here).
-    pub const METADATA_INDEX: u8 = 0x0D;
-    /// Summary offset.
-    pub const SUMMARY_OFFSET: u8 = 0x0E;
-    /// Data end.
-    pub const DATA_END: u8 = 0x0F;
-}
+/// The chunks' compression, as the chunk records name it.
+pub const COMPRESSION: &str = "zstd";
+
+/// Target size of a chunk's records before compression, bytes.
+pub const CHUNK_SIZE: u64 = 1024 * 1024;
 
 /// Why an MCAP file could not be written.
 #[derive(Debug)]
 pub enum McapError {
-    /// Writing to the output failed.
+    /// Creating or writing the output failed.
     Io(io::Error),
-    /// More than 65535 schemas (ids are `u16`, 0 is reserved).
-    TooManySchemas,
-    /// More than 65536 channels (ids are `u16`).
-    TooManyChannels,
-    /// A channel named a schema id that was not added.
-    UnknownSchema(u16),
-    /// A message named a channel id that was not added.
-    UnknownChannel(u16),
-    /// A string or byte field is longer than the format's `u32` length prefix allows.
-    TooLong {
-        /// What was too long.
-        what: &'static str,
-        /// Its length in bytes.
-        len: usize,
-    },
+    /// The `mcap` crate refused a record or could not write it.
+    Mcap(::mcap::McapError),
 }
 
 impl std::fmt::Display for McapError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             McapError::Io(e) => write!(f, "MCAP: write failed: {e}"),
-            McapError::TooManySchemas => write!(f, "MCAP: more than 65535 schemas"),
-            McapError::TooManyChannels => write!(f, "MCAP: more than 65536 channels"),
-            McapError::UnknownSchema(id) => {
-                write!(
-                    f,
-                    "MCAP: channel refers to schema {id}, which was not added"
-                )
-            }
-            McapError::UnknownChannel(id) => {
-                write!(
-                    f,
-                    "MCAP: message refers to channel {id}, which was not added"
-                )
-            }
-            McapError::TooLong { what, len } => {
-                write!(
-                    f,
-                    "MCAP: {what} is {len} bytes, more than a u32 length allows"
-                )
-            }
+            // The crate's I/O error says only that there was one: add the cause.
+            McapError::Mcap(::mcap::McapError::Io(e)) => write!(f, "MCAP: write failed: {e}"),
+            McapError::Mcap(e) => write!(f, "MCAP: {e}"),
         }
     }
 }
@@ -158,7 +116,7 @@ impl std::error::Error for McapError {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
         match self {
             McapError::Io(e) => Some(e),
-            _ => None,
+            McapError::Mcap(e) => Some(e),
         }
     }
 }
@@ -169,67 +127,13 @@ impl From<io::Error> for McapError {
     }
 }
 
-/// CRC-32 (IEEE 802.3, reflected, polynomial 0xEDB88320), as MCAP uses; incremental.
-#[derive(Debug, Clone, Copy)]
-pub struct Crc32 {
-    state: u32,
-}
-
-const CRC_TABLE: [u32; 256] = {
-    let mut table = [0u32; 256];
-    let mut i = 0;
-    while i < 256 {
-        let mut c = i as u32;
-        let mut k = 0;
-        while k < 8 {
-            c = if c & 1 != 0 {
-                0xEDB8_8320 ^ (c >> 1)
-            } else {
-                c >> 1
-            };
-            k += 1;
-        }
-        table[i] = c;
-        i += 1;
-    }
-    table
-};
-
-impl Default for Crc32 {
-    fn default() -> Self {
-        Self::new()
+impl From<::mcap::McapError> for McapError {
+    fn from(e: ::mcap::McapError) -> Self {
+        McapError::Mcap(e)
     }
 }
 
-impl Crc32 {
-    /// A CRC over no bytes yet.
-    pub const fn new() -> Self {
-        Crc32 { state: 0xFFFF_FFFF }
-    }
-
-    /// Adds `bytes`.
-    pub fn update(&mut self, bytes: &[u8]) {
-        let mut c = self.state;
-        for &b in bytes {
-            c = CRC_TABLE[((c ^ u32::from(b)) & 0xFF) as usize] ^ (c >> 8);
-        }
-        self.state = c;
-    }
-
-    /// The CRC of the bytes added so far.
-    pub const fn finish(&self) -> u32 {
-        self.state ^ 0xFFFF_FFFF
-    }
-
-    /// The CRC of `bytes`.
-    pub fn of(bytes: &[u8]) -> u32 {
-        let mut c = Crc32::new();
-        c.update(bytes);
-        c.finish()
-    }
-}
-
-/// What [`McapWriter::finish`] wrote.
+/// What [`write_recording`] wrote.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct McapStats {
     /// Bytes in the file.
@@ -240,202 +144,65 @@ pub struct McapStats {
     pub schemas: u16,
     /// Channels.
     pub channels: u32,
+    /// Chunks (each compressed with [`COMPRESSION`]).
+    pub chunks: u32,
+    /// The chunks' records before compression, bytes.
+    pub uncompressed_chunk_bytes: u64,
     /// Earliest message `log_time` (0 with no message).
     pub message_start_time: u64,
     /// Latest message `log_time` (0 with no message).
     pub message_end_time: u64,
 }
 
-/// Serialises a record's content.
-#[derive(Default)]
-struct Content(Vec<u8>);
+/// Counts the bytes written through it.
+struct Counting<W> {
+    inner: W,
+    bytes: u64,
+}
 
-impl Content {
-    fn u8(&mut self, v: u8) -> &mut Self {
-        self.0.push(v);
-        self
+impl<W: Write> Write for Counting<W> {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.bytes += n as u64;
+        Ok(n)
     }
-    fn u16(&mut self, v: u16) -> &mut Self {
-        self.0.extend_from_slice(&v.to_le_bytes());
-        self
-    }
-    fn u32(&mut self, v: u32) -> &mut Self {
-        self.0.extend_from_slice(&v.to_le_bytes());
-        self
-    }
-    fn u64(&mut self, v: u64) -> &mut Self {
-        self.0.extend_from_slice(&v.to_le_bytes());
-        self
-    }
-    fn bytes32(&mut self, what: &'static str, b: &[u8]) -> Result<&mut Self, McapError> {
-        let len = u32::try_from(b.len()).map_err(|_| McapError::TooLong { what, len: b.len() })?;
-        self.u32(len);
-        self.0.extend_from_slice(b);
-        Ok(self)
-    }
-    fn string(&mut self, what: &'static str, s: &str) -> Result<&mut Self, McapError> {
-        self.bytes32(what, s.as_bytes())
-    }
-    fn map_str(&mut self, pairs: &[(String, String)]) -> Result<&mut Self, McapError> {
-        let mut inner = Content::default();
-        for (k, v) in pairs {
-            inner.string("channel metadata key", k)?;
-            inner.string("channel metadata value", v)?;
-        }
-        self.bytes32("channel metadata", &inner.0)
+    fn flush(&mut self) -> io::Result<()> {
+        self.inner.flush()
     }
 }
 
-struct SchemaRec {
-    id: u16,
-    name: String,
-    encoding: String,
-    data: Vec<u8>,
+/// The `mcap` crate's writer on a plain [`Write`] (no seeking: each chunk is assembled in
+/// memory, then written).
+struct Out<W: Write> {
+    w: ::mcap::Writer<::mcap::write::NoSeek<Counting<W>>>,
 }
 
-struct ChannelRec {
-    id: u16,
-    schema_id: u16,
-    topic: String,
-    message_encoding: String,
-    metadata: Vec<(String, String)>,
-    messages: u64,
-}
-
-/// Writes an MCAP file record by record. See the [module documentation](self).
-///
-/// ```
-/// use agv_report::mcap::{McapWriter, MAGIC};
-///
-/// let mut w = McapWriter::new(Vec::new(), "", "example").unwrap();
-/// let schema = w.add_schema("demo.Value", "jsonschema", br#"{"type":"object"}"#).unwrap();
-/// let channel = w.add_channel(schema, "demo", "json", &[]).unwrap();
-/// w.write_message(channel, 0, 1_000, 1_000, br#"{"value":1}"#).unwrap();
-/// let (bytes, stats) = w.finish().unwrap();
-/// assert_eq!(&bytes[..8], &MAGIC);
-/// assert_eq!(&bytes[bytes.len() - 8..], &MAGIC);
-/// assert_eq!(stats.messages, 1);
-/// ```
-pub struct McapWriter<W: Write> {
-    out: W,
-    pos: u64,
-    crc: Crc32,
-    schemas: Vec<SchemaRec>,
-    channels: Vec<ChannelRec>,
-    messages: u64,
-    start: u64,
-    end: u64,
-}
-
-impl<W: Write> McapWriter<W> {
-    /// Writes the leading magic and the Header record (`profile` may be empty; `library`
-    /// names the writer).
-    pub fn new(out: W, profile: &str, library: &str) -> Result<Self, McapError> {
-        let mut w = McapWriter {
-            out,
-            pos: 0,
-            crc: Crc32::new(),
-            schemas: Vec::new(),
-            channels: Vec::new(),
-            messages: 0,
-            start: u64::MAX,
-            end: 0,
-        };
-        w.raw(&MAGIC, true)?;
-        let mut c = Content::default();
-        c.string("profile", profile)?.string("library", library)?;
-        w.record(op::HEADER, &c.0, true)?;
-        Ok(w)
+impl<W: Write> Out<W> {
+    fn new(out: W, library: &str) -> Result<Self, McapError> {
+        let opts = ::mcap::WriteOptions::new()
+            .compression(Some(::mcap::Compression::Zstd))
+            .compression_threads(0)
+            .chunk_size(Some(CHUNK_SIZE))
+            .disable_seeking(true)
+            .library(library);
+        let w = opts.create(::mcap::write::NoSeek::new(Counting {
+            inner: out,
+            bytes: 0,
+        }))?;
+        Ok(Out { w })
     }
 
-    fn raw(&mut self, bytes: &[u8], data_crc: bool) -> Result<(), McapError> {
-        self.out.write_all(bytes)?;
-        if data_crc {
-            self.crc.update(bytes);
-        }
-        self.pos += bytes.len() as u64;
-        Ok(())
+    fn add_schema(&mut self, name: &str, encoding: &str, data: &[u8]) -> Result<u16, McapError> {
+        Ok(self.w.add_schema(name, encoding, data)?)
     }
 
-    fn record(&mut self, opcode: u8, content: &[u8], data_crc: bool) -> Result<(), McapError> {
-        let mut head = [0u8; 9];
-        head[0] = opcode;
-        head[1..].copy_from_slice(&(content.len() as u64).to_le_bytes());
-        self.raw(&head, data_crc)?;
-        self.raw(content, data_crc)
+    fn add_channel(&mut self, schema_id: u16, topic: &str) -> Result<u16, McapError> {
+        Ok(self
+            .w
+            .add_channel(schema_id, topic, "json", &BTreeMap::new())?)
     }
 
-    fn schema_content(s: &SchemaRec) -> Result<Vec<u8>, McapError> {
-        let mut c = Content::default();
-        c.u16(s.id)
-            .string("schema name", &s.name)?
-            .string("schema encoding", &s.encoding)?
-            .bytes32("schema data", &s.data)?;
-        Ok(c.0)
-    }
-
-    fn channel_content(ch: &ChannelRec) -> Result<Vec<u8>, McapError> {
-        let mut c = Content::default();
-        c.u16(ch.id)
-            .u16(ch.schema_id)
-            .string("topic", &ch.topic)?
-            .string("message encoding", &ch.message_encoding)?
-            .map_str(&ch.metadata)?;
-        Ok(c.0)
-    }
-
-    /// Adds a schema (`encoding` e.g. `jsonschema`) and returns its id (1, 2, ...).
-    pub fn add_schema(
-        &mut self,
-        name: &str,
-        encoding: &str,
-        data: &[u8],
-    ) -> Result<u16, McapError> {
-        let id = u16::try_from(self.schemas.len() + 1).map_err(|_| McapError::TooManySchemas)?;
-        let rec = SchemaRec {
-            id,
-            name: name.to_string(),
-            encoding: encoding.to_string(),
-            data: data.to_vec(),
-        };
-        let content = Self::schema_content(&rec)?;
-        self.record(op::SCHEMA, &content, true)?;
-        self.schemas.push(rec);
-        Ok(id)
-    }
-
-    /// Adds a channel on `topic` whose messages follow schema `schema_id` (0: none) in
-    /// `message_encoding` (e.g. `json`), and returns its id (0, 1, ...).
-    pub fn add_channel(
-        &mut self,
-        schema_id: u16,
-        topic: &str,
-        message_encoding: &str,
-        metadata: &[(&str, &str)],
-    ) -> Result<u16, McapError> {
-        if schema_id != 0 && !self.schemas.iter().any(|s| s.id == schema_id) {
-            return Err(McapError::UnknownSchema(schema_id));
-        }
-        let id = u16::try_from(self.channels.len()).map_err(|_| McapError::TooManyChannels)?;
-        let rec = ChannelRec {
-            id,
-            schema_id,
-            topic: topic.to_string(),
-            message_encoding: message_encoding.to_string(),
-            metadata: metadata
-                .iter()
-                .map(|(k, v)| (k.to_string(), v.to_string()))
-                .collect(),
-            messages: 0,
-        };
-        let content = Self::channel_content(&rec)?;
-        self.record(op::CHANNEL, &content, true)?;
-        self.channels.push(rec);
-        Ok(id)
-    }
-
-    /// Writes one Message record on `channel`.
-    pub fn write_message(
+    fn write_message(
         &mut self,
         channel: u16,
         sequence: u32,
@@ -443,119 +210,35 @@ impl<W: Write> McapWriter<W> {
         publish_time: u64,
         data: &[u8],
     ) -> Result<(), McapError> {
-        let ch = self
-            .channels
-            .get_mut(usize::from(channel))
-            .ok_or(McapError::UnknownChannel(channel))?;
-        ch.messages += 1;
-        let mut head = Content::default();
-        head.u16(channel)
-            .u32(sequence)
-            .u64(log_time)
-            .u64(publish_time);
-        let len = head.0.len() as u64 + data.len() as u64;
-        let mut rec = Vec::with_capacity(9 + head.0.len());
-        rec.push(op::MESSAGE);
-        rec.extend_from_slice(&len.to_le_bytes());
-        rec.extend_from_slice(&head.0);
-        self.raw(&rec, true)?;
-        self.raw(data, true)?;
-        self.messages += 1;
-        self.start = self.start.min(log_time);
-        self.end = self.end.max(log_time);
-        Ok(())
+        let header = ::mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence,
+            log_time,
+            publish_time,
+        };
+        Ok(self.w.write_to_known_channel(&header, data)?)
     }
 
-    /// Writes DataEnd, the summary section, the summary offsets, the Footer and the trailing
-    /// magic; returns the output and what was written.
-    pub fn finish(mut self) -> Result<(W, McapStats), McapError> {
-        let mut c = Content::default();
-        c.u32(self.crc.finish());
-        self.record(op::DATA_END, &c.0, false)?;
-
-        let summary_start = self.pos;
-        let mut summary = Vec::new();
-        let mut groups: Vec<(u8, u64, u64)> = Vec::new();
-        let mut group = |opcode: u8, records: Vec<Vec<u8>>, summary: &mut Vec<u8>| {
-            if records.is_empty() {
-                return;
-            }
-            let start = summary_start + summary.len() as u64;
-            for r in records {
-                summary.push(opcode);
-                summary.extend_from_slice(&(r.len() as u64).to_le_bytes());
-                summary.extend_from_slice(&r);
-            }
-            groups.push((opcode, start, summary_start + summary.len() as u64 - start));
-        };
-        let schemas = self
-            .schemas
-            .iter()
-            .map(Self::schema_content)
-            .collect::<Result<Vec<_>, _>>()?;
-        group(op::SCHEMA, schemas, &mut summary);
-        let channels = self
-            .channels
-            .iter()
-            .map(Self::channel_content)
-            .collect::<Result<Vec<_>, _>>()?;
-        group(op::CHANNEL, channels, &mut summary);
-        let (start, end) = if self.messages == 0 {
-            (0, 0)
-        } else {
-            (self.start, self.end)
-        };
-        let mut stats = Content::default();
-        stats
-            .u64(self.messages)
-            .u16(self.schemas.len() as u16)
-            .u32(self.channels.len() as u32)
-            .u32(0) // attachments
-            .u32(0) // metadata
-            .u32(0) // chunks
-            .u64(start)
-            .u64(end);
-        let mut counts = Content::default();
-        for ch in &self.channels {
-            counts.u16(ch.id).u64(ch.messages);
-        }
-        stats.bytes32("channel message counts", &counts.0)?;
-        group(op::STATISTICS, vec![stats.0], &mut summary);
-
-        let summary_offset_start = summary_start + summary.len() as u64;
-        for (opcode, start, len) in &groups {
-            let mut so = Content::default();
-            so.u8(*opcode).u64(*start).u64(*len);
-            summary.push(op::SUMMARY_OFFSET);
-            summary.extend_from_slice(&(so.0.len() as u64).to_le_bytes());
-            summary.extend_from_slice(&so.0);
-        }
-        self.raw(&summary, false)?;
-
-        // Footer: the summary CRC covers the summary, the summary offsets, and the footer's
-        // opcode, length, summary_start and summary_offset_start.
-        let mut footer = Content::default();
-        footer
-            .u8(op::FOOTER)
-            .u64(20)
-            .u64(summary_start)
-            .u64(summary_offset_start);
-        let mut crc = Crc32::new();
-        crc.update(&summary);
-        crc.update(&footer.0);
-        footer.u32(crc.finish());
-        self.raw(&footer.0, false)?;
-        self.raw(&MAGIC, false)?;
-        self.out.flush()?;
+    fn finish(mut self) -> Result<(W, McapStats), McapError> {
+        let summary = self.w.finish()?;
+        let mut counting = self.w.into_inner().into_inner();
+        counting.flush()?;
+        let s = summary.stats.unwrap_or_default();
         let stats = McapStats {
-            bytes: self.pos,
-            messages: self.messages,
-            schemas: self.schemas.len() as u16,
-            channels: self.channels.len() as u32,
-            message_start_time: start,
-            message_end_time: end,
+            bytes: counting.bytes,
+            messages: s.message_count,
+            schemas: s.schema_count,
+            channels: s.channel_count,
+            chunks: s.chunk_count,
+            uncompressed_chunk_bytes: summary
+                .chunk_indexes
+                .iter()
+                .map(|c| c.uncompressed_size)
+                .sum(),
+            message_start_time: s.message_start_time,
+            message_end_time: s.message_end_time,
         };
-        Ok((self.out, stats))
+        Ok((counting.inner, stats))
     }
 }
 
@@ -711,28 +394,6 @@ fn fox_walkers(s: &WalkerTruth) -> Value {
         })
         .collect();
     json!({ "deletions": [], "entities": entities })
-}
-
-/// Base64 (RFC 4648, with padding), for `foxglove.Grid`'s `data` in JSON.
-pub fn base64(bytes: &[u8]) -> String {
-    const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
-    for chunk in bytes.chunks(3) {
-        let b = [
-            chunk[0],
-            chunk.get(1).copied().unwrap_or(0),
-            chunk.get(2).copied().unwrap_or(0),
-        ];
-        let n = (u32::from(b[0]) << 16) | (u32::from(b[1]) << 8) | u32::from(b[2]);
-        for (i, shift) in [18u32, 12, 6, 0].into_iter().enumerate() {
-            if i <= chunk.len() {
-                out.push(ALPHABET[((n >> shift) & 63) as usize] as char);
-            } else {
-                out.push('=');
-            }
-        }
-    }
-    out
 }
 
 const FOX_TIME: &str = r#"{"type":"object","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0,"maximum":999999999}}}"#;
@@ -896,15 +557,12 @@ fn json_bytes(v: &Value) -> Vec<u8> {
     serde_json::to_vec(v).unwrap_or_default()
 }
 
-fn add_channels<W: Write>(
-    w: &mut McapWriter<W>,
-    opts: &McapOptions,
-) -> Result<Channels, McapError> {
+fn add_channels<W: Write>(w: &mut Out<W>, opts: &McapOptions) -> Result<Channels, McapError> {
     let examples = plain_examples();
     let mut plain = [0u16; PLAIN.len()];
     for (i, ((topic, name), example)) in PLAIN.iter().zip(examples.iter()).enumerate() {
         let schema = w.add_schema(name, "jsonschema", &json_bytes(&schema_of(name, example)))?;
-        plain[i] = w.add_channel(schema, topic, "json", &[])?;
+        plain[i] = w.add_channel(schema, topic)?;
     }
     let latency_example = json!({ "origin_ns": 0u64, "received_ns": 0u64, "latency_us": 0.0 });
     let schema = w.add_schema(
@@ -912,7 +570,7 @@ fn add_channels<W: Write>(
         "jsonschema",
         &json_bytes(&schema_of("agv_report.CommandLatency", &latency_example)),
     )?;
-    let latency = w.add_channel(schema, "agv-report/command_latency", "json", &[])?;
+    let latency = w.add_channel(schema, "agv-report/command_latency")?;
     let fox = if opts.foxglove {
         let mut schema = |name: &str| -> Result<u16, McapError> {
             w.add_schema(name, "jsonschema", &json_bytes(&foxglove_schema(name)))
@@ -924,15 +582,15 @@ fn add_channels<W: Write>(
         let grid_s = schema("foxglove.Grid")?;
         let scene_s = schema("foxglove.SceneUpdate")?;
         Some(FoxChannels {
-            tf: w.add_channel(tf_s, "/tf", "json", &[])?,
-            scan: w.add_channel(scan_s, "/scan", "json", &[])?,
-            truth: w.add_channel(pose_s, "/pose/truth", "json", &[])?,
-            slam: w.add_channel(pose_s, "/pose/slam", "json", &[])?,
-            nav: w.add_channel(pose_s, "/pose/nav200", "json", &[])?,
-            path: w.add_channel(poses_s, "/path", "json", &[])?,
-            grid: w.add_channel(grid_s, "/grid", "json", &[])?,
-            field: w.add_channel(scene_s, "/safety/field", "json", &[])?,
-            walkers: w.add_channel(scene_s, "/walkers", "json", &[])?,
+            tf: w.add_channel(tf_s, "/tf")?,
+            scan: w.add_channel(scan_s, "/scan")?,
+            truth: w.add_channel(pose_s, "/pose/truth")?,
+            slam: w.add_channel(pose_s, "/pose/slam")?,
+            nav: w.add_channel(pose_s, "/pose/nav200")?,
+            path: w.add_channel(poses_s, "/path")?,
+            grid: w.add_channel(grid_s, "/grid")?,
+            field: w.add_channel(scene_s, "/safety/field")?,
+            walkers: w.add_channel(scene_s, "/walkers")?,
         })
     } else {
         None
@@ -951,7 +609,7 @@ pub fn write_recording<W: Write>(
     rec: &Recording,
     opts: &McapOptions,
 ) -> Result<(W, McapStats), McapError> {
-    let mut w = McapWriter::new(out, "", concat!("agv-report ", env!("CARGO_PKG_VERSION")))?;
+    let mut w = Out::new(out, concat!("agv-report ", env!("CARGO_PKG_VERSION")))?;
     let ch = add_channels(&mut w, opts)?;
 
     // Merge the topics back into one stream, by log time (ties: receive order).
@@ -1211,7 +869,7 @@ pub fn write_recording<W: Write>(
                         "cell_size": { "x": f64_value(s.resolution_m), "y": f64_value(s.resolution_m) },
                         "row_stride": s.width, "cell_stride": 1,
                         "fields": [{ "name": "occupancy", "offset": 0, "type": 1 }],
-                        "data": base64(full.cells()),
+                        "data": BASE64.encode(full.cells()),
                     });
                     w.write_message(
                         f.grid,

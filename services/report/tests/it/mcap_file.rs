@@ -1,74 +1,17 @@
-//! The MCAP file, re-read by a small independent reader and by Python's `mcap` (in the
-//! tests' venv, `tests/setup`; missing, the test fails saying so).
+//! The MCAP file, read back record by record with the `mcap` crate (the writer's library)
+//! and whole by Python's `mcap` (in the tests' venv, `tests/setup`; missing, the test fails
+//! saying so).
 
 use std::collections::{BTreeMap, HashMap};
 use std::process::Command;
 
-use agv_report::mcap::{McapOptions, write_recording, write_recording_file};
+use agv_report::mcap::{COMPRESSION, McapOptions, write_recording, write_recording_file};
+use mcap::read::{ChunkReader, LinearReader, MessageStream, Options as ReadOptions, Summary};
+use mcap::records::Record;
 use serde_json::Value;
 
 use crate::python;
 use crate::synthetic::{self, Options};
-
-const MAGIC: [u8; 8] = [0x89, b'M', b'C', b'A', b'P', b'0', b'\r', b'\n'];
-
-/// A bitwise CRC-32 (IEEE), independent of the writer's table.
-fn crc32(bytes: &[u8]) -> u32 {
-    let mut c = 0xFFFF_FFFFu32;
-    for &b in bytes {
-        c ^= u32::from(b);
-        for _ in 0..8 {
-            c = if c & 1 != 0 {
-                (c >> 1) ^ 0xEDB8_8320
-            } else {
-                c >> 1
-            };
-        }
-    }
-    !c
-}
-
-struct Cursor<'a> {
-    b: &'a [u8],
-    at: usize,
-}
-
-impl<'a> Cursor<'a> {
-    fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
-        let end = self.at.checked_add(n).ok_or("overflow")?;
-        if end > self.b.len() {
-            return Err(format!(
-                "field of {n} bytes runs past its record at {}",
-                self.at
-            ));
-        }
-        let s = &self.b[self.at..end];
-        self.at = end;
-        Ok(s)
-    }
-    fn u8(&mut self) -> Result<u8, String> {
-        Ok(self.take(1)?[0])
-    }
-    fn u16(&mut self) -> Result<u16, String> {
-        Ok(u16::from_le_bytes(self.take(2)?.try_into().unwrap()))
-    }
-    fn u32(&mut self) -> Result<u32, String> {
-        Ok(u32::from_le_bytes(self.take(4)?.try_into().unwrap()))
-    }
-    fn u64(&mut self) -> Result<u64, String> {
-        Ok(u64::from_le_bytes(self.take(8)?.try_into().unwrap()))
-    }
-    fn bytes32(&mut self) -> Result<&'a [u8], String> {
-        let n = self.u32()? as usize;
-        self.take(n)
-    }
-    fn string(&mut self) -> Result<String, String> {
-        String::from_utf8(self.bytes32()?.to_vec()).map_err(|e| e.to_string())
-    }
-    fn done(&self) -> bool {
-        self.at == self.b.len()
-    }
-}
 
 #[derive(Default)]
 struct Parsed {
@@ -76,210 +19,136 @@ struct Parsed {
     channels: HashMap<u16, (u16, String, String)>,
     /// channel, sequence, log_time, publish_time, data.
     messages: Vec<(u16, u32, u64, u64, Value)>,
+    /// Chunks: (compressed, uncompressed) sizes.
+    chunks: Vec<(u64, u64)>,
     stats_messages: u64,
+    stats_chunks: u32,
     stats_channel_counts: BTreeMap<u16, u64>,
     stats_times: (u64, u64),
     summary_schemas: usize,
     summary_channels: usize,
+    chunk_indexes: usize,
 }
 
-/// Reads the whole file, checking every structural rule of the specification this writer
-/// must follow.
+/// Reads the whole file with the `mcap` crate, record by record, checking what the writer
+/// must do: every message in a chunk compressed with [`COMPRESSION`], after its channel and
+/// schema; the summary repeating the data section's schemas and channels; the statistics and
+/// chunk indexes agreeing with the chunks; and a second, plain [`MessageStream`] pass (chunk
+/// CRCs checked) giving the same messages.
 fn parse(b: &[u8]) -> Result<Parsed, String> {
-    if b.len() < 16 || b[..8] != MAGIC || b[b.len() - 8..] != MAGIC {
-        return Err("magic missing at one end".into());
-    }
-    let body_end = b.len() - 8;
+    let err = |what: &'static str| move |e: mcap::McapError| format!("{what}: {e}");
     let mut p = Parsed::default();
-    let mut at = 8usize;
-    let mut first = true;
-    let mut data_end_at: Option<usize> = None;
-    let mut summary_first: Option<usize> = None;
-    let mut summary_offset_first: Option<usize> = None;
-    let mut summary_groups: Vec<(u8, usize, usize)> = Vec::new(); // opcode, start, end
-    let mut offsets: Vec<(u8, u64, u64)> = Vec::new();
-    let mut footer_seen = false;
-    while at < body_end {
-        if body_end - at < 9 {
-            return Err(format!("truncated record header at {at}"));
-        }
-        let op = b[at];
-        let len = u64::from_le_bytes(b[at + 1..at + 9].try_into().unwrap()) as usize;
-        let start = at + 9;
-        let end = start.checked_add(len).ok_or("length overflow")?;
-        if end > body_end {
-            return Err(format!(
-                "record 0x{op:02x} at {at} of length {len} runs past the file"
-            ));
-        }
-        let mut c = Cursor {
-            b: &b[start..end],
-            at: 0,
-        };
-        if first && op != 0x01 {
-            return Err("the first record is not a Header".into());
-        }
-        if footer_seen {
-            return Err("a record after the Footer".into());
-        }
-        let in_summary = data_end_at.is_some();
-        if in_summary && summary_first.is_none() && op != 0x02 {
-            summary_first = Some(at);
-        }
-        match op {
-            0x01 => {
-                if !first {
-                    return Err("a second Header".into());
-                }
-                c.string()?;
-                c.string()?;
-            }
-            0x03 => {
-                let id = c.u16()?;
-                let name = c.string()?;
-                let enc = c.string()?;
-                let data = c.bytes32()?;
-                if id == 0 {
-                    return Err("schema id 0".into());
-                }
-                serde_json::from_slice::<Value>(data).map_err(|e| format!("schema {name}: {e}"))?;
+    let mut in_summary = false;
+    for record in LinearReader::new(b).map_err(err("file"))? {
+        match record.map_err(err("record"))? {
+            Record::Chunk { header, data } => {
                 if in_summary {
-                    if p.schemas.get(&id) != Some(&(name.clone(), enc.clone())) {
-                        return Err(format!(
-                            "summary schema {id} differs from the data section's"
-                        ));
+                    return Err("a Chunk in the summary".into());
+                }
+                if header.compression != COMPRESSION {
+                    return Err(format!("chunk compressed with {:?}", header.compression));
+                }
+                p.chunks.push((data.len() as u64, header.uncompressed_size));
+                for inner in ChunkReader::new(header, &data).map_err(err("chunk"))? {
+                    match inner.map_err(err("record in a chunk"))? {
+                        Record::Schema { header, data } => {
+                            if header.id == 0 {
+                                return Err("schema id 0".into());
+                            }
+                            serde_json::from_slice::<Value>(&data)
+                                .map_err(|e| format!("schema {}: {e}", header.name))?;
+                            p.schemas.insert(header.id, (header.name, header.encoding));
+                        }
+                        Record::Channel(c) => {
+                            if c.schema_id != 0 && !p.schemas.contains_key(&c.schema_id) {
+                                return Err(format!(
+                                    "channel {} refers to undeclared schema {}",
+                                    c.topic, c.schema_id
+                                ));
+                            }
+                            p.channels
+                                .insert(c.id, (c.schema_id, c.topic, c.message_encoding));
+                        }
+                        Record::Message { header, data } => {
+                            let ch = header.channel_id;
+                            if !p.channels.contains_key(&ch) {
+                                return Err(format!("message on undeclared channel {ch}"));
+                            }
+                            let v: Value = serde_json::from_slice(&data)
+                                .map_err(|e| format!("message on channel {ch}: JSON: {e}"))?;
+                            p.messages.push((
+                                ch,
+                                header.sequence,
+                                header.log_time,
+                                header.publish_time,
+                                v,
+                            ));
+                        }
+                        other => {
+                            return Err(format!("record 0x{:02x} in a chunk", other.opcode()));
+                        }
                     }
-                    p.summary_schemas += 1;
-                } else {
-                    p.schemas.insert(id, (name, enc));
                 }
             }
-            0x04 => {
-                let id = c.u16()?;
-                let schema = c.u16()?;
-                let topic = c.string()?;
-                let enc = c.string()?;
-                let meta = c.bytes32()?;
-                let mut m = Cursor { b: meta, at: 0 };
-                while !m.done() {
-                    m.string()?;
-                    m.string()?;
-                }
-                if schema != 0 && !p.schemas.contains_key(&schema) {
+            Record::Message { .. } => return Err("a Message outside a chunk".into()),
+            Record::DataEnd(_) => in_summary = true,
+            Record::Schema { header, .. } if in_summary => {
+                if p.schemas.get(&header.id) != Some(&(header.name, header.encoding)) {
                     return Err(format!(
-                        "channel {topic} refers to undeclared schema {schema}"
+                        "summary schema {} differs from the data section's",
+                        header.id
                     ));
                 }
-                if in_summary {
-                    if p.channels.get(&id) != Some(&(schema, topic.clone(), enc.clone())) {
-                        return Err(format!("summary channel {id} differs"));
-                    }
-                    p.summary_channels += 1;
-                } else {
-                    p.channels.insert(id, (schema, topic, enc));
-                }
+                p.summary_schemas += 1;
             }
-            0x05 => {
-                if in_summary {
-                    return Err("a Message in the summary".into());
+            Record::Channel(c) if in_summary => {
+                if p.channels.get(&c.id) != Some(&(c.schema_id, c.topic, c.message_encoding)) {
+                    return Err(format!("summary channel {} differs", c.id));
                 }
-                let ch = c.u16()?;
-                let seq = c.u32()?;
-                let log = c.u64()?;
-                let publish = c.u64()?;
-                let data = &c.b[c.at..];
-                c.at = c.b.len();
-                if !p.channels.contains_key(&ch) {
-                    return Err(format!("message on undeclared channel {ch}"));
-                }
-                let v: Value = serde_json::from_slice(data)
-                    .map_err(|e| format!("message on channel {ch}: JSON: {e}"))?;
-                p.messages.push((ch, seq, log, publish, v));
+                p.summary_channels += 1;
             }
-            0x0F => {
-                let crc = c.u32()?;
-                if crc != 0 && crc != crc32(&b[..at]) {
-                    return Err("DataEnd CRC mismatch".into());
-                }
-                data_end_at = Some(at);
-            }
-            0x0B => {
-                p.stats_messages = c.u64()?;
-                let schemas = c.u16()?;
-                let channels = c.u32()?;
-                let (_att, _meta, chunks) = (c.u32()?, c.u32()?, c.u32()?);
-                p.stats_times = (c.u64()?, c.u64()?);
-                let counts = c.bytes32()?;
-                let mut m = Cursor { b: counts, at: 0 };
-                while !m.done() {
-                    let id = m.u16()?;
-                    let n = m.u64()?;
-                    p.stats_channel_counts.insert(id, n);
-                }
-                if schemas as usize != p.schemas.len()
-                    || channels as usize != p.channels.len()
-                    || chunks != 0
+            Record::Statistics(s) => {
+                p.stats_messages = s.message_count;
+                p.stats_chunks = s.chunk_count;
+                p.stats_times = (s.message_start_time, s.message_end_time);
+                p.stats_channel_counts = s.channel_message_counts;
+                if usize::from(s.schema_count) != p.schemas.len()
+                    || s.channel_count as usize != p.channels.len()
                 {
                     return Err("statistics counts differ".into());
                 }
             }
-            0x0E => {
-                if summary_offset_first.is_none() {
-                    summary_offset_first = Some(at);
+            Record::ChunkIndex(c) => {
+                let i = p.chunk_indexes;
+                if p.chunks.get(i).map(|c| c.1) != Some(c.uncompressed_size) {
+                    return Err(format!("chunk index {i} differs from its chunk"));
                 }
-                offsets.push((c.u8()?, c.u64()?, c.u64()?));
+                p.chunk_indexes += 1;
             }
-            0x02 => {
-                let summary_start = c.u64()? as usize;
-                let summary_offset_start = c.u64()? as usize;
-                let crc = c.u32()?;
-                if end != body_end {
-                    return Err("the Footer is not the last record".into());
-                }
-                if summary_start != summary_first.unwrap_or(0) {
-                    return Err(format!(
-                        "summary_start {summary_start} != {summary_first:?}"
-                    ));
-                }
-                if summary_offset_start != summary_offset_first.unwrap_or(0) {
-                    return Err("summary_offset_start wrong".into());
-                }
-                if crc != 0 && crc != crc32(&b[summary_start..end - 4]) {
-                    return Err("summary CRC mismatch".into());
-                }
-                footer_seen = true;
-            }
-            other => return Err(format!("unexpected opcode 0x{other:02x}")),
+            Record::Header(_)
+            | Record::Footer(_)
+            | Record::MessageIndex(_)
+            | Record::SummaryOffset(_) => {}
+            other => return Err(format!("unexpected record 0x{:02x}", other.opcode())),
         }
-        if !c.done() {
-            return Err(format!(
-                "record 0x{op:02x} at {at}: {} bytes left over",
-                c.b.len() - c.at
-            ));
-        }
-        if in_summary && op != 0x0E && op != 0x02 {
-            match summary_groups.last_mut() {
-                Some((o, _, e)) if *o == op => *e = end,
-                _ => {
-                    if summary_groups.iter().any(|(o, _, _)| *o == op) {
-                        return Err(format!("summary records of 0x{op:02x} not grouped"));
-                    }
-                    summary_groups.push((op, at, end));
-                }
-            }
-        }
-        first = false;
-        at = end;
     }
-    if !footer_seen || data_end_at.is_none() {
-        return Err("no Footer or no DataEnd".into());
+    if !in_summary {
+        return Err("no DataEnd".into());
     }
-    let groups: Vec<(u8, u64, u64)> = summary_groups
-        .iter()
-        .map(|&(o, s, e)| (o, s as u64, (e - s) as u64))
-        .collect();
-    if groups != offsets {
-        return Err(format!("summary offsets {offsets:?} != groups {groups:?}"));
+    let summary = Summary::read(b)
+        .map_err(err("summary"))?
+        .ok_or("no summary")?;
+    if summary.chunk_indexes.len() != p.chunks.len() {
+        return Err("the summary's chunk indexes differ from the chunks".into());
+    }
+    let streamed = MessageStream::new_with_options(b, ReadOptions::ValidateChunkCrcs.into())
+        .map_err(err("message stream"))?
+        .map(|m| m.map(|m| (m.channel.id, m.sequence, m.log_time, m.publish_time)))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(err("message stream"))?;
+    let read: Vec<_> = p.messages.iter().map(|m| (m.0, m.1, m.2, m.3)).collect();
+    if streamed != read {
+        return Err("the message stream differs from the chunks' messages".into());
     }
     Ok(p)
 }
@@ -304,6 +173,13 @@ fn round_trip_structure_and_content() {
     let (rec, bytes) = file();
     let p = parse(&bytes).unwrap_or_else(|e| panic!("malformed MCAP: {e}"));
     assert_eq!(p.stats_messages as usize, p.messages.len());
+    // Chunked and compressed: every chunk smaller than its records, each indexed.
+    assert!(!p.chunks.is_empty());
+    assert_eq!(p.stats_chunks as usize, p.chunks.len());
+    assert_eq!(p.chunk_indexes, p.chunks.len());
+    for (compressed, uncompressed) in &p.chunks {
+        assert!(compressed < uncompressed, "{compressed} >= {uncompressed}");
+    }
     assert_eq!(p.summary_schemas, p.schemas.len());
     assert_eq!(p.summary_channels, p.channels.len());
     let mut per_channel: BTreeMap<u16, u64> = BTreeMap::new();
@@ -451,7 +327,12 @@ fn plain_channels_only_and_empty_file_are_valid() {
     .expect("write");
     let p = parse(&bytes).unwrap_or_else(|e| panic!("{e}"));
     assert!(p.messages.is_empty());
+    // Every channel is declared still (13 plain, the command latency, 9 Foxglove), in a
+    // chunk of schemas and channels only.
+    assert_eq!(p.channels.len(), 23);
+    assert_eq!(stats.channels, 23);
     assert_eq!(stats.messages, 0);
+    assert_eq!(stats.bytes as usize, bytes.len());
     assert_eq!(p.stats_times, (0, 0));
 }
 
@@ -459,19 +340,25 @@ const PY_READER: &str = r#"
 import json, sys
 from mcap.reader import make_reader
 counts = {}
+scan = None
 with open(sys.argv[1], "rb") as f:
     reader = make_reader(f, validate_crcs=True)
     for schema, channel, message in reader.iter_messages():
-        json.loads(message.data)
+        m = json.loads(message.data)
         counts[channel.topic] = counts.get(channel.topic, 0) + 1
+        if channel.topic == "/scan" and scan is None:
+            scan = {"schema": schema.name, "encoding": channel.message_encoding,
+                    "frame_id": m["frame_id"], "ranges": len(m["ranges"])}
     summary = reader.get_summary()
     stats = summary.statistics
+    compression = sorted({c.compression for c in summary.chunk_indexes})
 with open(sys.argv[1], "rb") as f:
     # A second, streaming pass (no summary): every record from the start.
     from mcap.stream_reader import StreamReader
     n = sum(1 for r in StreamReader(f, skip_magic=False).records if type(r).__name__ == "Message")
 print(json.dumps({"counts": counts, "message_count": stats.message_count, "streamed": n,
-                  "channels": len(summary.channels), "schemas": len(summary.schemas)}))
+                  "channels": len(summary.channels), "schemas": len(summary.schemas),
+                  "chunks": stats.chunk_count, "compression": compression, "scan": scan}))
 "#;
 
 /// The check of the tests' Python itself: a module that is not there fails the test, naming
@@ -515,6 +402,14 @@ fn python_mcap_reads_it_back() {
         v["counts"]["/scan"].as_u64(),
         Some(rec.laser_scan().len() as u64)
     );
+    // Chunked, every chunk zstd; /scan a foxglove.LaserScan in JSON.
+    assert_eq!(v["chunks"].as_u64(), Some(u64::from(stats.chunks)));
+    assert!(stats.chunks > 0);
+    assert_eq!(v["compression"], serde_json::json!([COMPRESSION]));
+    assert_eq!(v["scan"]["schema"], "foxglove.LaserScan");
+    assert_eq!(v["scan"]["encoding"], "json");
+    assert_eq!(v["scan"]["frame_id"], "laser");
+    assert_eq!(v["scan"]["ranges"].as_u64(), Some(541));
 }
 
 #[test]
@@ -534,4 +429,48 @@ fn grids_are_rate_limited_but_the_last_is_kept() {
         .map(|m| (m.2 - synthetic::T0) / 40_000_000)
         .collect();
     assert_eq!(times, vec![0, 25, 50, 75]);
+}
+
+/// Accepts `room` bytes, then fails every write as a full disk would.
+struct Full {
+    room: usize,
+}
+
+impl std::io::Write for Full {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if self.room == 0 {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::StorageFull,
+                "no space left (test)",
+            ));
+        }
+        let n = buf.len().min(self.room);
+        self.room -= n;
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+#[test]
+fn a_failing_output_is_an_error_naming_its_cause() {
+    let rec = synthetic::recording(Options::default());
+    // At the magic, inside the first chunk, and in the summary.
+    let (_, full) = write_recording(Vec::new(), &rec, &McapOptions::default()).expect("write");
+    for room in [0, 20_000, full.bytes as usize - 100] {
+        let e = write_recording(Full { room }, &rec, &McapOptions::default())
+            .err()
+            .unwrap_or_else(|| panic!("{room} bytes of room: no error"));
+        let text = e.to_string();
+        assert!(
+            text.contains("write failed") && text.contains("no space left (test)"),
+            "{room}: {text}"
+        );
+    }
+    let missing = std::env::temp_dir()
+        .join(format!("agv-report-no-dir-{}", std::process::id()))
+        .join("run.mcap");
+    let e = write_recording_file(&missing, &rec, &McapOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("write failed"), "{e}");
 }
