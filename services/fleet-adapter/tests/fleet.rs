@@ -804,9 +804,36 @@ fn vda5050_two_vehicles_on_one_broker_each_finish_their_own_order() {
         &mut out,
     )
     .unwrap_or_else(|e| panic!("agv goal on sim-2: {e}\n{}", String::from_utf8_lossy(&out)));
+    let sent = String::from_utf8_lossy(&out).to_string();
+    let goal_id: u32 = sent
+        .split_whitespace()
+        .nth(1)
+        .and_then(|w| w.parse().ok())
+        .unwrap_or_else(|| panic!("no goal id in agv goal's output: {sent}"));
     master.vehicle = "sim-2".into();
     master.mark();
     master.wait("state", "m['driving']", 20.0, None);
+    // `agv goal` has exited (its publisher and history gone): a planner killed now takes the
+    // goal in force from the launcher's copy, not the fleet adapter's older order goal.
+    let planner = pid_of(&vehicles[1].runtime, "planner");
+    let _ = Command::new("kill")
+        .args(["-KILL", &planner.to_string()])
+        .status();
+    let stderr = vehicles[1].log.with_extension("stderr");
+    let taken = format!(
+        "goal in force taken from the topic's history (published before this planner started) goal_id={goal_id}"
+    );
+    wait_until(
+        "the restarted planner takes agv goal's goal from the history",
+        Duration::from_secs(20),
+        || {
+            std::thread::sleep(Duration::from_millis(100));
+            std::fs::read_to_string(&stderr).is_ok_and(|t| t.contains(&taken))
+        },
+    );
+    println!(
+        "figure: sim-2's planner SIGKILLed after agv goal exited: restarted with goal {goal_id} in force"
+    );
     let mut out = Vec::new();
     agv_launcher::goal::cancel(Some(&vehicles[1].domain), &mut out)
         .unwrap_or_else(|e| panic!("agv cancel on sim-2: {e}"));

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use agv_ipc_types::clock::monotonic_ns;
-use agv_ipc_types::ipc::{Bus, Subscriber, Topic, shutdown_requested};
+use agv_ipc_types::ipc::{Bus, Publisher, Subscriber, Topic, shutdown_requested};
 use agv_ipc_types::*;
 use serde::{Deserialize, Serialize};
 
@@ -59,9 +59,16 @@ pub struct GoalEntry {
     pub controller: Option<String>,
 }
 
-/// Follows the goal in force from the bus, for the status file.
+/// Follows the goal in force from the bus, for the status file, and keeps it: every new goal
+/// (or cancel) it sees is published again from the launcher's own publisher, whose history
+/// outlives the sender. A planner restarted after `agv goal` (without `--wait`) has exited
+/// takes the goal in force from that history (the planner keeps the newest of what it finds
+/// there, by `stamp_ns`: a republished copy is newer than its original, and older than any
+/// later goal of another sender). The copy has the original's `goal_id`: the planner plans
+/// for a `goal_id` once, so the copy changes nothing while the planner lives.
 struct GoalTracker {
     goals: Subscriber<Goal>,
+    keeper: Publisher<Goal>,
     paths: Subscriber<agv_ipc_types::Path>,
     commands: Subscriber<WheelCommand>,
     entry: Option<GoalEntry>,
@@ -73,6 +80,7 @@ impl GoalTracker {
         let e = |e: agv_ipc_types::ipc::IpcError| LaunchError(e.to_string());
         Ok(Self {
             goals: bus.subscriber().map_err(e)?,
+            keeper: bus.publisher().map_err(e)?,
             paths: bus.subscriber().map_err(e)?,
             commands: bus.subscriber().map_err(e)?,
             entry: None,
@@ -83,10 +91,20 @@ impl GoalTracker {
     /// Takes what the bus has (call it often: a goal of a short-lived publisher such as
     /// `agv cancel` is readable only while that process lives).
     fn poll(&mut self) {
+        // A planner that (re)started since gets the kept goal from the history now.
+        let _ = self.keeper.update_connections();
         if let Ok(Some(g)) = self.goals.latest()
             && self.entry.as_ref().is_none_or(|e| e.goal_id != g.goal_id)
         {
             self.first_plan = None;
+            // The copy keeps the goal for a planner that restarts after its sender is gone
+            // (a failed publish only loses that; the status file still follows it).
+            if let Err(e) = self.keeper.publish(&g) {
+                eprintln!(
+                    "agv run: goal {} not kept for a restarted planner: {e}",
+                    g.goal_id
+                );
+            }
             self.entry = Some(GoalEntry {
                 goal_id: g.goal_id,
                 x: g.x,

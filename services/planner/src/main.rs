@@ -190,7 +190,19 @@ fn main() -> ExitCode {
     // What was published before this process started (the topics' history: the last pose
     // and goal) raised no event this WaitSet could see: take it now.
     io.latest_pose(&mut node, &poses, now_s());
-    io.each(&mut node, &goals, |n, g| n.on_goal(now_s(), g));
+    let mut history = Vec::new();
+    while let Ok(Some(g)) = goals.try_recv() {
+        history.push(*g);
+    }
+    if let Some(g) = agv_planner::node::newest_goal(history) {
+        info!(
+            goal_id = g.goal_id,
+            command = g.command,
+            "goal in force taken from the topic's history (published before this planner started)"
+        );
+        let out = node.on_goal(now_s(), &g);
+        io.publish(&mut node, out);
+    }
     let mut last_summary = Instant::now();
     loop {
         let outcome = sel.wait(Duration::from_millis(500), |wake| match wake {

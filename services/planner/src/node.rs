@@ -104,6 +104,19 @@ pub const GRID_PERIOD_S: f64 = 1.0;
 /// scans at 25 Hz: a beam or two missing an edge does not restart the confirmation).
 pub const CONFIRM_GAP_S: f64 = 0.2;
 
+/// Of the goals a starting planner finds in the topic's history (each sender's last, in no
+/// defined order between senders), the one in force: the newest by `header.stamp_ns` (ties:
+/// the later one). The launcher's copy of a goal (`agv run` keeps the goal in force for a
+/// restarted planner) is newer than its original and older than any later goal or cancel.
+pub fn newest_goal(goals: impl IntoIterator<Item = Goal>) -> Option<Goal> {
+    goals
+        .into_iter()
+        .fold(None, |best: Option<Goal>, g| match best {
+            Some(b) if b.header.stamp_ns > g.header.stamp_ns => Some(b),
+            _ => Some(g),
+        })
+}
+
 /// The node's settings (from the vehicle configuration).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NodeParams {

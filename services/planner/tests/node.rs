@@ -675,3 +675,29 @@ fn with_laser_confirm_s_what_stays_on_the_path_is_planned_around_after_that_time
     }
     assert_eq!(n.stats().replans, 1);
 }
+
+#[test]
+fn the_newest_goal_of_the_history_is_the_one_in_force() {
+    let at = |id: u32, stamp_ns: u64| {
+        let mut g = goal(id, 1.0, 2.0, 1);
+        g.header.stamp_ns = stamp_ns;
+        g
+    };
+    assert_eq!(agv_planner::node::newest_goal([]), None);
+    // The launcher's copy of goal 5 (stamp 150) and a later cancel 6 (stamp 200), in either
+    // order: the cancel.
+    let cancel = Goal {
+        header: agv_ipc_types::Header {
+            stamp_ns: 200,
+            ..Default::default()
+        },
+        ..Goal::cancel(6)
+    };
+    let newest = agv_planner::node::newest_goal([at(5, 100), at(5, 150), cancel]);
+    assert_eq!(newest.map(|g| g.goal_id), Some(6));
+    let newest = agv_planner::node::newest_goal([cancel, at(5, 150), at(5, 100)]);
+    assert_eq!(newest.map(|g| g.goal_id), Some(6));
+    // A copy older than a new goal of another sender loses to it.
+    let newest = agv_planner::node::newest_goal([at(7, 300), at(5, 150)]);
+    assert_eq!(newest.map(|g| g.goal_id), Some(7));
+}
