@@ -138,7 +138,8 @@ fn update(c: &mut Criterion) {
         let (mut fewest, mut most) = (usize::MAX, 0);
         for per_obs in [false, true] {
             let id = if per_obs { "gated-per-obs" } else { "gated" };
-            if per_obs {
+            // (Nothing to tell when a filter on the command line skipped the updates.)
+            if per_obs && most > 0 {
                 println!("update/gated/{m}: {fewest}-{most} observations per update");
             }
             g.bench_with_input(BenchmarkId::new(id, m), &base, |b, base| {
