@@ -125,7 +125,7 @@ pub fn map_svg(rec: &Recording, world: &World, report: &Report) -> String {
     let slam = analysis::slam_track(rec);
     let nav = analysis::nav_track(rec);
     let (drive, start) = encoder_drive(report);
-    let encoder = analysis::encoder_track(rec, drive, start);
+    let encoder = analysis::encoder_track(rec, drive, start, report.params.max_wheel_speed_rad_s);
     let t0 = report.time.t0_ns.unwrap_or(0);
 
     // Bounds: the hall (walls, or every object), start and goal; the tracks within 2 m of it.
@@ -1423,7 +1423,7 @@ pub fn positioning_svg(rec: &Recording, report: &Report) -> String {
             ENCODER,
             "6 3",
             false,
-            analysis::encoder_track(rec, drive, start),
+            analysis::encoder_track(rec, drive, start, report.params.max_wheel_speed_rad_s),
         ),
         ("NAV200", NAV, "none", true, analysis::nav_track(rec)),
     ];

@@ -74,6 +74,10 @@ pub struct ReportParams {
     /// The planner's inflation radius, m (footprint circumradius plus clearance), for telling
     /// a cell blocked by the given map from one the laser marked.
     pub inflation_radius_m: f64,
+    /// Largest wheel speed, rad/s (`vehicle.max_wheel_speed_rad_s`): the dead reckoning,
+    /// like the estimator, refuses a wheel increment larger than a wheel can turn in its time
+    /// (a restarted can-driver's drives count from another origin) and starts afresh there.
+    pub max_wheel_speed_rad_s: f64,
     /// The protective field's geometry, for drawing it; `None`: the paper's vehicle with
     /// `[safety]`'s defaults.
     pub field: Option<crate::safety::FieldGeometry>,
@@ -89,6 +93,7 @@ impl Default for ReportParams {
             start: None,
             max_truth_gap_s: 0.25,
             inflation_radius_m: 0.5f64.hypot(0.3),
+            max_wheel_speed_rad_s: agv_config::Vehicle::default().max_wheel_speed_rad_s,
             field: None,
         }
     }
@@ -112,6 +117,7 @@ impl ReportParams {
             half_track_m: v.half_track_m,
             start: None,
             inflation_radius_m: footprint.circumradius() + config.planner.clearance_m,
+            max_wheel_speed_rad_s: v.max_wheel_speed_rad_s,
             field: Some(crate::safety::FieldGeometry::from_config(config)),
             ..ReportParams::default()
         }
@@ -355,6 +361,8 @@ pub struct ParamsUsed {
     pub max_truth_gap_s: f64,
     /// Inflation radius for the unknown-obstacle test, m.
     pub inflation_radius_m: f64,
+    /// Largest wheel speed of the dead reckoning's jump test, rad/s.
+    pub max_wheel_speed_rad_s: f64,
     /// The protective field's geometry the plots draw it with.
     pub field: crate::safety::FieldGeometry,
 }
@@ -756,7 +764,12 @@ impl Report {
             PositionStats::of(&e, skipped)
         };
         let positioning = Positioning {
-            encoder: stats(&analysis::encoder_track(rec, drive, start)),
+            encoder: stats(&analysis::encoder_track(
+                rec,
+                drive,
+                start,
+                params.max_wheel_speed_rad_s,
+            )),
             slam: stats(&analysis::slam_track(rec)),
             nav200: stats(&analysis::nav_track(rec)),
         };
@@ -963,6 +976,7 @@ impl Report {
             params: ParamsUsed {
                 wheel_radius_m: params.wheel_radius_m,
                 half_track_m: params.half_track_m,
+                max_wheel_speed_rad_s: params.max_wheel_speed_rad_s,
                 encoder_start: PoseOut::of(start),
                 encoder_start_from: start_from,
                 max_truth_gap_s: params.max_truth_gap_s,

@@ -156,6 +156,7 @@ fn nonsense_does_not_panic() {
                 half_track_m: 0.0,
                 max_truth_gap_s: -1.0,
                 inflation_radius_m: f64::INFINITY,
+                max_wheel_speed_rad_s: nan,
                 start: None,
                 field: Some(agv_report::safety::FieldGeometry {
                     front_m: nan,
