@@ -17,6 +17,10 @@
 //! waits on several topics in one iceoryx2 WaitSet with a deadline per topic.
 
 #![deny(missing_docs)]
+#![cfg_attr(
+    not(test),
+    warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 
 pub mod clock;
 pub mod ipc;

@@ -4,6 +4,10 @@
 //! only parses the command line and dispatches. Errors are one line on stderr, and the exit
 //! code says what kind of failure it was (2: bad input or configuration, 1: anything else).
 
+#![cfg_attr(
+    not(test),
+    warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 use std::process::ExitCode;
 
 use clap::error::ErrorKind;

@@ -17,6 +17,10 @@
 //! read the same kernel clock, so no round-trip halving is involved.
 
 #![deny(missing_docs)]
+#![cfg_attr(
+    not(test),
+    warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 
 pub mod ipc;
 pub mod loop_bench;

@@ -33,7 +33,9 @@ pub struct Percentiles {
 /// A histogram of `samples` (any order) at [`SIGNIFICANT_FIGURES`], sized for their largest.
 pub fn histogram(samples: &[u64]) -> Histogram<u64> {
     let max = samples.iter().copied().max().unwrap_or(0);
-    // Bounds 1..=max(max, 2) with 3 figures are always valid (high >= 2 * low).
+    // Bounds 1..=max(max, 2) with 3 figures are always valid (high >= 2 * low): the only
+    // error new_with_max can return cannot happen here.
+    #[allow(clippy::expect_used)]
     let mut h = Histogram::<u64>::new_with_max(max.max(2), SIGNIFICANT_FIGURES)
         .expect("bounds 1..=max(max, 2) at 3 significant figures are valid");
     for &v in samples {

@@ -6,6 +6,10 @@
 //! Every LaserScan is judged by the protective field at once, and a stop goes to the drives
 //! with it; the field's state is published on `safety_field` after every scan and change.
 
+#![cfg_attr(
+    not(test),
+    warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};

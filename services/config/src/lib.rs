@@ -17,6 +17,10 @@
 //! that a future schema can refuse an old file instead of misreading it.
 
 #![deny(missing_docs)]
+#![cfg_attr(
+    not(test),
+    warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 
 pub mod diag;
 pub mod fleet;

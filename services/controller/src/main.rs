@@ -8,6 +8,10 @@
 //! the node's last Stop command is published. State changes and paths are logged at info
 //! (rare), the cycle at debug; nothing allocates per cycle.
 
+#![cfg_attr(
+    not(test),
+    warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};

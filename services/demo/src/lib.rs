@@ -14,6 +14,10 @@
 //! [`Run`] (see `agv_report`).
 
 #![deny(missing_docs)]
+#![cfg_attr(
+    not(test),
+    warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 
 pub mod fault;
 

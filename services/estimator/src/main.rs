@@ -15,6 +15,10 @@
 //! delays a pose. Two buffers go back and forth between the loop and the writer, nothing is
 //! allocated per checkpoint; while the writer is busy no checkpoint is made.
 
+#![cfg_attr(
+    not(test),
+    warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};

@@ -9,6 +9,10 @@
 //! Topics: `{interface_name}/v2/{manufacturer}/{serial_number}/{subtopic}` ([`topic`]).
 
 #![deny(missing_docs)]
+#![cfg_attr(
+    not(test),
+    warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 
 pub mod core;
 pub mod messages;

@@ -12,6 +12,10 @@
 //! The broker is `fleet.broker`, or `--broker` / `AGV_FLEET_BROKER` (how `agv run --broker`
 //! reaches it through the launcher).
 
+#![cfg_attr(
+    not(test),
+    warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;

@@ -11,6 +11,10 @@
 //! (`src/main.rs`) is the thin loop around it: the TCP socket and the publisher.
 
 #![deny(missing_docs)]
+#![cfg_attr(
+    not(test),
+    warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 
 pub mod node;
 

@@ -2,6 +2,10 @@
 //! [`agv_laser_driver::Node`], which decides everything (start-up, reconnection with
 //! back-off, what is published, what is logged: see its module documentation).
 
+#![cfg_attr(
+    not(test),
+    warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 use std::io::{ErrorKind, Read, Write};
 use std::net::{SocketAddr, TcpStream, ToSocketAddrs};
 use std::path::PathBuf;

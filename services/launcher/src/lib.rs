@@ -30,6 +30,10 @@
 //! forwarded to the launcher's sink prefixed with `[name]`.
 
 #![deny(missing_docs)]
+#![cfg_attr(
+    not(test),
+    warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 
 pub mod goal;
 pub mod supervise;

@@ -16,6 +16,10 @@
 //!   phi_R' = (V + b omega) / r, phi_L' = (V - b omega) / r: [`DiffDrive::wheel_speeds`].
 
 #![deny(missing_docs)]
+#![cfg_attr(
+    not(test),
+    warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 
 use core::f64::consts::PI;
 

@@ -39,6 +39,10 @@
 //! `now_s`, seconds on any monotonic clock.
 
 #![deny(missing_docs)]
+#![cfg_attr(
+    not(test),
+    warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 
 pub mod node;
 

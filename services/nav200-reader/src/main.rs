@@ -3,6 +3,10 @@
 //! schedule, re-opening with back-off, what is published, what is logged: see its module
 //! documentation).
 
+#![cfg_attr(
+    not(test),
+    warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 use std::io::{ErrorKind, Read, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;

@@ -8,6 +8,10 @@
 //! is the node's ([`agv_planner::node`]); this loop hands it each sample with the time and
 //! publishes what it returns.
 
+#![cfg_attr(
+    not(test),
+    warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};

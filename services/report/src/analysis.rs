@@ -224,7 +224,11 @@ mod tests {
             let t_s = k as f64 * 0.01;
             let mut o = WheelOdometry::default();
             o.header.origin_ns = 1_000_000_000 + k * 10_000_000;
-            let phi = if k >= 100 { w * (t_s - 1.0) } else { 10.0 + w * t_s };
+            let phi = if k >= 100 {
+                w * (t_s - 1.0)
+            } else {
+                10.0 + w * t_s
+            };
             o.wheels[RIGHT].position_rad = phi;
             o.wheels[LEFT].position_rad = phi;
             if k == 50 {

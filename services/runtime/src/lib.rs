@@ -14,6 +14,10 @@
 //! dump of a struct, so a log pipeline reads them without parsing Rust syntax.
 
 #![deny(missing_docs)]
+#![cfg_attr(
+    not(test),
+    warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 
 use std::fmt;
 use std::io::IsTerminal;
