@@ -72,7 +72,7 @@ impl Default for Fleet {
 
 impl Fleet {
     /// The broker split into host and port, or what is wrong with it.
-    pub fn broker_host_port(&self) -> Result<(String, u16), String> {
+    pub fn broker_host_port(&self) -> Result<(String, u16), BrokerAddressError> {
         split_broker(&self.broker)
     }
 
@@ -86,20 +86,60 @@ impl Fleet {
     }
 }
 
+/// Why a broker address is not `host:port`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BrokerAddressError {
+    /// The address as given.
+    pub address: String,
+    /// What is wrong with it.
+    pub problem: BrokerAddressProblem,
+}
+
+/// What is wrong with a broker address ([`BrokerAddressError`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BrokerAddressProblem {
+    /// No `:` before the port.
+    NoPort,
+    /// Nothing before the `:`.
+    EmptyHost,
+    /// The port is not a number 1-65535.
+    BadPort,
+    /// Port 0.
+    PortZero,
+}
+
+impl std::fmt::Display for BrokerAddressError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let what = match self.problem {
+            BrokerAddressProblem::NoPort => "expected host:port",
+            BrokerAddressProblem::EmptyHost => "expected host:port, the host is empty",
+            BrokerAddressProblem::BadPort => "expected host:port, the port is not a number 1-65535",
+            BrokerAddressProblem::PortZero => "expected host:port, port 0",
+        };
+        write!(f, "{what} (got {:?})", self.address)
+    }
+}
+
+impl std::error::Error for BrokerAddressError {}
+
 /// Splits `host:port` (an IPv6 host in brackets: `[::1]:1883`).
-pub fn split_broker(s: &str) -> Result<(String, u16), String> {
+pub fn split_broker(s: &str) -> Result<(String, u16), BrokerAddressError> {
+    let fail = |problem| BrokerAddressError {
+        address: s.to_string(),
+        problem,
+    };
     let (host, port) = s
         .rsplit_once(':')
-        .ok_or_else(|| format!("expected host:port (got {s:?})"))?;
+        .ok_or_else(|| fail(BrokerAddressProblem::NoPort))?;
     let host = host.trim_start_matches('[').trim_end_matches(']');
     if host.is_empty() {
-        return Err(format!("expected host:port, the host is empty (got {s:?})"));
+        return Err(fail(BrokerAddressProblem::EmptyHost));
     }
     let port: u16 = port
         .parse()
-        .map_err(|_| format!("expected host:port, the port is not a number 1-65535 (got {s:?})"))?;
+        .map_err(|_| fail(BrokerAddressProblem::BadPort))?;
     if port == 0 {
-        return Err(format!("expected host:port, port 0 (got {s:?})"));
+        return Err(fail(BrokerAddressProblem::PortZero));
     }
     Ok((host.to_string(), port))
 }
@@ -107,8 +147,8 @@ pub fn split_broker(s: &str) -> Result<(String, u16), String> {
 /// Checks `[fleet]`; the error is the dotted key and what is wrong.
 pub(crate) fn validate(f: &Fleet) -> Result<(), (String, String)> {
     let err = |k: &str, m: String| Err((format!("fleet.{k}"), m));
-    if let Err(m) = f.broker_host_port() {
-        return err("broker", m);
+    if let Err(e) = f.broker_host_port() {
+        return err("broker", e.to_string());
     }
     for (key, value) in [
         ("interface_name", &f.interface_name),
@@ -191,9 +231,13 @@ mod test {
             Ok(("127.0.0.1".into(), 1883))
         );
         assert_eq!(split_broker("[::1]:8883"), Ok(("::1".into(), 8883)));
-        assert!(split_broker("localhost").unwrap_err().contains("host:port"));
-        assert!(split_broker("h:0").unwrap_err().contains("port 0"));
-        assert!(split_broker(":1883").unwrap_err().contains("host is empty"));
+        let problem = |s: &str| split_broker(s).map_err(|e| e.problem);
+        assert_eq!(problem("localhost"), Err(BrokerAddressProblem::NoPort));
+        assert_eq!(problem("h:0"), Err(BrokerAddressProblem::PortZero));
+        assert_eq!(problem("h:99999"), Err(BrokerAddressProblem::BadPort));
+        assert_eq!(problem(":1883"), Err(BrokerAddressProblem::EmptyHost));
+        let e = split_broker(":1883").unwrap_err().to_string();
+        assert!(e.contains("host is empty") && e.contains("\":1883\""), "{e}");
     }
 
     #[test]

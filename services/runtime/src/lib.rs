@@ -53,30 +53,49 @@ pub enum LogFormat {
     Json,
 }
 
+/// Why [`LOG_FORMAT_ENV`] names no log format.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum LogFormatError {
+    /// A value that is neither `text` nor `json`.
+    Unknown(String),
+    /// The variable is not valid UTF-8.
+    NotUnicode,
+}
+
+impl std::fmt::Display for LogFormatError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Unknown(v) => write!(
+                f,
+                "{LOG_FORMAT_ENV}={v}: unknown log format (text or json)"
+            ),
+            Self::NotUnicode => write!(f, "{LOG_FORMAT_ENV}: not valid UTF-8"),
+        }
+    }
+}
+
+impl std::error::Error for LogFormatError {}
+
 impl FromStr for LogFormat {
-    type Err = String;
+    type Err = LogFormatError;
 
     /// `text` or `json`, case-insensitive; the empty string is `text`.
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s.trim().to_ascii_lowercase().as_str() {
             "" | "text" => Ok(Self::Text),
             "json" => Ok(Self::Json),
-            other => Err(format!(
-                "{LOG_FORMAT_ENV}={other}: unknown log format (text or json)"
-            )),
+            other => Err(LogFormatError::Unknown(other.to_string())),
         }
     }
 }
 
 impl LogFormat {
     /// The format [`LOG_FORMAT_ENV`] asks for; an unknown value is reported in the `Err`.
-    pub fn from_env() -> Result<Self, String> {
+    pub fn from_env() -> Result<Self, LogFormatError> {
         match std::env::var(LOG_FORMAT_ENV) {
             Ok(v) => v.parse(),
             Err(std::env::VarError::NotPresent) => Ok(Self::Text),
-            Err(std::env::VarError::NotUnicode(_)) => {
-                Err(format!("{LOG_FORMAT_ENV}: not valid UTF-8"))
-            }
+            Err(std::env::VarError::NotUnicode(_)) => Err(LogFormatError::NotUnicode),
         }
     }
 }
@@ -269,7 +288,8 @@ mod test {
         assert_eq!("text".parse::<LogFormat>(), Ok(LogFormat::Text));
         assert_eq!(" JSON ".parse::<LogFormat>(), Ok(LogFormat::Json));
         let e = "yaml".parse::<LogFormat>().unwrap_err();
-        assert!(e.contains("AGV_LOG_FORMAT=yaml"), "{e}");
+        assert_eq!(e, LogFormatError::Unknown("yaml".into()));
+        assert!(e.to_string().contains("AGV_LOG_FORMAT=yaml"), "{e}");
     }
 
     #[test]
