@@ -237,7 +237,10 @@ mod test {
         assert_eq!(problem("h:99999"), Err(BrokerAddressProblem::BadPort));
         assert_eq!(problem(":1883"), Err(BrokerAddressProblem::EmptyHost));
         let e = split_broker(":1883").unwrap_err().to_string();
-        assert!(e.contains("host is empty") && e.contains("\":1883\""), "{e}");
+        assert!(
+            e.contains("host is empty") && e.contains("\":1883\""),
+            "{e}"
+        );
     }
 
     #[test]

@@ -65,10 +65,9 @@ pub enum LogFormatError {
 impl std::fmt::Display for LogFormatError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Self::Unknown(v) => write!(
-                f,
-                "{LOG_FORMAT_ENV}={v}: unknown log format (text or json)"
-            ),
+            Self::Unknown(v) => {
+                write!(f, "{LOG_FORMAT_ENV}={v}: unknown log format (text or json)")
+            }
             Self::NotUnicode => write!(f, "{LOG_FORMAT_ENV}: not valid UTF-8"),
         }
     }
