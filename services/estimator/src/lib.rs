@@ -75,6 +75,7 @@ pub mod mrclam;
 pub mod node;
 pub mod replay;
 pub mod spike;
+pub mod writer;
 
 pub use ekf::{
     Counters, CovarianceError, DivergenceReason, Ekf, EkfNewError, EkfParams, EkfSnapshot,
@@ -87,6 +88,7 @@ pub use node::{
     PoseOutcome, PoseSource, Refusal, ResumeRefusal, Start,
 };
 pub use replay::{ReplayError, ReplayParams, ReplaySummary, replay};
+pub use writer::CheckpointWriter;
 pub use spike::{SpikeError, SpikeParams, SpikeReport, extract_spikes};
 
 use agv_model::Wheels;

@@ -10,10 +10,8 @@
 //! The checkpoint (`estimator.checkpoint_path`, empty: [`checkpoint::default_path`] of the
 //! IPC domain) is read once at the start ([`Node::start`] judges it). After a wake, when the
 //! node gives one ([`Node::checkpoint`], at most every `estimator.checkpoint_period_s`), it
-//! is encoded into a buffer and handed to a writer thread (a temporary file renamed over
-//! the old one): a write that blocks on a busy disk (218 ms was seen in the loop) never
-//! delays a pose. Two buffers go back and forth between the loop and the writer, nothing is
-//! allocated per checkpoint; while the writer is busy no checkpoint is made.
+//! goes to the writer thread ([`agv_estimator::CheckpointWriter`]): a slow disk never delays a
+//! pose.
 
 #![cfg_attr(
     not(test),
@@ -21,11 +19,10 @@
 )]
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 use std::time::{Duration, Instant};
 
 use agv_estimator::checkpoint::{self, Identity, Loaded};
-use agv_estimator::{Found, LoopCounters, Node, NodeParams};
+use agv_estimator::{CheckpointWriter, Found, LoopCounters, Node, NodeParams};
 use agv_ipc_types::clock::monotonic_ns;
 use agv_ipc_types::ipc::{
     Bus, DOMAIN_ENV, IpcError, Subscriber, Topic, WaitOutcome, WaitSet, WaitStrategy, Wake,
@@ -33,7 +30,7 @@ use agv_ipc_types::ipc::{
 };
 use agv_ipc_types::{InitialPose, LandmarkMap, LaserScan, NavPose, PoseEstimate, WheelOdometry};
 use clap::Parser;
-use tracing::{debug, error, info, warn};
+use tracing::{debug, error, info};
 
 /// The EKF-SLAM estimator.
 #[derive(Debug, Parser)]
@@ -142,7 +139,7 @@ fn run(args: &Args, mut node: Node, ckpt_path: &std::path::Path) -> Result<(), I
         .reads_nav200()
         .then(|| bus.subscriber::<NavPose>())
         .transpose()?;
-    let mut writer = Writer::start(ckpt_path);
+    let mut writer = CheckpointWriter::start(ckpt_path);
     let deadline = Duration::from_secs_f64(params.odometry_deadline_s);
     let strategy = match args.spin_us {
         0 => WaitStrategy::Block,
@@ -200,7 +197,7 @@ fn run(args: &Args, mut node: Node, ckpt_path: &std::path::Path) -> Result<(), I
             _ => {}
         });
         writer.collect(&mut node, &mut io);
-        writer.offer(&mut node);
+        writer.offer(&mut node, monotonic_ns());
         node.drain_events().for_each(|e| e.log());
         (io.lost_odometry, io.lost_scans) = (odometry.lost(), scans.lost());
         if matches!(outcome?, WaitOutcome::Shutdown) {
@@ -214,93 +211,4 @@ fn run(args: &Args, mut node: Node, ckpt_path: &std::path::Path) -> Result<(), I
     writer.finish(&mut node, &mut io);
     node.log_stopped(&io);
     Ok(())
-}
-
-/// The checkpoint's writer thread and the buffers it shares with the loop.
-struct Writer {
-    path: PathBuf,
-    /// To the writer: a filled buffer.
-    to: Option<SyncSender<Vec<u8>>>,
-    /// Back: the buffer, the write's error, its duration in µs.
-    back: Receiver<(Vec<u8>, Option<std::io::Error>, u64)>,
-    /// A buffer the loop may fill (`None` while both are with the writer).
-    spare: Option<Vec<u8>>,
-    /// The other buffer, before its first trip.
-    second: Option<Vec<u8>>,
-    thread: Option<std::thread::JoinHandle<()>>,
-}
-
-impl Writer {
-    fn start(path: &std::path::Path) -> Writer {
-        let (to, rx) = sync_channel::<Vec<u8>>(1);
-        let (tx, back) = sync_channel(2);
-        let (p, tmp) = (path.to_path_buf(), checkpoint::temporary_path(path));
-        let thread = std::thread::Builder::new()
-            .name("checkpoint".into())
-            .spawn(move || {
-                for buf in rx {
-                    let began = Instant::now();
-                    let err = checkpoint::store(&p, &tmp, &buf).err();
-                    let us = began.elapsed().as_micros().min(u128::from(u64::MAX)) as u64;
-                    if tx.send((buf, err, us)).is_err() {
-                        return;
-                    }
-                }
-            })
-            .ok();
-        Writer {
-            path: path.to_path_buf(),
-            to: thread.is_some().then_some(to),
-            back,
-            spare: Some(Vec::new()),
-            second: Some(Vec::new()),
-            thread,
-        }
-    }
-
-    /// Takes back the buffers of finished writes, counting their time and failures.
-    fn collect(&mut self, node: &mut Node, io: &mut LoopCounters) {
-        while let Ok((buf, err, us)) = self.back.try_recv() {
-            io.max_checkpoint_write_us = io.max_checkpoint_write_us.max(us);
-            if let Some(e) = err
-                && node.checkpoint_failed()
-            {
-                warn!(path = %self.path.display(), %e, "checkpoint not written");
-            }
-            if self.spare.is_none() {
-                self.spare = Some(buf);
-            } else {
-                self.second = Some(buf);
-            }
-        }
-    }
-
-    /// Hands the node's checkpoint to the writer, when one is due and a buffer is free.
-    fn offer(&mut self, node: &mut Node) {
-        let (Some(to), Some(buf)) = (&self.to, &mut self.spare) else {
-            return;
-        };
-        if !node.checkpoint(monotonic_ns(), buf) {
-            return;
-        }
-        let Some(full) = self.spare.take() else {
-            return;
-        };
-        if let Err(e) = to.try_send(full) {
-            // The writer still has one: keep this buffer for the next time.
-            let (TrySendError::Full(b) | TrySendError::Disconnected(b)) = e;
-            self.spare = Some(b);
-        } else {
-            self.spare = self.second.take();
-        }
-    }
-
-    /// The last write finished (the thread joined), its figures counted.
-    fn finish(&mut self, node: &mut Node, io: &mut LoopCounters) {
-        self.to = None;
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
-        self.collect(node, io);
-    }
 }
