@@ -16,9 +16,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use agv_controller::{
-    FieldChange, Node, NodeStats, PathOutcome, PoseFlow, Reply, params_from_config,
-};
+use agv_controller::{Node, NodeStats, Reply, params_from_config};
 use agv_ipc_types::clock::monotonic_ns;
 use agv_ipc_types::ipc::{
     Bus, Publisher, Received, Subscriber, Topic, WaitOutcome, WaitSet, WaitStrategy, Wake,
@@ -26,7 +24,7 @@ use agv_ipc_types::ipc::{
 };
 use agv_ipc_types::{Path, PoseEstimate, SafetyField, WheelCommand};
 use clap::Parser;
-use tracing::{debug, error, info, warn};
+use tracing::{debug, error, info};
 
 /// The trajectory tracking controller.
 #[derive(Debug, Parser)]
@@ -51,26 +49,7 @@ struct Io {
 }
 
 fn publish(out: &Publisher<WheelCommand>, io: &mut Io, r: &Reply) {
-    if let Some(from) = r.changed_from {
-        let c = &r.command;
-        info!(from = ?from, to = ?c.state, plan_id = c.plan_id, fault = ?c.fault, "controller state");
-    }
-    match r.flow {
-        Some(PoseFlow::Late) => warn!("no fresh PoseEstimate within the deadline: stopping"),
-        Some(PoseFlow::Back) => info!("PoseEstimate is back"),
-        None => {}
-    }
-    match r.degraded {
-        Some(Some(cap_m_s)) => warn!(
-            cap_m_s,
-            "the estimator says Degraded: reference speed capped; the goal waits for Tracking"
-        ),
-        Some(None) => info!("the estimator's pose is no longer Degraded: speed cap lifted"),
-        None => {}
-    }
-    if let Some(f) = r.command.fault {
-        debug!(?f, "step fault");
-    }
+    r.log();
     match out.publish(&r.sample) {
         Ok(_) => io.commands += 1,
         Err(e) => {
@@ -98,36 +77,17 @@ fn newest<T: Topic>(sub: &Subscriber<T>, io: &mut Io) -> Option<Received<T>> {
 
 fn take_path(node: &mut Node, paths: &Subscriber<Path>, io: &mut Io) {
     let Some(p) = newest(paths, io) else { return };
-    let (plan_id, status, goal_id) = (p.plan_id, p.status(), p.goal_id);
-    match node.on_path(monotonic_ns(), &p) {
-        PathOutcome::Loaded(l) => info!(plan_id, goal_id, points = l.points, ?status, "new path"),
-        PathOutcome::Refused(e) => warn!(plan_id, %e, "path refused: stopping"),
-        PathOutcome::Dropped => info!(plan_id, ?status, code = p.status, "no path: stopping"),
-    }
+    node.on_path(monotonic_ns(), &p).log(&p);
 }
 
 fn take_fields(node: &mut Node, fields: &Subscriber<SafetyField>, io: &mut Io) {
     loop {
         match fields.try_recv() {
-            Ok(Some(f)) => match node.on_field(monotonic_ns(), &f) {
-                Some(FieldChange::Held) => warn!(
-                    stops = f.protective_stops,
-                    reason = f.reason,
-                    "protective stop: holding (zero command, reference held)"
-                ),
-                Some(FieldChange::Released) => info!(
-                    held_s = f.held_s,
-                    "protective stop released: resuming from rest at the vehicle"
-                ),
-                Some(FieldChange::SpeedLimit(Some(v))) => {
-                    info!(
-                        limit_m_s = v,
-                        "protective field warning: reference speed capped"
-                    )
+            Ok(Some(f)) => {
+                if let Some(change) = node.on_field(monotonic_ns(), &f) {
+                    change.log(&f);
                 }
-                Some(FieldChange::SpeedLimit(None)) => info!("reference speed cap lifted"),
-                None => {}
-            },
+            }
             Ok(None) => return,
             Err(e) => {
                 io.receive_errors += 1;

@@ -54,6 +54,7 @@ use agv_ipc_types::{
     TrackingState, WheelCommand,
 };
 use agv_model::Pose2;
+use tracing::{debug, info, warn};
 
 use crate::controller::{Command, Controller, State, StepFault};
 use crate::params::{Params, ParamsError};
@@ -132,6 +133,70 @@ pub enum PathOutcome {
     Refused(SetPathError),
     /// Its status says there is nothing to follow: the old path is dropped (Idle).
     Dropped,
+}
+
+impl Reply {
+    /// The log lines of what changed with this reply (state, pose flow, integrity cap): info
+    /// and warn lines are rare events, the step's fault is at debug. Nothing when nothing
+    /// changed: call it every cycle.
+    pub fn log(&self) {
+        if let Some(from) = self.changed_from {
+            let c = &self.command;
+            info!(from = ?from, to = ?c.state, plan_id = c.plan_id, fault = ?c.fault, "controller state");
+        }
+        match self.flow {
+            Some(PoseFlow::Late) => warn!("no fresh PoseEstimate within the deadline: stopping"),
+            Some(PoseFlow::Back) => info!("PoseEstimate is back"),
+            None => {}
+        }
+        match self.degraded {
+            Some(Some(cap_m_s)) => warn!(
+                cap_m_s,
+                "the estimator says Degraded: reference speed capped; the goal waits for Tracking"
+            ),
+            Some(None) => info!("the estimator's pose is no longer Degraded: speed cap lifted"),
+            None => {}
+        }
+        if let Some(f) = self.command.fault {
+            debug!(?f, "step fault");
+        }
+    }
+}
+
+impl PathOutcome {
+    /// The log line of what was done with path `p`.
+    pub fn log(&self, p: &Path) {
+        let (plan_id, status, goal_id) = (p.plan_id, p.status(), p.goal_id);
+        match self {
+            PathOutcome::Loaded(l) => {
+                info!(plan_id, goal_id, points = l.points, ?status, "new path")
+            }
+            PathOutcome::Refused(e) => warn!(plan_id, %e, "path refused: stopping"),
+            PathOutcome::Dropped => info!(plan_id, ?status, code = p.status, "no path: stopping"),
+        }
+    }
+}
+
+impl FieldChange {
+    /// The log line of this change of the field `f`'s hold.
+    pub fn log(&self, f: &SafetyField) {
+        match self {
+            FieldChange::Held => warn!(
+                stops = f.protective_stops,
+                reason = f.reason,
+                "protective stop: holding (zero command, reference held)"
+            ),
+            FieldChange::Released => info!(
+                held_s = f.held_s,
+                "protective stop released: resuming from rest at the vehicle"
+            ),
+            FieldChange::SpeedLimit(Some(v)) => info!(
+                limit_m_s = *v,
+                "protective field warning: reference speed capped"
+            ),
+            FieldChange::SpeedLimit(None) => info!("reference speed cap lifted"),
+        }
+    }
 }
 
 /// The pose the last command was made with.
