@@ -244,37 +244,22 @@ fn main() -> ExitCode {
         }
         if last_summary.elapsed() >= SUMMARY_PERIOD {
             last_summary = Instant::now();
-            summary(&node, &io, scans.lost(), "planner summary");
+            node.log_summary(
+                io.receive_errors,
+                io.publish_errors,
+                scans.lost(),
+                "planner summary",
+            );
         }
         if shutdown_requested() {
             break;
         }
     }
-    summary(&node, &io, scans.lost(), "planner stopped");
-    ExitCode::SUCCESS
-}
-
-/// One info line with every counter.
-fn summary(node: &Node, io: &Ports, lost_scans: u64, what: &str) {
-    let s = node.stats();
-    info!(
-        goals = s.goals,
-        poses = s.poses,
-        scans = s.scans,
-        scans_without_pose = s.scans_without_pose,
-        untrusted_poses = s.untrusted_poses,
-        scan_errors = s.scan_errors,
-        changed_cells = s.changed_cells,
-        replans = s.replans,
-        unchanged_replans = s.unchanged_replans,
-        paths = s.paths,
-        retries = s.retries,
-        decayed_cells = s.decayed_cells,
-        goals_failed = s.goals_failed,
-        cancels = s.cancels,
-        receive_errors = io.receive_errors,
-        publish_errors = io.publish_errors,
-        lost_scans,
-        "{what}"
+    node.log_summary(
+        io.receive_errors,
+        io.publish_errors,
+        scans.lost(),
+        "planner stopped",
     );
+    ExitCode::SUCCESS
 }

@@ -844,6 +844,39 @@ impl Node {
         out
     }
 
+    /// One info line with every counter, and the loop's: receive and publish errors, scans
+    /// the subscriber lost; `what` is the message (`planner summary`, `planner stopped`).
+    pub fn log_summary(
+        &self,
+        receive_errors: u64,
+        publish_errors: u64,
+        lost_scans: u64,
+        what: &str,
+    ) {
+        let s = &self.stats;
+        info!(
+            goals = s.goals,
+            poses = s.poses,
+            scans = s.scans,
+            scans_without_pose = s.scans_without_pose,
+            untrusted_poses = s.untrusted_poses,
+            scan_errors = s.scan_errors,
+            changed_cells = s.changed_cells,
+            replans = s.replans,
+            unchanged_replans = s.unchanged_replans,
+            paths = s.paths,
+            retries = s.retries,
+            decayed_cells = s.decayed_cells,
+            unconfirmed_echoes = s.unconfirmed_echoes,
+            goals_failed = s.goals_failed,
+            cancels = s.cancels,
+            receive_errors,
+            publish_errors,
+            lost_scans,
+            "{what}"
+        );
+    }
+
     /// Forgets the laser obstacles no echo hit for `laser_decay_s`.
     fn decay(&mut self, now_s: f64) -> Output {
         self.forget.clear();
