@@ -88,8 +88,8 @@ pub use node::{
     PoseOutcome, PoseSource, Refusal, ResumeRefusal, Start,
 };
 pub use replay::{ReplayError, ReplayParams, ReplaySummary, replay};
-pub use writer::CheckpointWriter;
 pub use spike::{SpikeError, SpikeParams, SpikeReport, extract_spikes};
+pub use writer::CheckpointWriter;
 
 use agv_model::Wheels;
 
