@@ -72,6 +72,29 @@ pub struct Config {
     /// The protective field on the raw scan, applied by can-driver.
     #[serde(default)]
     pub safety: safety::Safety,
+    /// The live view: a Foxglove WebSocket server on the vehicle's topics (`live-view`).
+    #[serde(default)]
+    pub live_view: LiveView,
+}
+
+/// The live view (`live-view`): a Foxglove WebSocket server (`foxglove.websocket.v1`).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LiveView {
+    /// Whether live-view serves (false: it exits at once, successfully).
+    pub enabled: bool,
+    /// `IP:PORT` it listens on (default `127.0.0.1:8765`, loopback only; port 0: any free
+    /// port, logged).
+    pub address: String,
+}
+
+impl Default for LiveView {
+    fn default() -> Self {
+        LiveView {
+            enabled: true,
+            address: "127.0.0.1:8765".into(),
+        }
+    }
 }
 
 impl Default for Config {
@@ -87,6 +110,7 @@ impl Default for Config {
             devices: Devices::default(),
             fleet: None,
             safety: safety::Safety::default(),
+            live_view: LiveView::default(),
         }
     }
 }
@@ -813,6 +837,16 @@ fn validate(c: &Config) -> Result<(), Invalid> {
         fleet::validate(f)?;
     }
     safety::validate(&c.safety, &c.vehicle)?;
+    check(
+        c.live_view.address.parse::<std::net::SocketAddr>().is_ok(),
+        "live_view.address",
+        || {
+            format!(
+                "must be IP:PORT, e.g. 127.0.0.1:8765 (got {:?})",
+                c.live_view.address
+            )
+        },
+    )?;
     let v = &c.vehicle;
     within(v.wheel_radius_m, 0.01, 1.0, "vehicle.wheel_radius_m")?;
     within(v.half_track_m, 0.05, 2.0, "vehicle.half_track_m")?;
@@ -1205,6 +1239,21 @@ mod test {
         assert_eq!(c.planner.resolution_m, 0.4);
         assert_eq!(c.control.period_s, 0.01);
         assert_eq!(c, Config::default());
+    }
+
+    #[test]
+    fn live_view_address_must_be_ip_and_port() {
+        let c = p("schema_version = 1\n").unwrap();
+        assert_eq!(c.live_view.address, "127.0.0.1:8765");
+        assert!(c.live_view.enabled);
+        let c = p("schema_version = 1\n[live_view]\naddress = \"0.0.0.0:0\"\n").unwrap();
+        assert_eq!(c.live_view.address, "0.0.0.0:0");
+        for bad in ["localhost:8765", "127.0.0.1", "127.0.0.1:70000"] {
+            let text = format!("schema_version = 1\n[live_view]\naddress = \"{bad}\"\n");
+            let e = p(&text).unwrap_err();
+            assert_eq!(e.key, "live_view.address", "{bad}");
+            assert!(e.to_string().contains(bad), "{e}");
+        }
     }
 
     #[test]

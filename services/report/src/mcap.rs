@@ -72,16 +72,16 @@
 use std::collections::BTreeMap;
 use std::io::{self, Write};
 
-use agv_ipc_types::service::*;
 use agv_ipc_types::{
-    DriveStatus, FieldState, Goal, GroundTruth, LandmarkMap, LaserScan, NavPose, OccupancyGrid,
-    Path, PoseEstimate, SafetyField, WalkerTruth, WheelCommand, WheelOdometry,
+    DriveStatus, Goal, GroundTruth, NavPose, PoseEstimate, SafetyField, WalkerTruth, WheelCommand,
+    WheelOdometry,
 };
-use base64::Engine as _;
-use base64::engine::general_purpose::STANDARD as BASE64;
 use serde_json::{Value, json};
 
-use crate::json::{ToJson, f64_value, schema_of};
+use crate::foxglove::{
+    self as fox, PLAIN, frame_transform as fox_transform, json_bytes, plain_examples, pose_in_frame,
+};
+use crate::json::{ToJson, schema_of};
 use crate::recording::Recording;
 
 pub use ::mcap::MAGIC;
@@ -290,195 +290,6 @@ enum Item<'a> {
     Receipt(u64, u64),
 }
 
-/// Foxglove `time` from ns.
-fn fox_time(ns: u64) -> Value {
-    json!({ "sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000 })
-}
-
-/// Foxglove `Pose` of a planar pose.
-fn fox_pose(x: f64, y: f64, theta: f64) -> Value {
-    let (s, c) = (theta / 2.0).sin_cos();
-    json!({
-        "position": { "x": f64_value(x), "y": f64_value(y), "z": 0.0 },
-        "orientation": { "x": 0.0, "y": 0.0, "z": f64_value(s), "w": f64_value(c) },
-    })
-}
-
-fn fox_transform(ns: u64, parent: &str, child: &str, x: f64, y: f64, theta: f64) -> Value {
-    let (s, c) = (theta / 2.0).sin_cos();
-    json!({
-        "timestamp": fox_time(ns),
-        "parent_frame_id": parent,
-        "child_frame_id": child,
-        "translation": { "x": f64_value(x), "y": f64_value(y), "z": 0.0 },
-        "rotation": { "x": 0.0, "y": 0.0, "z": f64_value(s), "w": f64_value(c) },
-    })
-}
-
-fn fox_color(r: f64, g: f64, b: f64, a: f64) -> Value {
-    json!({ "r": r, "g": g, "b": b, "a": a })
-}
-
-fn fox_points(points: &[[f64; 2]]) -> Value {
-    Value::Array(
-        points
-            .iter()
-            .map(|&[x, y]| json!({ "x": f64_value(x), "y": f64_value(y), "z": 0.05 }))
-            .collect(),
-    )
-}
-
-/// One `foxglove.SceneEntity` with only `lines` and `cylinders`.
-fn fox_entity(ns: u64, frame: &str, id: &str, lines: Vec<Value>, cylinders: Vec<Value>) -> Value {
-    json!({
-        "timestamp": fox_time(ns), "frame_id": frame, "id": id,
-        "lifetime": { "sec": 0, "nsec": 0 }, "frame_locked": true, "metadata": [],
-        "arrows": [], "cubes": [], "spheres": [], "cylinders": cylinders, "lines": lines,
-        "triangles": [], "texts": [], "models": [],
-    })
-}
-
-/// A closed outline (`LINE_LOOP`) in its entity's frame.
-fn fox_loop(points: &[[f64; 2]], color: Value, thickness: f64) -> Value {
-    json!({
-        "type": 1, "pose": fox_pose(0.0, 0.0, 0.0), "thickness": thickness,
-        "scale_invariant": false, "points": fox_points(points), "color": color,
-        "colors": [], "indices": [],
-    })
-}
-
-/// The protective field's outlines of `f` in base_link, as one `foxglove.SceneUpdate`
-/// entity `field` (replaced by each update): protective red (solid when stopped), warning
-/// amber, turning-on-the-spot circle red.
-fn fox_field(f: &SafetyField, g: &crate::safety::FieldGeometry) -> Value {
-    let o = g.outlines(f);
-    let stopped = f.holds();
-    let warn = f.state() == Some(FieldState::Warning);
-    let red = fox_color(0.9, 0.1, 0.1, if stopped { 1.0 } else { 0.6 });
-    let amber = fox_color(1.0, 0.65, 0.0, if warn { 1.0 } else { 0.5 });
-    let mut lines = vec![
-        fox_loop(&o.warning, amber, 0.02),
-        fox_loop(
-            &o.protective,
-            red.clone(),
-            if stopped { 0.05 } else { 0.02 },
-        ),
-    ];
-    if let Some(t) = &o.turning {
-        lines.push(fox_loop(t, red, 0.02));
-    }
-    let t = f.header.stamp_ns;
-    json!({ "deletions": [], "entities": [fox_entity(t, "base_link", "field", lines, vec![])] })
-}
-
-/// The walkers of `s` in map, as one `foxglove.SceneUpdate`: a cylinder of each walker's
-/// bounding radius (1.7 m tall), entity `walker-I`.
-fn fox_walkers(s: &WalkerTruth) -> Value {
-    let t = s.header.stamp_ns;
-    let entities: Vec<Value> = s
-        .walkers()
-        .iter()
-        .enumerate()
-        .map(|(i, w)| {
-            let d = 2.0 * w.radius_m;
-            let pose = json!({
-                "position": { "x": f64_value(w.x), "y": f64_value(w.y), "z": 0.85 },
-                "orientation": { "x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0 },
-            });
-            let cylinder = json!({
-                "pose": pose, "size": { "x": f64_value(d), "y": f64_value(d), "z": 1.7 },
-                "bottom_scale": 1.0, "top_scale": 1.0,
-                "color": fox_color(0.2, 0.4, 1.0, 0.8),
-            });
-            fox_entity(t, "map", &format!("walker-{i}"), vec![], vec![cylinder])
-        })
-        .collect();
-    json!({ "deletions": [], "entities": entities })
-}
-
-const FOX_TIME: &str = r#"{"type":"object","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0,"maximum":999999999}}}"#;
-const FOX_VEC3: &str = r#"{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}}"#;
-const FOX_QUAT: &str = r#"{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}"#;
-
-fn fox_pose_schema() -> Value {
-    json!({
-        "title": "foxglove.Pose",
-        "type": "object",
-        "properties": {
-            "position": serde_json::from_str::<Value>(FOX_VEC3).unwrap_or(Value::Null),
-            "orientation": serde_json::from_str::<Value>(FOX_QUAT).unwrap_or(Value::Null),
-        }
-    })
-}
-
-/// The JSON Schemas of the Foxglove message types written here (the subset of fields this
-/// writer fills, named as in Foxglove's published schemas).
-fn foxglove_schema(name: &str) -> Value {
-    let time: Value = serde_json::from_str(FOX_TIME).unwrap_or(Value::Null);
-    let vec3: Value = serde_json::from_str(FOX_VEC3).unwrap_or(Value::Null);
-    let quat: Value = serde_json::from_str(FOX_QUAT).unwrap_or(Value::Null);
-    let numbers = json!({ "type": "array", "items": { "type": "number" } });
-    let props = match name {
-        "foxglove.FrameTransform" => json!({
-            "timestamp": time, "parent_frame_id": { "type": "string" },
-            "child_frame_id": { "type": "string" }, "translation": vec3, "rotation": quat,
-        }),
-        "foxglove.LaserScan" => json!({
-            "timestamp": time, "frame_id": { "type": "string" }, "pose": fox_pose_schema(),
-            "start_angle": { "type": "number" }, "end_angle": { "type": "number" },
-            "ranges": numbers.clone(), "intensities": numbers,
-        }),
-        "foxglove.PoseInFrame" => json!({
-            "timestamp": time, "frame_id": { "type": "string" }, "pose": fox_pose_schema(),
-        }),
-        "foxglove.PosesInFrame" => json!({
-            "timestamp": time, "frame_id": { "type": "string" },
-            "poses": { "type": "array", "items": fox_pose_schema() },
-        }),
-        "foxglove.SceneUpdate" => {
-            let color = json!({ "type": "object", "properties": {
-                "r": { "type": "number" }, "g": { "type": "number" },
-                "b": { "type": "number" }, "a": { "type": "number" } } });
-            let line = json!({ "type": "object", "properties": {
-                "type": { "type": "integer" }, "pose": fox_pose_schema(),
-                "thickness": { "type": "number" }, "scale_invariant": { "type": "boolean" },
-                "points": { "type": "array", "items": vec3.clone() }, "color": color.clone(),
-                "colors": { "type": "array", "items": color.clone() },
-                "indices": { "type": "array", "items": { "type": "integer" } } } });
-            let cylinder = json!({ "type": "object", "properties": {
-                "pose": fox_pose_schema(), "size": vec3.clone(),
-                "bottom_scale": { "type": "number" }, "top_scale": { "type": "number" },
-                "color": color } });
-            let any = json!({ "type": "array", "items": { "type": "object" } });
-            let entity = json!({ "type": "object", "properties": {
-                "timestamp": time.clone(), "frame_id": { "type": "string" },
-                "id": { "type": "string" }, "lifetime": time.clone(),
-                "frame_locked": { "type": "boolean" }, "metadata": any.clone(),
-                "arrows": any.clone(), "cubes": any.clone(), "spheres": any.clone(),
-                "cylinders": { "type": "array", "items": cylinder },
-                "lines": { "type": "array", "items": line },
-                "triangles": any.clone(), "texts": any.clone(), "models": any } });
-            json!({
-                "deletions": { "type": "array", "items": { "type": "object" } },
-                "entities": { "type": "array", "items": entity },
-            })
-        }
-        _ => json!({
-            "timestamp": time, "frame_id": { "type": "string" }, "pose": fox_pose_schema(),
-            "column_count": { "type": "integer", "minimum": 0 },
-            "cell_size": { "type": "object", "properties": {
-                "x": { "type": "number" }, "y": { "type": "number" } } },
-            "row_stride": { "type": "integer", "minimum": 0 },
-            "cell_stride": { "type": "integer", "minimum": 0 },
-            "fields": { "type": "array", "items": { "type": "object", "properties": {
-                "name": { "type": "string" }, "offset": { "type": "integer", "minimum": 0 },
-                "type": { "type": "integer" } } } },
-            "data": { "type": "string", "contentEncoding": "base64" },
-        }),
-    };
-    json!({ "title": name, "type": "object", "properties": props })
-}
-
 /// Channel ids of the recording's file.
 struct Channels {
     plain: [u16; PLAIN.len()],
@@ -498,65 +309,6 @@ struct FoxChannels {
     walkers: u16,
 }
 
-const PLAIN: [(&str, &str); 13] = [
-    (GROUND_TRUTH, "agv.v1.GroundTruth"),
-    (WHEEL_ODOMETRY, "agv.v1.WheelOdometry"),
-    (POSE_ESTIMATE, "agv.v1.PoseEstimate"),
-    (NAV_POSE, "agv.v1.NavPose"),
-    (LASER_SCAN, "agv.v1.LaserScan"),
-    (LANDMARK_MAP, "agv.v1.LandmarkMap"),
-    (PATH, "agv.v1.Path"),
-    (GOAL, "agv.v1.Goal"),
-    (WHEEL_COMMAND, "agv.v1.WheelCommand"),
-    (DRIVE_STATUS, "agv.v1.DriveStatus"),
-    (OCCUPANCY_GRID, "agv.v1.OccupancyGrid"),
-    (SAFETY_FIELD, "agv.v1.SafetyField"),
-    (WALKER_TRUTH, "agv.v1.WalkerTruth"),
-];
-
-/// Examples (arrays of one element) from which each plain channel's schema is derived.
-fn plain_examples() -> [Value; PLAIN.len()] {
-    let scan = LaserScan {
-        count: 1,
-        ..LaserScan::default()
-    };
-    let map = LandmarkMap {
-        count: 1,
-        ..LandmarkMap::default()
-    };
-    let path = Path {
-        count: 1,
-        ..Path::default()
-    };
-    let mut grid = Box::<OccupancyGrid>::default();
-    grid.width = 1;
-    grid.height = 1;
-    let walkers = WalkerTruth {
-        count: 1,
-        ..WalkerTruth::default()
-    };
-    [
-        GroundTruth::default().to_json(),
-        WheelOdometry::default().to_json(),
-        PoseEstimate::default().to_json(),
-        NavPose::default().to_json(),
-        scan.to_json(),
-        map.to_json(),
-        path.to_json(),
-        Goal::default().to_json(),
-        WheelCommand::default().to_json(),
-        DriveStatus::default().to_json(),
-        grid.to_json(),
-        SafetyField::default().to_json(),
-        walkers.to_json(),
-    ]
-}
-
-fn json_bytes(v: &Value) -> Vec<u8> {
-    // Serialising a Value cannot fail (its map keys are strings).
-    serde_json::to_vec(v).unwrap_or_default()
-}
-
 fn add_channels<W: Write>(w: &mut Out<W>, opts: &McapOptions) -> Result<Channels, McapError> {
     let examples = plain_examples();
     let mut plain = [0u16; PLAIN.len()];
@@ -573,7 +325,7 @@ fn add_channels<W: Write>(w: &mut Out<W>, opts: &McapOptions) -> Result<Channels
     let latency = w.add_channel(schema, "agv-report/command_latency")?;
     let fox = if opts.foxglove {
         let mut schema = |name: &str| -> Result<u16, McapError> {
-            w.add_schema(name, "jsonschema", &json_bytes(&foxglove_schema(name)))
+            w.add_schema(name, "jsonschema", &json_bytes(&fox::schema(name)))
         };
         let tf_s = schema("foxglove.FrameTransform")?;
         let scan_s = schema("foxglove.LaserScan")?;
@@ -663,8 +415,7 @@ pub fn write_recording<W: Write>(
                     &json_bytes(&s.to_json()),
                 )?;
                 if let Some(f) = &ch.fox {
-                    let m = json!({ "timestamp": fox_time(s.header.stamp_ns), "frame_id": "map",
-                        "pose": fox_pose(s.x, s.y, s.theta) });
+                    let m = pose_in_frame(s.header.stamp_ns, "map", s.x, s.y, s.theta);
                     w.write_message(
                         f.truth,
                         seq(&s.header),
@@ -693,8 +444,7 @@ pub fn write_recording<W: Write>(
                 )?;
                 if let Some(f) = &ch.fox {
                     let t = s.header.origin_ns;
-                    let m = json!({ "timestamp": fox_time(t), "frame_id": "map",
-                        "pose": fox_pose(s.x, s.y, s.theta) });
+                    let m = pose_in_frame(t, "map", s.x, s.y, s.theta);
                     w.write_message(
                         f.slam,
                         seq(&s.header),
@@ -721,8 +471,7 @@ pub fn write_recording<W: Write>(
                     &json_bytes(&s.to_json()),
                 )?;
                 if let (Some(f), 1) = (&ch.fox, s.valid) {
-                    let m = json!({ "timestamp": fox_time(s.header.origin_ns), "frame_id": "map",
-                        "pose": fox_pose(s.x, s.y, s.theta) });
+                    let m = pose_in_frame(s.header.origin_ns, "map", s.x, s.y, s.theta);
                     w.write_message(
                         f.nav,
                         seq(&s.header),
@@ -752,15 +501,13 @@ pub fn write_recording<W: Write>(
                         &json_bytes(&tf),
                     )?;
                     if s.beams_kept {
-                        let n = s.ranges.len();
-                        let end = s.start_angle_rad + n.saturating_sub(1) as f64 * s.angle_step_rad;
-                        let m = json!({
-                            "timestamp": fox_time(t), "frame_id": "laser",
-                            "pose": fox_pose(0.0, 0.0, 0.0),
-                            "start_angle": f64_value(s.start_angle_rad), "end_angle": f64_value(end),
-                            "ranges": Value::Array(s.ranges.iter().map(|&r| crate::json::f32_value(r)).collect()),
-                            "intensities": Value::Array(s.intensities.iter().map(|&i| i.into()).collect()),
-                        });
+                        let m = fox::laser_scan(
+                            t,
+                            s.start_angle_rad,
+                            s.angle_step_rad,
+                            &s.ranges,
+                            &s.intensities,
+                        );
                         w.write_message(
                             f.scan,
                             seq(&s.header),
@@ -789,20 +536,7 @@ pub fn write_recording<W: Write>(
                     &json_bytes(&s.expand().to_json()),
                 )?;
                 if let Some(f) = &ch.fox {
-                    let pts = &s.points;
-                    let poses: Vec<Value> = pts
-                        .iter()
-                        .enumerate()
-                        .map(|(i, p)| {
-                            let theta = match pts.get(i + 1) {
-                                Some(n) => (n.y - p.y).atan2(n.x - p.x),
-                                None => s.goal_theta,
-                            };
-                            fox_pose(p.x, p.y, theta)
-                        })
-                        .collect();
-                    let m = json!({ "timestamp": fox_time(s.header.stamp_ns), "frame_id": "map",
-                        "poses": poses });
+                    let m = fox::path_poses(s.header.stamp_ns, &s.points, s.goal_theta);
                     w.write_message(
                         f.path,
                         seq(&s.header),
@@ -862,15 +596,14 @@ pub fn write_recording<W: Write>(
                     &json_bytes(&full.to_json()),
                 )?;
                 if let Some(f) = &ch.fox {
-                    let m = json!({
-                        "timestamp": fox_time(s.header.stamp_ns), "frame_id": "map",
-                        "pose": fox_pose(s.origin_x, s.origin_y, 0.0),
-                        "column_count": s.width,
-                        "cell_size": { "x": f64_value(s.resolution_m), "y": f64_value(s.resolution_m) },
-                        "row_stride": s.width, "cell_stride": 1,
-                        "fields": [{ "name": "occupancy", "offset": 0, "type": 1 }],
-                        "data": BASE64.encode(full.cells()),
-                    });
+                    let m = fox::grid(
+                        s.header.stamp_ns,
+                        s.origin_x,
+                        s.origin_y,
+                        s.resolution_m,
+                        s.width,
+                        full.cells(),
+                    );
                     w.write_message(
                         f.grid,
                         seq(&s.header),
@@ -889,7 +622,7 @@ pub fn write_recording<W: Write>(
                     &json_bytes(&s.to_json()),
                 )?;
                 if let Some(f) = &ch.fox {
-                    let m = fox_field(s, &field_geometry);
+                    let m = fox::field_update(s, &field_geometry);
                     w.write_message(
                         f.field,
                         seq(&s.header),
@@ -908,7 +641,7 @@ pub fn write_recording<W: Write>(
                     &json_bytes(&s.to_json()),
                 )?;
                 if let Some(f) = &ch.fox {
-                    let m = fox_walkers(s);
+                    let m = fox::walkers_update(s);
                     w.write_message(
                         f.walkers,
                         seq(&s.header),

@@ -1,0 +1,320 @@
+//! live-view: the vehicle's topics live in Foxglove, a thin loop around
+//! [`agv_live_view::Converter`].
+//!
+//! It starts the `foxglove` crate's WebSocket server (`foxglove.websocket.v1`, negotiated as
+//! `foxglove.sdk.v1`) on
+//! `live_view.address` (default `127.0.0.1:8765`; `--address` overrides it), advertises the
+//! recording's channels ([`agv_live_view::channels`]), and one WaitSet waits on the 13 topics;
+//! each sample received is converted for the channels a client is subscribed to and logged to
+//! the server. It only subscribes: what it cannot keep up with is overwritten in its queues
+//! (counted as lost) and never slows a publisher; the server's tasks run on one tokio worker
+//! thread. With `live_view.enabled = false` it exits at once (status 0). SIGTERM or SIGINT
+//! stop it.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use agv_ipc_types::ipc::{
+    Bus, Subscriber, Topic, WaitOutcome, WaitSet, WaitStrategy, Wake, shutdown_requested,
+};
+use agv_ipc_types::{
+    DriveStatus, Goal, GroundTruth, LandmarkMap, LaserScan, NavPose, OccupancyGrid, Path,
+    PoseEstimate, SafetyField, WalkerTruth, WheelCommand, WheelOdometry,
+};
+use agv_live_view::{Converter, Sink, channels};
+use agv_report::TopicSample;
+use agv_report::safety::FieldGeometry;
+use clap::Parser;
+use foxglove::{ChannelBuilder, PartialMetadata, RawChannel, Schema, WebSocketServer};
+use tracing::{debug, error, info, warn};
+
+/// The live view: a Foxglove WebSocket server on the vehicle's topics.
+#[derive(Debug, Parser)]
+#[command(name = "live-view", version, about)]
+struct Args {
+    /// The vehicle configuration (`[live_view]`, `[vehicle]` and `[safety]` are used).
+    #[arg(long, default_value = "deploy/config/vehicle.toml")]
+    config: PathBuf,
+    /// `IP:PORT` to listen on, instead of `live_view.address` (port 0: any free port).
+    #[arg(long)]
+    address: Option<SocketAddr>,
+    /// When the address's port is taken (another process set on this machine), listen on
+    /// any free port instead of failing (the port is logged). For the simulator's profile.
+    #[arg(long)]
+    any_port_if_busy: bool,
+}
+
+/// Period of the info-level summary.
+const SUMMARY_PERIOD: Duration = Duration::from_secs(30);
+
+/// The server's channels, by [`channels`] index.
+struct Server {
+    channels: Vec<Arc<RawChannel>>,
+}
+
+impl Sink for Server {
+    fn wants(&self, channel: usize) -> bool {
+        self.channels.get(channel).is_some_and(|c| c.has_sinks())
+    }
+    fn log(&mut self, channel: usize, log_time_ns: u64, data: &[u8]) {
+        if let Some(c) = self.channels.get(channel) {
+            c.log_with_meta(data, PartialMetadata::with_log_time(log_time_ns));
+        }
+    }
+}
+
+/// The loop's counters.
+#[derive(Default)]
+struct Counters {
+    samples: u64,
+    messages: u64,
+    receive_errors: u64,
+}
+
+/// Converts every queued sample of `sub` (stops at the first receive error).
+fn drain<T: Topic>(
+    sub: &Subscriber<T>,
+    conv: &mut Converter,
+    server: &mut Server,
+    n: &mut Counters,
+    wrap: impl for<'a> Fn(&'a T) -> TopicSample<'a>,
+) {
+    loop {
+        match sub.try_recv() {
+            Ok(Some(s)) => {
+                n.samples += 1;
+                n.messages += conv.convert(wrap(&s), server) as u64;
+            }
+            Ok(None) => return,
+            Err(e) => {
+                debug!(%e, "receive failed");
+                n.receive_errors += 1;
+                return;
+            }
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    agv_runtime::init_logging("live-view");
+    let config = agv_runtime::load_config(&args.config, "live-view");
+    if !config.live_view.enabled {
+        info!("live view disabled (live_view.enabled = false)");
+        return ExitCode::SUCCESS;
+    }
+    let address = match args.address {
+        Some(a) => a,
+        None => match config.live_view.address.parse::<SocketAddr>() {
+            Ok(a) => a,
+            Err(e) => {
+                eprintln!(
+                    "live-view: configuration error: {}: live_view.address: {e}",
+                    args.config.display()
+                );
+                return ExitCode::from(agv_runtime::EXIT_BAD_CONFIG as u8);
+            }
+        },
+    };
+
+    // The server's tasks on one worker thread: the vehicle's cores stay the control loop's.
+    let runtime = match tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .thread_name("live-view-ws")
+        .enable_all()
+        .build()
+    {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("live-view: cannot start the server's runtime: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let start = |port: u16| {
+        WebSocketServer::new()
+            .name(concat!("agv live-view ", env!("CARGO_PKG_VERSION")))
+            .bind(address.ip().to_string(), port)
+            .tokio_runtime(runtime.handle())
+            .start_blocking()
+    };
+    let handle = match start(address.port()) {
+        Ok(h) => h,
+        Err(e) if args.any_port_if_busy && address.port() != 0 => {
+            warn!(%e, %address, "cannot listen there; taking any free port");
+            match start(0) {
+                Ok(h) => h,
+                Err(e) => {
+                    eprintln!("live-view: cannot listen on {}: {e}", address.ip());
+                    return ExitCode::from(1);
+                }
+            }
+        }
+        Err(e) => {
+            eprintln!("live-view: cannot listen on {address} (live_view.address): {e}");
+            return ExitCode::from(1);
+        }
+    };
+
+    let mut server = Server {
+        channels: Vec::new(),
+    };
+    for c in channels() {
+        let ch = ChannelBuilder::new(c.topic)
+            .message_encoding("json")
+            .schema(Schema::new(c.schema_name, "jsonschema", c.schema))
+            .build_raw();
+        match ch {
+            Ok(ch) => server.channels.push(ch),
+            Err(e) => {
+                eprintln!("live-view: cannot advertise {}: {e}", c.topic);
+                return ExitCode::from(1);
+            }
+        }
+    }
+
+    let bus = match Bus::open("live-view") {
+        Ok(b) => b,
+        Err(e) => {
+            eprintln!("live-view: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    macro_rules! subscribe {
+        ($($t:ty),*) => {
+            ($(match bus.subscriber::<$t>() {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("live-view: cannot subscribe to {}: {e}", <$t as Topic>::SERVICE);
+                    return ExitCode::from(1);
+                }
+            }),*)
+        };
+    }
+    let (truth, odom, pose, nav, scan, map, path, goal, cmd, drive, grid, field, walkers) = subscribe!(
+        GroundTruth,
+        WheelOdometry,
+        PoseEstimate,
+        NavPose,
+        LaserScan,
+        LandmarkMap,
+        Path,
+        Goal,
+        WheelCommand,
+        DriveStatus,
+        OccupancyGrid,
+        SafetyField,
+        WalkerTruth
+    );
+    let ws = match WaitSet::new() {
+        Ok(w) => w,
+        Err(e) => {
+            eprintln!("live-view: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let mut sel = ws.selector(WaitStrategy::Block);
+    let mut ids = Vec::with_capacity(13);
+    {
+        let subs: [&dyn agv_ipc_types::ipc::Waitable; 13] = [
+            &truth, &odom, &pose, &nav, &scan, &map, &path, &goal, &cmd, &drive, &grid, &field,
+            &walkers,
+        ];
+        for s in subs {
+            match sel.attach(s, None) {
+                Ok(id) => ids.push(id),
+                Err(e) => {
+                    eprintln!("live-view: cannot attach to the WaitSet: {e}");
+                    return ExitCode::from(1);
+                }
+            }
+        }
+    }
+    let mut conv = Converter::new(
+        config.vehicle.laser_offset_m,
+        FieldGeometry::from_config(&config),
+    );
+    let mut n = Counters::default();
+    info!(
+        url = format!("ws://{}:{}", address.ip(), handle.port()),
+        channels = server.channels.len(),
+        "live view serving on ws://{}:{} (Foxglove WebSocket, foxglove.sdk.v1)",
+        address.ip(),
+        handle.port()
+    );
+    let lost = || {
+        truth.lost()
+            + odom.lost()
+            + pose.lost()
+            + nav.lost()
+            + scan.lost()
+            + map.lost()
+            + path.lost()
+            + goal.lost()
+            + cmd.lost()
+            + drive.lost()
+            + grid.lost()
+            + field.lost()
+            + walkers.lost()
+    };
+    let mut last_summary = Instant::now();
+    loop {
+        let outcome = sel.wait(Duration::from_millis(500), |wake| {
+            let Wake::Data(id) = wake else { return };
+            let Some(i) = ids.iter().position(|x| *x == id) else {
+                return;
+            };
+            let (c, s, k) = (&mut conv, &mut server, &mut n);
+            match i {
+                0 => drain(&truth, c, s, k, |x| TopicSample::GroundTruth(x)),
+                1 => drain(&odom, c, s, k, |x| TopicSample::WheelOdometry(x)),
+                2 => drain(&pose, c, s, k, |x| TopicSample::PoseEstimate(x)),
+                3 => drain(&nav, c, s, k, |x| TopicSample::NavPose(x)),
+                4 => drain(&scan, c, s, k, |x| TopicSample::LaserScan(x)),
+                5 => drain(&map, c, s, k, |x| TopicSample::LandmarkMap(x)),
+                6 => drain(&path, c, s, k, |x| TopicSample::Path(x)),
+                7 => drain(&goal, c, s, k, |x| TopicSample::Goal(x)),
+                8 => drain(&cmd, c, s, k, |x| TopicSample::WheelCommand(x)),
+                9 => drain(&drive, c, s, k, |x| TopicSample::DriveStatus(x)),
+                10 => drain(&grid, c, s, k, |x| TopicSample::OccupancyGrid(x)),
+                11 => drain(&field, c, s, k, |x| TopicSample::SafetyField(x)),
+                _ => drain(&walkers, c, s, k, |x| TopicSample::WalkerTruth(x)),
+            }
+        });
+        match outcome {
+            Ok(WaitOutcome::Shutdown) => break,
+            Ok(_) => {}
+            Err(e) => {
+                error!(%e, "WaitSet failed");
+                return ExitCode::from(1);
+            }
+        }
+        if last_summary.elapsed() >= SUMMARY_PERIOD {
+            last_summary = Instant::now();
+            info!(
+                clients = handle.client_count(),
+                samples = n.samples,
+                messages = n.messages,
+                lost = lost(),
+                grids_skipped = conv.grids_skipped(),
+                receive_errors = n.receive_errors,
+                "live view summary"
+            );
+        }
+        if shutdown_requested() {
+            break;
+        }
+    }
+    info!(
+        samples = n.samples,
+        messages = n.messages,
+        lost = lost(),
+        grids_skipped = conv.grids_skipped(),
+        receive_errors = n.receive_errors,
+        "live view stopped"
+    );
+    drop(handle.stop());
+    ExitCode::SUCCESS
+}
