@@ -51,6 +51,7 @@
 #![deny(missing_docs)]
 
 pub(crate) mod analysis;
+pub mod foxglove;
 pub mod json;
 pub mod mcap;
 pub mod plots;
