@@ -8,7 +8,8 @@
 //! each sample received is converted for the channels a client is subscribed to and logged to
 //! the server. It only subscribes: what it cannot keep up with is overwritten in its queues
 //! (counted as lost) and never slows a publisher; the server's tasks run on one tokio worker
-//! thread. With `live_view.enabled = false` it exits at once (status 0). SIGTERM or SIGINT
+//! thread, and the process runs at niceness 10 (`--niceness`), below the control chain. With
+//! `live_view.enabled = false` it exits at once (status 0). SIGTERM or SIGINT
 //! stop it.
 
 use std::net::SocketAddr;
@@ -45,6 +46,10 @@ struct Args {
     /// any free port instead of failing (the port is logged). For the simulator's profile.
     #[arg(long)]
     any_port_if_busy: bool,
+    /// Niceness of the process (0-19; 10 by default): the control chain's processes, at 0,
+    /// take the CPU first when it is short.
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(i32).range(0..=19))]
+    niceness: i32,
 }
 
 /// Period of the info-level summary.
@@ -120,6 +125,16 @@ fn main() -> ExitCode {
         },
     };
 
+    // Below the control chain, before any thread is started (each inherits it).
+    // SAFETY: setpriority(2) takes plain integers and touches no memory of ours.
+    let r = unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, args.niceness) };
+    if r != 0 {
+        warn!(
+            niceness = args.niceness,
+            error = %std::io::Error::last_os_error(),
+            "cannot lower the priority; running at the default"
+        );
+    }
     // The server's tasks on one worker thread: the vehicle's cores stay the control loop's.
     let runtime = match tokio::runtime::Builder::new_multi_thread()
         .worker_threads(1)

@@ -90,6 +90,10 @@ async def run(url, seconds, wanted):
                 if start is None:
                     sys.exit(f"client.py: no message on {topics} within 15 s")
                 break
+            except websockets.exceptions.ConnectionClosed as e:
+                # The server went away: report what came until then (the counts show it).
+                print(f"client.py: connection closed: {e}", file=sys.stderr)
+                break
             if not isinstance(msg, bytes) or not msg or msg[0] != OP_MESSAGE_DATA:
                 continue
             sub, log_time = struct.unpack_from("<IQ", msg, 1)
