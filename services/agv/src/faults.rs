@@ -460,6 +460,18 @@ fn kill_cycles(a: &KillCyclesArgs) -> ExitCode {
     let (_, total_before) = shm_counts(&domain);
     let mut vars = std::collections::BTreeMap::new();
     vars.insert("world".to_string(), a.world.display().to_string());
+    // The set's own scanner port, NAV200 link and checkpoint: a demo or a test running the
+    // sim profile beside it does not take them (an agv-sim that cannot bind exits at once).
+    let dir = std::env::temp_dir().join(&domain);
+    match agv_demo::private_sim_config(std::path::Path::new(&profile.config), &dir) {
+        Ok(c) => {
+            vars.insert("config".to_string(), c.display().to_string());
+        }
+        Err(e) => {
+            eprintln!("agv faults kill-cycles: {e}");
+            return ExitCode::from(EXIT_BAD_INPUT);
+        }
+    }
     let mut env = std::collections::BTreeMap::new();
     env.insert(agv_ipc_types::ipc::DOMAIN_ENV.to_string(), domain.clone());
     let removed = std::rc::Rc::new(std::cell::Cell::new(0u64));
@@ -492,6 +504,7 @@ fn kill_cycles(a: &KillCyclesArgs) -> ExitCode {
     settle(&mut launcher, Duration::from_secs(1));
     let (domain_start, _) = shm_counts(&domain);
     let mut max_during = domain_start;
+    let mut after_first = domain_start;
     let mut failure = None;
     for i in 0..a.cycles {
         if agv_ipc_types::ipc::shutdown_requested() {
@@ -526,7 +539,14 @@ fn kill_cycles(a: &KillCyclesArgs) -> ExitCode {
             break;
         }
         settle(&mut launcher, Duration::from_millis(300));
-        max_during = max_during.max(shm_counts(&domain).0);
+        let now = shm_counts(&domain).0;
+        max_during = max_during.max(now);
+        // The baseline is the count after the first cycle: a subscriber that connects
+        // lazily (the live view's to a publisher it had not met yet) adds its files once; a
+        // leak adds files with every death.
+        if i == 0 {
+            after_first = now;
+        }
         if (i + 1) % 10 == 0 {
             eprintln!(
                 "agv faults kill-cycles: {} cycles, {} files of the domain",
@@ -541,10 +561,12 @@ fn kill_cycles(a: &KillCyclesArgs) -> ExitCode {
     drop(launcher);
     let cleanup = agv_ipc_types::ipc::cleanup_domain(Some(&domain));
     let (domain_after, total_after) = shm_counts(&domain);
+    let _ = std::fs::remove_dir_all(&dir);
     println!(
         "agv faults kill-cycles: {} x SIGKILL of {} under the launcher (domain {domain})\n\
-         files of the domain in /dev/shm: {domain_start} after start-up, at most {max_during} \
-         during the cycles, {domain_end} after the last, {domain_after} after the stop\n\
+         files of the domain in /dev/shm: {domain_start} after start-up, {after_first} after the \
+         first cycle, at most {max_during} during the cycles, {domain_end} after the last, \
+         {domain_after} after the stop\n\
          iceoryx2 files in /dev/shm: {total_before} before, {total_after} after\n\
          the launcher removed dead nodes' files after {} of the deaths; clean-up at the stop: {}",
         a.cycles,
@@ -559,7 +581,7 @@ fn kill_cycles(a: &KillCyclesArgs) -> ExitCode {
         eprintln!("agv faults kill-cycles: {f}");
         return ExitCode::from(EXIT_FAILURE);
     }
-    if domain_after > 0 || domain_end > domain_start {
+    if domain_after > 0 || domain_end > after_first {
         eprintln!("agv faults kill-cycles: shared memory grew: files were left behind");
         return ExitCode::from(EXIT_FAILURE);
     }

@@ -255,6 +255,32 @@ fn prepare(opts: &Options, world: &World) -> Result<(agv_config::Config, PathBuf
     Ok((config, path))
 }
 
+/// A copy of the vehicle configuration `config` for a process set that must not meet another
+/// one on this machine: the simulated LMS151 on a free loopback port, the NAV200 link and the
+/// estimator's checkpoint in `dir`; written to `dir/vehicle.toml` (returned). For
+/// `agv faults kill-cycles` and anything else that starts the sim profile beside tests or
+/// demos that use the shipped ports.
+pub fn private_sim_config(
+    config: &std::path::Path,
+    dir: &std::path::Path,
+) -> Result<PathBuf, DemoError> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| DemoError(format!("cannot create {}: {e}", dir.display())))?;
+    let mut c = agv_config::load(config).map_err(err)?;
+    c.devices.laser.address = format!("127.0.0.1:{}", free_port()?);
+    c.devices.nav200.port = dir.join("nav200.pty").display().to_string();
+    c.estimator.checkpoint_path = dir.join("estimator.ckpt").display().to_string();
+    let path = dir.join("vehicle.toml");
+    let text = toml::to_string(&c).map_err(err)?;
+    std::fs::write(
+        &path,
+        format!("# Written for a private process set.\n{text}"),
+    )
+    .map_err(|e| DemoError(format!("cannot write {}: {e}", path.display())))?;
+    agv_config::load(&path).map_err(err)?;
+    Ok(path)
+}
+
 /// Where the worlds live, relative to the repository root.
 pub const WORLDS_DIR: &str = "services/world/worlds";
 

@@ -1957,12 +1957,12 @@ mod test {
         assert_eq!(p.footprint.bound().radius, 0.2);
         assert_eq!(p.speed, 1.2);
         // It starts when the vehicle comes near: with the axle on the route's centre line
-        // (y = -0.215) 1.05 m short of the person's line (x = 4.25), not at 4.14.
+        // (y = -0.215) 1.16 m short of the person's line (x = 4.14), not at 4.12.
         let d = p
             .start_when_within_m
             .expect("the person starts by distance");
-        assert!(p.trigger_fires(Vec2::new(4.25, -0.215), 0.0));
-        assert!(!p.trigger_fires(Vec2::new(4.14, -0.215), 0.0), "{d}");
+        assert!(p.trigger_fires(Vec2::new(4.14, -0.215), 0.0), "{d}");
+        assert!(!p.trigger_fires(Vec2::new(4.12, -0.215), 0.0), "{d}");
         assert_eq!(
             p.position(1e3),
             Vec2::new(5.3, 1.05),
