@@ -12,6 +12,11 @@
 //! `live_view.enabled = false` it exits at once (status 0). SIGTERM or SIGINT
 //! stop it.
 
+#![cfg_attr(
+    not(test),
+    warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
+
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::process::ExitCode;
