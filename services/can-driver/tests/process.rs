@@ -560,12 +560,15 @@ fn scenario(iface: &str, tag: &str) {
     );
     check_master_lost(&monitor, &drives, killed_ns);
     // A new can-driver configures them again and the vehicle drives.
+    let respawned_ns = monotonic_ns();
     driver = spawn_driver();
-    // Fresh odometry only: the last sample before the kill was at speed.
+    // Fresh odometry only: the subscriber still holds the killed can-driver's last samples,
+    // at speed (a HIL run took one for the new driver's and sent SIGTERM 30 ms after its
+    // start, before it had configured the drives).
     last_odom = WheelOdometry::default();
     wait_until("turning again with the new can-driver", || {
         pump(&mut last_odom, &mut last_status);
-        moving(&last_odom)
+        last_odom.header.origin_ns > respawned_ns && moving(&last_odom)
     });
 
     // SIGTERM at speed: target 0 first, the wheels at rest, then shutdown (0x0006).
