@@ -19,7 +19,7 @@
 //! `fleet-adapter`: the whole-workspace run of tests/run builds them.
 
 use std::io::{BufRead, BufReader, Write};
-use std::net::{TcpListener, TcpStream};
+use std::net::TcpStream;
 use std::path::{Path, PathBuf};
 use std::process::{ChildStdin, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -42,27 +42,7 @@ fn repo() -> PathBuf {
 }
 
 fn bin_dir() -> PathBuf {
-    let dir = Path::new(env!("CARGO_BIN_EXE_fleet-adapter"))
-        .parent()
-        .expect("the binary's directory")
-        .to_path_buf();
-    for b in [
-        "agv",
-        "agv-sim",
-        "can-driver",
-        "laser-driver",
-        "nav200-reader",
-        "estimator",
-        "planner",
-        "controller",
-    ] {
-        assert!(
-            dir.join(b).is_file(),
-            "{} is missing: build the workspace first (cargo build --workspace --bins; tests/run does)",
-            dir.join(b).display()
-        );
-    }
-    dir
+    agv_testkit::sets::bin_dir(env!("CARGO_BIN_EXE_fleet-adapter"))
 }
 
 /// The simulated process sets of these tests run one at a time (nextest runs each test in a
@@ -77,12 +57,7 @@ fn one_simulation_at_a_time() -> std::fs::File {
     f
 }
 
-fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .expect("a free loopback port")
-}
+use agv_testkit::sets::free_port;
 
 fn mosquitto_path() -> PathBuf {
     ["/usr/sbin/mosquitto", "/usr/bin/mosquitto"]

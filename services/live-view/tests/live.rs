@@ -8,7 +8,6 @@
 //! Needs the workspace's binaries (`cargo build --workspace --bins`) and the venv of
 //! tests/setup (`websockets`).
 
-use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Duration;
@@ -21,36 +20,10 @@ fn repo() -> PathBuf {
 }
 
 fn bin_dir() -> PathBuf {
-    let dir = Path::new(env!("CARGO_BIN_EXE_live-view"))
-        .parent()
-        .expect("the binary's directory")
-        .to_path_buf();
-    for b in [
-        "agv",
-        "agv-sim",
-        "can-driver",
-        "laser-driver",
-        "nav200-reader",
-        "estimator",
-        "planner",
-        "controller",
-        "live-view",
-    ] {
-        assert!(
-            dir.join(b).is_file(),
-            "{} is missing: build the workspace first (cargo build --workspace --bins; tests/run does)",
-            dir.join(b).display()
-        );
-    }
-    dir
+    agv_testkit::sets::bin_dir(env!("CARGO_BIN_EXE_live-view"))
 }
 
-fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .expect("a free loopback port")
-}
+use agv_testkit::sets::free_port;
 
 /// The simulated process sets run one at a time (the fleet adapter's tests take the same
 /// lock): two at once on a 2-core machine would starve their control loops.

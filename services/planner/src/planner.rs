@@ -101,11 +101,7 @@ impl Planner {
         step: f64,
         max_range: f64,
     ) -> Result<ScanReport, ScanError> {
-        let report = self
-            .grid
-            .mark_scan(sensor, ranges, start_angle, step, max_range)?;
-        self.apply(&report.changed);
-        Ok(report)
+        self.mark_scan_with(sensor, ranges, start_angle, step, max_range, |_| true)
     }
 
     /// [`OccupancyGrid::mark_scan_with`] (an echo's cell marked only when `confirmed` says

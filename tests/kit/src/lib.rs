@@ -21,6 +21,7 @@
 pub mod candump;
 pub mod python;
 pub mod scan;
+pub mod sets;
 pub mod shm;
 
 mod lines;
