@@ -229,12 +229,7 @@ fn prepare(opts: &Options, world: &World) -> Result<(agv_config::Config, PathBuf
     let (yaml, _pgm) = agv_world::export_map(world, 0.1, &opts.out, "map").map_err(err)?;
     let mut config = agv_config::load(&opts.config).map_err(err)?;
     config.planner.map = yaml.display().to_string();
-    config.devices.nav200.port = opts.out.join("nav200.pty").display().to_string();
-    // The simulated scanner on a port of its own (agv-sim serves it where the configuration
-    // says): demos and tests beside each other do not fight over 2112.
-    config.devices.laser.address = format!("127.0.0.1:{}", free_port()?);
-    // The estimator's checkpoint with the run's other files, not in the temporary directory.
-    config.estimator.checkpoint_path = opts.out.join("estimator.ckpt").display().to_string();
+    privatise(&mut config, &opts.out)?;
     if let Some(can) = &opts.can {
         config.devices.can.interface = can.clone();
     }
@@ -243,16 +238,34 @@ fn prepare(opts: &Options, world: &World) -> Result<(agv_config::Config, PathBuf
         y: world.start.y,
         theta: world.start.theta,
     };
-    let path = opts.out.join("vehicle.toml");
-    let text = toml::to_string(&config).map_err(err)?;
-    std::fs::write(
-        &path,
-        format!("# Written by agv demo for this run.\n{text}"),
-    )
-    .map_err(|e| DemoError(format!("cannot write {}: {e}", path.display())))?;
-    // Check it the way every process will.
-    agv_config::load(&path).map_err(err)?;
+    let path = write_config(&config, &opts.out, "agv demo for this run")?;
     Ok((config, path))
+}
+
+/// Makes `c` a process set's own: the simulated scanner on a free loopback port (agv-sim
+/// serves it where the configuration says: demos and tests beside each other do not fight
+/// over 2112), the NAV200 link and the estimator's checkpoint in `dir` (not in the temporary
+/// directory, where another set's would be).
+fn privatise(c: &mut agv_config::Config, dir: &std::path::Path) -> Result<(), DemoError> {
+    c.devices.laser.address = format!("127.0.0.1:{}", free_port()?);
+    c.devices.nav200.port = dir.join("nav200.pty").display().to_string();
+    c.estimator.checkpoint_path = dir.join("estimator.ckpt").display().to_string();
+    Ok(())
+}
+
+/// Writes `c` to `dir/vehicle.toml` with a comment saying who wrote it (`by`), and checks it
+/// the way every process will read it.
+fn write_config(
+    c: &agv_config::Config,
+    dir: &std::path::Path,
+    by: &str,
+) -> Result<PathBuf, DemoError> {
+    let path = dir.join("vehicle.toml");
+    let text = toml::to_string(c).map_err(err)?;
+    std::fs::write(&path, format!("# Written by {by}.\n{text}"))
+        .map_err(|e| DemoError(format!("cannot write {}: {e}", path.display())))?;
+    agv_config::load(&path).map_err(err)?;
+    Ok(path)
 }
 
 /// A copy of the vehicle configuration `config` for a process set that must not meet another
@@ -267,18 +280,8 @@ pub fn private_sim_config(
     std::fs::create_dir_all(dir)
         .map_err(|e| DemoError(format!("cannot create {}: {e}", dir.display())))?;
     let mut c = agv_config::load(config).map_err(err)?;
-    c.devices.laser.address = format!("127.0.0.1:{}", free_port()?);
-    c.devices.nav200.port = dir.join("nav200.pty").display().to_string();
-    c.estimator.checkpoint_path = dir.join("estimator.ckpt").display().to_string();
-    let path = dir.join("vehicle.toml");
-    let text = toml::to_string(&c).map_err(err)?;
-    std::fs::write(
-        &path,
-        format!("# Written for a private process set.\n{text}"),
-    )
-    .map_err(|e| DemoError(format!("cannot write {}: {e}", path.display())))?;
-    agv_config::load(&path).map_err(err)?;
-    Ok(path)
+    privatise(&mut c, dir)?;
+    write_config(&c, dir, "agv for a private process set")
 }
 
 /// Where the worlds live, relative to the repository root.
