@@ -77,7 +77,7 @@ pub struct Config {
     pub live_view: LiveView,
 }
 
-/// The live view (`live-view`): a Foxglove WebSocket server (`foxglove.websocket.v1`).
+/// The live view (`live-view`): a Foxglove WebSocket server (`foxglove.websocket.v1` and `foxglove.sdk.v1`).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LiveView {

@@ -1,6 +1,6 @@
 //! The live view: the vehicle's topics in Foxglove while it runs, over Foxglove's WebSocket
-//! protocol (the `foxglove` crate's server: `foxglove.websocket.v1`, negotiated under its
-//! current name `foxglove.sdk.v1`), with the same channels
+//! protocol (the `foxglove` crate's server, behind a front that accepts the protocol under both
+//! its names, `foxglove.websocket.v1` and `foxglove.sdk.v1`: [`subprotocol`]), with the same channels
 //! and schemas as the recording (`agv_report::foxglove`, `agv_report::mcap`).
 //!
 //! This crate is the process's core, without sockets: [`channels`] lists the channels it
@@ -44,6 +44,9 @@
     not(test),
     warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
 )]
+
+pub mod front;
+pub mod subprotocol;
 
 use agv_report::TopicSample;
 use agv_report::foxglove::{self as fox, CHANNELS, PLAIN, json_bytes};

@@ -1,9 +1,10 @@
 //! live-view: the vehicle's topics live in Foxglove, a thin loop around
 //! [`agv_live_view::Converter`].
 //!
-//! It starts the `foxglove` crate's WebSocket server (`foxglove.websocket.v1`, negotiated as
-//! `foxglove.sdk.v1`) on
-//! `live_view.address` (default `127.0.0.1:8765`; `--address` overrides it), advertises the
+//! It starts the `foxglove` crate's WebSocket server on a loopback port of its own and listens
+//! on `live_view.address` (default `127.0.0.1:8765`; `--address` overrides it) through
+//! [`agv_live_view::front`], which accepts the protocol under both its names
+//! (`foxglove.websocket.v1`, `foxglove.sdk.v1`); it advertises the
 //! recording's channels ([`agv_live_view::channels`]), and one WaitSet waits on the 13 topics;
 //! each sample received is converted for the channels a client is subscribed to and logged to
 //! the server. It only subscribes: what it cannot keep up with is overwritten in its queues
@@ -21,6 +22,7 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use agv_ipc_types::ipc::{
@@ -30,6 +32,7 @@ use agv_ipc_types::{
     DriveStatus, Goal, GroundTruth, LandmarkMap, LaserScan, NavPose, OccupancyGrid, Path,
     PoseEstimate, SafetyField, WalkerTruth, WheelCommand, WheelOdometry,
 };
+use agv_live_view::front::FrontStats;
 use agv_live_view::{Converter, Sink, channels};
 use agv_report::TopicSample;
 use agv_report::safety::FieldGeometry;
@@ -153,19 +156,27 @@ fn main() -> ExitCode {
             return ExitCode::from(1);
         }
     };
-    let start = |port: u16| {
-        WebSocketServer::new()
-            .name(concat!("agv live-view ", env!("CARGO_PKG_VERSION")))
-            .bind(address.ip().to_string(), port)
-            .tokio_runtime(runtime.handle())
-            .start_blocking()
-    };
-    let handle = match start(address.port()) {
+    // The server on a loopback port of its own; clients reach it through the front on
+    // `address`, which accepts both names of the protocol (agv_live_view::subprotocol).
+    let handle = match WebSocketServer::new()
+        .name(concat!("agv live-view ", env!("CARGO_PKG_VERSION")))
+        .bind("127.0.0.1", 0)
+        .tokio_runtime(runtime.handle())
+        .start_blocking()
+    {
         Ok(h) => h,
+        Err(e) => {
+            eprintln!("live-view: cannot start the WebSocket server on 127.0.0.1: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let upstream = SocketAddr::from(([127, 0, 0, 1], handle.port()));
+    let listener = match std::net::TcpListener::bind(address) {
+        Ok(l) => l,
         Err(e) if args.any_port_if_busy && address.port() != 0 => {
             warn!(%e, %address, "cannot listen there; taking any free port");
-            match start(0) {
-                Ok(h) => h,
+            match std::net::TcpListener::bind(SocketAddr::new(address.ip(), 0)) {
+                Ok(l) => l,
                 Err(e) => {
                     eprintln!("live-view: cannot listen on {}: {e}", address.ip());
                     return ExitCode::from(1);
@@ -177,6 +188,32 @@ fn main() -> ExitCode {
             return ExitCode::from(1);
         }
     };
+    let served = match listener.local_addr() {
+        Ok(a) => a,
+        Err(e) => {
+            eprintln!("live-view: cannot read the listening address: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let listener = {
+        let _in_runtime = runtime.enter();
+        match listener
+            .set_nonblocking(true)
+            .and_then(|()| tokio::net::TcpListener::from_std(listener))
+        {
+            Ok(l) => l,
+            Err(e) => {
+                eprintln!("live-view: cannot listen on {served}: {e}");
+                return ExitCode::from(1);
+            }
+        }
+    };
+    let front = Arc::new(FrontStats::default());
+    runtime.spawn(agv_live_view::front::serve(
+        listener,
+        upstream,
+        Arc::clone(&front),
+    ));
 
     let mut server = Server {
         channels: Vec::new(),
@@ -258,11 +295,9 @@ fn main() -> ExitCode {
     );
     let mut n = Counters::default();
     info!(
-        url = format!("ws://{}:{}", address.ip(), handle.port()),
+        url = format!("ws://{served}"),
         channels = server.channels.len(),
-        "live view serving on ws://{}:{} (Foxglove WebSocket, foxglove.sdk.v1)",
-        address.ip(),
-        handle.port()
+        "live view serving on ws://{served} (Foxglove WebSocket: foxglove.websocket.v1, foxglove.sdk.v1)"
     );
     let lost = || {
         truth.lost()
@@ -315,6 +350,9 @@ fn main() -> ExitCode {
             last_summary = Instant::now();
             info!(
                 clients = handle.client_count(),
+                connections = front.accepted.load(Ordering::Relaxed),
+                legacy_clients = front.legacy.load(Ordering::Relaxed),
+                refused = front.failed.load(Ordering::Relaxed),
                 samples = n.samples,
                 messages = n.messages,
                 lost = lost(),

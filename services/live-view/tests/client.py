@@ -1,17 +1,18 @@
 """An independent Foxglove WebSocket client (Python `websockets`).
 
-It speaks the Foxglove WebSocket protocol as `foxglove.sdk.v1`, the name the `foxglove`
-crate's server (0.30) negotiates for what was `foxglove.websocket.v1` (the same serverInfo,
-advertise and subscribe operations and binary message data; the server refuses the old name
-with HTTP 400). `foxglove.sdk.v1.1` (advertisements referencing a schema table) is not
-offered.
+It speaks the Foxglove WebSocket protocol (foxglove/ws-protocol) under the subprotocol name
+it is given: `foxglove.websocket.v1`, the protocol's own name, which older clients offer
+alone, or `foxglove.sdk.v1`, the name the `foxglove` crate's server negotiates for the same
+protocol (the same serverInfo, advertise and subscribe operations and binary message data).
+It offers only that one name and fails if the server chooses another.
 
-    client.py URL SECONDS TOPIC[,TOPIC...]|all
+    client.py URL SECONDS TOPIC[,TOPIC...]|all SUBPROTOCOL
 
 Connects to URL, reads serverInfo and the advertised channels, subscribes to the given topics
 (or every channel), counts the messages of each over SECONDS after the first one arrived, and
-prints one JSON line: {"server": serverInfo, "channels": [...], "counts": {topic: n},
-"seconds": s, "first": {topic: the first message's JSON}, "timestamps": {topic: [ns...]}}.
+prints one JSON line: {"subprotocol": ..., "server": serverInfo, "channels": [...],
+"counts": {topic: n}, "seconds": s, "first": {topic: the first message's JSON},
+"timestamps": {topic: [ns...]}}.
 Exit status 1 with a message on stderr when the server does not speak the protocol.
 """
 
@@ -23,15 +24,14 @@ import time
 
 import websockets
 
-SUBPROTOCOL = "foxglove.sdk.v1"
 OP_MESSAGE_DATA = 0x01
 
 
-async def run(url, seconds, wanted):
+async def run(url, seconds, wanted, subprotocol):
     async with websockets.connect(
-        url, subprotocols=[SUBPROTOCOL], max_size=None, open_timeout=10
+        url, subprotocols=[subprotocol], max_size=None, open_timeout=10
     ) as ws:
-        if ws.subprotocol != SUBPROTOCOL:
+        if ws.subprotocol != subprotocol:
             sys.exit(f"client.py: server chose subprotocol {ws.subprotocol!r}")
         server = None
         channels = {}
@@ -120,10 +120,10 @@ async def run(url, seconds, wanted):
 
 
 def main():
-    if len(sys.argv) != 4:
+    if len(sys.argv) != 5:
         sys.exit(__doc__)
     url, seconds, topics = sys.argv[1], float(sys.argv[2]), sys.argv[3].split(",")
-    asyncio.run(run(url, seconds, topics))
+    asyncio.run(run(url, seconds, topics, sys.argv[4]))
 
 
 if __name__ == "__main__":

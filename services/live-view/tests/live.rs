@@ -1,12 +1,14 @@
 //! The live view end to end: `agv run --profile sim` in its own IPC domain (its live-view on a
 //! free port), an independent Foxglove WebSocket client (tests/client.py, Python
-//! `websockets`, speaking the Foxglove WebSocket protocol as `foxglove.sdk.v1`, the name the
-//! `foxglove` crate's server gives `foxglove.websocket.v1`) connects, receives serverInfo and the
+//! `websockets`, offering only `foxglove.websocket.v1`) connects, receives serverInfo and the
 //! advertised channels, subscribes to /scan and counts its messages: the scanner's rate
-//! (25 Hz), each a foxglove.LaserScan.
+//! (25 Hz), each a foxglove.LaserScan. Then the same client under the name the `foxglove`
+//! crate gives the protocol (`foxglove.sdk.v1`), the official Foxglove client library
+//! (`@foxglove/ws-protocol` on Node.js, offering `foxglove.websocket.v1`), and a client
+//! offering neither name (refused, HTTP 400).
 //!
 //! Needs the workspace's binaries (`cargo build --workspace --bins`) and the venv of
-//! tests/setup (`websockets`).
+//! tests/setup (`websockets`; Node.js with `@foxglove/ws-protocol` under target/node).
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -145,14 +147,20 @@ fn a_foxglove_client_receives_the_scans_live() {
     let port = port.expect("the served port");
     assert_eq!(port, ws_port, "live-view is not on the configured port");
 
+    let client = |seconds: f64, subprotocol: &str| {
+        Command::new(&py)
+            .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/client.py"))
+            .arg(format!("ws://127.0.0.1:{port}"))
+            .arg(seconds.to_string())
+            .arg("/scan")
+            .arg(subprotocol)
+            .output()
+            .expect("run client.py")
+    };
+    // The protocol under its own name, offered alone (as older Foxglove Studio and
+    // Lichtblick releases and ws-protocol clients do).
     let seconds = 4.0;
-    let out = Command::new(py)
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/client.py"))
-        .arg(format!("ws://127.0.0.1:{port}"))
-        .arg(seconds.to_string())
-        .arg("/scan")
-        .output()
-        .expect("run client.py");
+    let out = client(seconds, "foxglove.websocket.v1");
     let log = sim.log();
     assert!(
         out.status.success(),
@@ -161,8 +169,7 @@ fn a_foxglove_client_receives_the_scans_live() {
     );
     let r: Value = serde_json::from_slice(&out.stdout).expect("client.py's JSON line");
 
-    // The protocol: foxglove.websocket.v1 under the name the foxglove crate negotiates.
-    assert_eq!(r["subprotocol"], "foxglove.sdk.v1");
+    assert_eq!(r["subprotocol"], "foxglove.websocket.v1");
     // serverInfo and the advertised channels: the recording's.
     assert!(
         r["server"]["name"]
@@ -224,6 +231,64 @@ fn a_foxglove_client_receives_the_scans_live() {
     );
     assert!(a1 > a0, "angles {a0} .. {a1}");
     assert!(scan["pose"]["orientation"]["w"].is_number());
+
+    // The same protocol under the foxglove crate's name for it (current Foxglove releases).
+    let out = client(1.0, "foxglove.sdk.v1");
+    assert!(
+        out.status.success(),
+        "client.py (foxglove.sdk.v1) failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: Value = serde_json::from_slice(&out.stdout).expect("client.py's JSON line");
+    assert_eq!(r["subprotocol"], "foxglove.sdk.v1");
+    assert_eq!(r["channels"].as_array().map(Vec::len), Some(22));
+    assert!(
+        r["counts"]["/scan"].as_u64().is_some_and(|n| n > 0),
+        "{}",
+        r["counts"]
+    );
+    // The official Foxglove client library (@foxglove/ws-protocol, installed by tests/setup
+    // under target/node), offering its own subprotocol, foxglove.websocket.v1.
+    let node_modules = repo().join("target/node/node_modules");
+    assert!(
+        node_modules.join("@foxglove/ws-protocol").is_dir(),
+        "no {}/@foxglove/ws-protocol: run tests/setup",
+        node_modules.display()
+    );
+    let out = Command::new("node")
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/foxglove_client.cjs"))
+        .arg(format!("ws://127.0.0.1:{port}"))
+        .arg("2")
+        .arg("/scan")
+        .env("NODE_PATH", &node_modules)
+        .output()
+        .expect("run node (tests/setup installs Node.js)");
+    assert!(
+        out.status.success(),
+        "foxglove_client.cjs failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: Value = serde_json::from_slice(&out.stdout).expect("foxglove_client.cjs's JSON line");
+    assert_eq!(r["subprotocol"], "foxglove.websocket.v1");
+    assert_eq!(r["channels"], 22);
+    assert_eq!(r["schema"], "foxglove.LaserScan");
+    let rate = r["count"].as_f64().unwrap_or(0.0) / r["seconds"].as_f64().unwrap_or(f64::MAX);
+    println!("figure: /scan at {rate:.1} Hz through @foxglove/ws-protocol");
+    assert!(
+        rate >= 10.0,
+        "/scan at {rate:.1} Hz through @foxglove/ws-protocol: {r}"
+    );
+    assert!(
+        r["first"]["ranges"]
+            .as_array()
+            .is_some_and(|a| a.len() > 100),
+        "{}",
+        r["first"]
+    );
+    // A client offering neither name is refused by the server (HTTP 400), through the front.
+    let out = client(1.0, "x.unknown");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("400"), "{err}");
 
     // SIGTERM: the set stops, live-view with it, cleanly.
     let status = sim.proc.sigterm_and_wait(Duration::from_secs(30));
