@@ -43,12 +43,26 @@ pub struct DemoArgs {
     /// bytes for D s). Repeatable.
     #[arg(long, value_name = "KIND[:ARG]@T[+D]")]
     fault: Vec<agv_demo::Fault>,
+    /// The channels of recording.mcap, comma-separated, in order: `all`, `plain` (the
+    /// `agv/v1/...` channels, what `agv replay` reads), `foxglove` (`/tf`, `/scan`, ...), a
+    /// channel (`agv/v1/laser_scan` or `laser_scan`, `/scan`), `-CHANNEL` to leave one out
+    /// (first: from all), or `none` (no file). The report and plots are computed either way.
+    #[arg(long, value_name = "CHANNELS", default_value = "all")]
+    record: agv_report::mcap::Selection,
+    /// Least time between two occupancy grids written to the recording, s (0: every grid that
+    /// changed).
+    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    record_grid_interval: f64,
 }
 
 /// Runs `agv demo`.
 pub fn run(args: &DemoArgs) -> ExitCode {
     if !(args.timeout.is_finite() && args.timeout > 0.0) {
         eprintln!("agv demo: --timeout must be > 0");
+        return ExitCode::from(EXIT_BAD_INPUT);
+    }
+    if !(args.record_grid_interval.is_finite() && args.record_grid_interval >= 0.0) {
+        eprintln!("agv demo: --record-grid-interval must be >= 0 s");
         return ExitCode::from(EXIT_BAD_INPUT);
     }
     let opts = agv_demo::Options {
@@ -124,21 +138,46 @@ pub fn run(args: &DemoArgs) -> ExitCode {
     if let Err(e) = agv_report::write_plots(&args.out, &run.recording, &run.world, &report) {
         eprintln!("agv demo: cannot write the plots: {e}");
     }
-    let mcap_opts = agv_report::mcap::McapOptions {
-        laser_offset_m: run.config.vehicle.laser_offset_m,
-        field: Some(agv_report::safety::FieldGeometry::from_config(&run.config)),
-        ..agv_report::mcap::McapOptions::default()
-    };
     let mcap_path = args.out.join("recording.mcap");
-    if let Err(e) = agv_report::mcap::write_recording_file(&mcap_path, &run.recording, &mcap_opts) {
-        eprintln!("agv demo: cannot write {}: {e}", mcap_path.display());
-    }
+    let recorded = if args.record.is_empty() {
+        // Not an old file from an earlier run beside this run's report.
+        match std::fs::remove_file(&mcap_path) {
+            Ok(()) => println!(
+                "agv demo: --record none: removed the earlier {}",
+                mcap_path.display()
+            ),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => eprintln!("agv demo: cannot remove {}: {e}", mcap_path.display()),
+        }
+        None
+    } else {
+        let mcap_opts = agv_report::mcap::McapOptions {
+            laser_offset_m: run.config.vehicle.laser_offset_m,
+            field: Some(agv_report::safety::FieldGeometry::from_config(&run.config)),
+            grid_min_interval_s: args.record_grid_interval,
+            topics: args.record.clone(),
+            ..agv_report::mcap::McapOptions::default()
+        };
+        match agv_report::mcap::write_recording_file(&mcap_path, &run.recording, &mcap_opts) {
+            Ok(stats) => Some(stats),
+            Err(e) => {
+                eprintln!("agv demo: cannot write {}: {e}", mcap_path.display());
+                None
+            }
+        }
+    };
     println!("{}", report.summary_text());
     for f in &run.faults {
         println!("fault {}: {}", f.fault, f.what);
     }
+    if let Some(stats) = &recorded {
+        println!(
+            "agv demo: recording.mcap: {} channels, {} messages, {} bytes ({} chunks, zstd)",
+            stats.channels, stats.messages, stats.bytes, stats.chunks
+        );
+    }
     println!(
-        "agv demo: {} ({}, drives on {}); written to {}: report.json, map.svg, tracking.svg, positioning.svg, recording.mcap, processes.log",
+        "agv demo: {} ({}, drives on {}); written to {}: report.json, map.svg, tracking.svg, positioning.svg, {}processes.log",
         if run.goal_reached {
             "goal reached"
         } else {
@@ -146,7 +185,12 @@ pub fn run(args: &DemoArgs) -> ExitCode {
         },
         run.ended,
         run.config.devices.can.interface,
-        args.out.display()
+        args.out.display(),
+        if recorded.is_some() {
+            "recording.mcap, "
+        } else {
+            ""
+        }
     );
     if run.goal_reached {
         ExitCode::SUCCESS

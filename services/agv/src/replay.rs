@@ -180,6 +180,13 @@ fn recording(args: &RecordingArgs) -> Result<ExitCode, Failure> {
         E::Write(..) => Failure::other(e),
         _ => Failure::bad_input(e),
     })?;
+    if !summary.inputs_not_recorded.is_empty() {
+        eprintln!(
+            "agv replay: {}: no message on {} (left out of the recording?): replayed without them",
+            rec.display(),
+            summary.inputs_not_recorded.join(", ")
+        );
+    }
     let mut o = Out::stdout();
     o.json(&json!({
         "recording": rec.display().to_string(),

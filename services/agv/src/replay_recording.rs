@@ -155,6 +155,9 @@ struct Recorded {
     messages: u64,
     /// Odometry samples handed over at the live estimator's time, not the recorder's.
     odometry_at_live_times: u64,
+    /// Input channels with no message in the file (a recording made with
+    /// `agv demo --record` leaving them out): replayed without them.
+    inputs_not_recorded: Vec<&'static str>,
 }
 
 fn parse<T: FromJson>(topic: &str, index: u64, data: &[u8]) -> Result<T, ReplayRecordingError> {
@@ -219,6 +222,17 @@ fn read(path: &FsPath) -> Result<Recorded, ReplayRecordingError> {
     }
     // A stable sort keeps the file order of ties (the writer wrote in log-time order).
     rec.inputs.sort_by_key(|(t, _)| *t);
+    let has = |f: fn(&Input) -> bool| rec.inputs.iter().any(|(_, i)| f(i));
+    for (topic, present) in [
+        (LASER_SCAN, has(|i| matches!(i, Input::Scan(_)))),
+        (NAV_POSE, has(|i| matches!(i, Input::Nav(_)))),
+        (GOAL, has(|i| matches!(i, Input::Goal(_)))),
+        (SAFETY_FIELD, has(|i| matches!(i, Input::Field(_)))),
+    ] {
+        if !present {
+            rec.inputs_not_recorded.push(topic);
+        }
+    }
     if !rec
         .inputs
         .iter()
@@ -576,6 +590,8 @@ pub(crate) struct Summary {
     pub(crate) controller_poses_skipped: u64,
     /// Odometry samples given to the estimator at the live estimator's time.
     pub(crate) odometry_at_live_times: u64,
+    /// Input channels without a message in the recording: replayed without them.
+    pub(crate) inputs_not_recorded: Vec<&'static str>,
     /// Timer events: planner ticks, missed odometry, missed poses.
     pub(crate) planner_ticks: u64,
     pub(crate) missed_odometry: u64,
@@ -683,6 +699,7 @@ pub(crate) fn replay_recording(
         timing,
         controller_poses_skipped: n.skipped,
         odometry_at_live_times: rec.odometry_at_live_times,
+        inputs_not_recorded: rec.inputs_not_recorded.clone(),
         planner_ticks: clock.ticks,
         missed_odometry: clock.missed_odometry,
         missed_poses: clock.missed_poses,

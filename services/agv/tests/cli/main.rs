@@ -255,3 +255,34 @@ fn run_refuses_a_broker_that_is_not_host_port() {
         );
     }
 }
+
+/// `agv demo --record` refuses a name that is no channel before anything starts, naming it
+/// and listing the channels; a bad grid interval likewise.
+#[test]
+fn demo_record_names_a_channel_that_does_not_exist() {
+    let out = agv(&[
+        "demo",
+        "--record",
+        "plain,scans",
+        "--out",
+        "/nonexistent/demo-out",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("`scans`") && err.contains("agv/v1/laser_scan") && err.contains("/scan"),
+        "{err}"
+    );
+    let out = agv(&[
+        "demo",
+        "--record-grid-interval=-1",
+        "--out",
+        "/nonexistent/demo-out",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("--record-grid-interval"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

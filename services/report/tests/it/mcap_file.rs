@@ -474,3 +474,51 @@ fn a_failing_output_is_an_error_naming_its_cause() {
     let e = write_recording_file(&missing, &rec, &McapOptions::default()).unwrap_err();
     assert!(e.to_string().contains("write failed"), "{e}");
 }
+
+/// `agv demo --record`: a channel left out is not in the file at all, the rest are whole.
+#[test]
+fn a_selection_writes_only_its_channels() {
+    let rec = synthetic::recording(Options::default());
+    let (all_bytes, _) = write_recording(Vec::new(), &rec, &McapOptions::default()).expect("write");
+    let all = topic_counts(&parse(&all_bytes).unwrap_or_else(|e| panic!("{e}")));
+    let opts = McapOptions {
+        topics: "plain,-laser_scan,/scan".parse().expect("selection"),
+        ..McapOptions::default()
+    };
+    let (bytes, stats) = write_recording(Vec::new(), &rec, &opts).expect("write");
+    let p = parse(&bytes).unwrap_or_else(|e| panic!("{e}"));
+    let topics: std::collections::BTreeSet<&str> =
+        p.channels.values().map(|(_, t, _)| t.as_str()).collect();
+    assert!(topics.contains("/scan") && topics.contains("agv/v1/pose_estimate"));
+    assert!(topics.contains("agv-report/command_latency"));
+    assert!(!topics.contains("agv/v1/laser_scan") && !topics.contains("/tf"));
+    assert_eq!(stats.channels as usize, topics.len());
+    let counts = topic_counts(&p);
+    for (t, n) in &counts {
+        assert_eq!(all[t], *n, "{t}: every message of a kept channel");
+    }
+    assert_eq!(counts["/scan"], all["/scan"]);
+    assert!(bytes.len() < all_bytes.len());
+
+    // Everything but one group, and the unknown name refused with the list.
+    let s: agv_report::mcap::Selection = "-foxglove".parse().expect("selection");
+    assert!(s.includes("agv/v1/ground_truth") && !s.includes("/walkers"));
+    let e = "plain,scans"
+        .parse::<agv_report::mcap::Selection>()
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("`scans`") && e.contains("agv/v1/laser_scan"),
+        "{e}"
+    );
+    assert!(
+        "none"
+            .parse::<agv_report::mcap::Selection>()
+            .expect("none")
+            .is_empty()
+    );
+    assert_eq!(
+        "plain,foxglove".parse::<agv_report::mcap::Selection>(),
+        Ok(agv_report::mcap::Selection::All)
+    );
+}
