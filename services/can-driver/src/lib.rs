@@ -196,15 +196,76 @@ impl Params {
 pub enum ParamsError {
     /// A node id outside 1..=127.
     NodeId(&'static str, u8),
-    /// Counts per revolution or gear ratio unusable.
-    Scale(&'static str, String),
+    /// Counts per revolution or gear ratio unusable (which drive, why).
+    Scale(&'static str, agv_canopen::encoder::ScaleError),
     /// The heartbeat period or miss count is unusable.
-    Heartbeat(String),
-    /// The drive's start-up list does not fit.
-    Startup(String),
-    /// A ramp cannot be written to the drive, or brakes more gently than the protective
-    /// field assumes.
-    Braking(String),
+    Heartbeat(agv_canopen::nmt::HeartbeatConfigError),
+    /// The drive's start-up SDO list cannot be built (which drive, why).
+    Startup(&'static str, StartupError),
+    /// The SYNC counter's overflow value is unusable.
+    Sync(agv_canopen::sync::SyncError),
+    /// The drives brake more gently than the protective field assumes: the vehicle would
+    /// stop beyond the field.
+    BrakingBelowField {
+        /// The drives' deceleration at the wheel, rad/s^2.
+        deceleration_rad_s2: f64,
+        /// What the field is sized for at the wheel, rad/s^2.
+        needed_rad_s2: f64,
+        /// `safety.deceleration_m_s2`, m/s^2.
+        field_deceleration_m_s2: f64,
+        /// The wheel radius, m.
+        wheel_radius_m: f64,
+    },
+    /// A ramp cannot be written to the drive: 0x6083..0x6085 cannot hold it.
+    RampUnrepresentable {
+        /// Which drive.
+        drive: &'static str,
+        /// Which ramp (profile acceleration, profile deceleration, quick stop deceleration).
+        ramp: &'static str,
+        /// The ramp at the wheel, rad/s^2.
+        rad_s2: f64,
+        /// The drive's velocity units per wheel rad/s.
+        units_per_wheel_rad_s: f64,
+    },
+}
+
+/// Why a drive's start-up SDO list cannot be built.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StartupError {
+    /// The drive's own configuration (PDO mapping, heartbeat) is refused.
+    Config(agv_canopen::drive::DriveConfigError),
+    /// The list has no room for the braking or supervision objects.
+    ListFull(agv_canopen::sdo::SdoListFull),
+}
+
+impl fmt::Display for StartupError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            StartupError::Config(e) => write!(f, "{e}"),
+            StartupError::ListFull(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for StartupError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            StartupError::Config(e) => Some(e),
+            StartupError::ListFull(e) => Some(e),
+        }
+    }
+}
+
+impl From<agv_canopen::drive::DriveConfigError> for StartupError {
+    fn from(e: agv_canopen::drive::DriveConfigError) -> Self {
+        StartupError::Config(e)
+    }
+}
+
+impl From<agv_canopen::sdo::SdoListFull> for StartupError {
+    fn from(e: agv_canopen::sdo::SdoListFull) -> Self {
+        StartupError::ListFull(e)
+    }
 }
 
 impl fmt::Display for ParamsError {
@@ -213,13 +274,47 @@ impl fmt::Display for ParamsError {
             ParamsError::NodeId(w, id) => write!(f, "{w} drive: node id {id} outside 1..=127"),
             ParamsError::Scale(w, e) => write!(f, "{w} drive: {e}"),
             ParamsError::Heartbeat(e) => write!(f, "heartbeat: {e}"),
-            ParamsError::Startup(e) => write!(f, "{e}"),
-            ParamsError::Braking(e) => write!(f, "braking: {e}"),
+            ParamsError::Startup(w, e) => write!(f, "{w} drive: start-up list: {e}"),
+            ParamsError::Sync(e) => write!(f, "SYNC: {e}"),
+            ParamsError::BrakingBelowField {
+                deceleration_rad_s2,
+                needed_rad_s2,
+                field_deceleration_m_s2,
+                wheel_radius_m,
+            } => write!(
+                f,
+                "braking: the drives' deceleration {deceleration_rad_s2} rad/s^2 at the wheel is \
+                 below the {needed_rad_s2:.3} rad/s^2 the protective field is sized for \
+                 (safety.deceleration_m_s2 {field_deceleration_m_s2} m/s^2 / wheel radius \
+                 {wheel_radius_m} m): the vehicle would stop beyond the field"
+            ),
+            ParamsError::RampUnrepresentable {
+                drive,
+                ramp,
+                rad_s2,
+                units_per_wheel_rad_s,
+            } => write!(
+                f,
+                "braking: {drive} drive: {ramp} {rad_s2} rad/s^2 at the wheel is not a value \
+                 0x6083..0x6085 can hold ({units_per_wheel_rad_s} units per wheel rad/s)"
+            ),
         }
     }
 }
 
-impl std::error::Error for ParamsError {}
+impl std::error::Error for ParamsError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            ParamsError::Scale(_, e) => Some(e),
+            ParamsError::Heartbeat(e) => Some(e),
+            ParamsError::Startup(_, e) => Some(e),
+            ParamsError::Sync(e) => Some(e),
+            ParamsError::NodeId(..)
+            | ParamsError::BrakingBelowField { .. }
+            | ParamsError::RampUnrepresentable { .. } => None,
+        }
+    }
+}
 
 /// Why the wheels were commanded to stop.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -552,14 +647,12 @@ impl Core {
             if params.brake_deceleration_rad_s2.is_nan()
                 || params.brake_deceleration_rad_s2 < needed
             {
-                return Err(ParamsError::Braking(format!(
-                    "the drives' deceleration {} rad/s^2 at the wheel is below the {needed:.3} \
-                     rad/s^2 the protective field is sized for (safety.deceleration_m_s2 {} m/s^2 \
-                     / wheel radius {} m): the vehicle would stop beyond the field",
-                    params.brake_deceleration_rad_s2,
-                    s.safety.deceleration_m_s2,
-                    params.wheels.wheel_radius
-                )));
+                return Err(ParamsError::BrakingBelowField {
+                    deceleration_rad_s2: params.brake_deceleration_rad_s2,
+                    needed_rad_s2: needed,
+                    field_deceleration_m_s2: s.safety.deceleration_m_s2,
+                    wheel_radius_m: params.wheels.wheel_radius,
+                });
             }
         }
         let hb_ms = ms(params.heartbeat_period_s).max(1);
@@ -575,20 +668,20 @@ impl Core {
                 d.gear_ratio,
                 params.velocity_unit,
             )
-            .map_err(|e| ParamsError::Scale(which, e.to_string()))?;
+            .map_err(|e| ParamsError::Scale(which, e))?;
             let mut config = DriveConfig::new(d.node);
             config.heartbeat_ms = hb_ms;
-            let mut requests = config
-                .startup_requests()
-                .map_err(|e| ParamsError::Startup(e.to_string()))?;
-            let brake = |what: &str, rad_s2: f64| {
-                scale.acceleration_units(rad_s2).ok_or_else(|| {
-                    ParamsError::Braking(format!(
-                        "{which} drive: {what} {rad_s2} rad/s^2 at the wheel is not a value \
-                         0x6083..0x6085 can hold ({} units per wheel rad/s)",
-                        scale.units_per_wheel_rad_s()
-                    ))
-                })
+            let startup = |e: StartupError| ParamsError::Startup(which, e);
+            let mut requests = config.startup_requests().map_err(|e| startup(e.into()))?;
+            let brake = |ramp: &'static str, rad_s2: f64| {
+                scale
+                    .acceleration_units(rad_s2)
+                    .ok_or(ParamsError::RampUnrepresentable {
+                        drive: which,
+                        ramp,
+                        rad_s2,
+                        units_per_wheel_rad_s: scale.units_per_wheel_rad_s(),
+                    })
             };
             let braking = Braking {
                 profile_acceleration: brake(
@@ -606,19 +699,15 @@ impl Core {
                 quick_stop_option: quick_stop_option::QUICK_STOP_RAMP_STAY,
             };
             requests
-                .extend_from(
-                    &braking
-                        .requests(d.node)
-                        .map_err(|e| ParamsError::Startup(e.to_string()))?,
-                )
-                .map_err(|e| ParamsError::Startup(e.to_string()))?;
+                .extend_from(&braking.requests(d.node).map_err(|e| startup(e.into()))?)
+                .map_err(|e| startup(e.into()))?;
             let supervision_from = requests.len();
             let watch = supervision
                 .requests(d.node, &config.pdos)
-                .map_err(|e| ParamsError::Startup(e.to_string()))?;
+                .map_err(|e| startup(e.into()))?;
             requests
                 .extend_from(&watch)
-                .map_err(|e| ParamsError::Startup(e.to_string()))?;
+                .map_err(|e| startup(e.into()))?;
             let mut sdo = SdoSequence::new(requests, params.sdo_timeout_s)
                 .with_tries(params.sdo_tries.max(1));
             for i in supervision_from..requests.len() {
@@ -628,7 +717,7 @@ impl Core {
                 params.heartbeat_period_s,
                 f64::from(params.heartbeat_misses.max(1)),
             )
-            .map_err(|e| ParamsError::Heartbeat(e.to_string()))?;
+            .map_err(ParamsError::Heartbeat)?;
             Ok(DriveCtx {
                 params: d,
                 config,
@@ -662,7 +751,7 @@ impl Core {
             make(params.drives[RIGHT], "right")?,
             make(params.drives[LEFT], "left")?,
         ];
-        let sync = SyncProducer::new(240).map_err(|e| ParamsError::Startup(e.to_string()))?;
+        let sync = SyncProducer::new(240).map_err(ParamsError::Sync)?;
         Ok(Self {
             params,
             drives,

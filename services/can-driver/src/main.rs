@@ -53,7 +53,10 @@ fn main() -> ExitCode {
     let _ = shutdown_requested();
     let args = Args::parse();
     agv_runtime::init_logging("can-driver");
-    let config = agv_runtime::load_config(&args.config, "can-driver");
+    let config = match agv_runtime::load_config(&args.config, "can-driver") {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
     let params = match Params::from_config(&config) {
         Ok(p) => p,
         Err(e) => {

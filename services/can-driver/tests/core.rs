@@ -1333,7 +1333,13 @@ fn a_drive_that_refuses_its_profile_deceleration_is_not_started() {
 fn a_brake_gentler_than_the_field_assumes_is_refused() {
     let mut p = params();
     p.brake_deceleration_rad_s2 = 5.0;
-    let e = Core::new(p).unwrap_err().to_string();
+    let err = Core::new(p).unwrap_err();
+    assert!(
+        matches!(err, agv_can_driver::ParamsError::BrakingBelowField { needed_rad_s2, .. }
+            if (needed_rad_s2 - 5.556).abs() < 1e-3),
+        "{err:?}"
+    );
+    let e = err.to_string();
     assert!(e.contains("5 rad/s^2") && e.contains("5.556"), "{e}");
     p.brake_deceleration_rad_s2 = 5.6;
     assert!(Core::new(p).is_ok());
@@ -1341,6 +1347,18 @@ fn a_brake_gentler_than_the_field_assumes_is_refused() {
     p.brake_deceleration_rad_s2 = 5.0;
     assert!(Core::new(p).is_ok(), "no field, no assumption");
     p.profile_acceleration_rad_s2 = f64::NAN;
-    let e = Core::new(p).unwrap_err().to_string();
+    let err = Core::new(p).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            agv_can_driver::ParamsError::RampUnrepresentable {
+                drive: "right",
+                ramp: "profile acceleration",
+                ..
+            }
+        ),
+        "{err:?}"
+    );
+    let e = err.to_string();
     assert!(e.contains("profile acceleration NaN"), "{e}");
 }

@@ -744,18 +744,6 @@ pub fn parse(text: &str, path: &Path) -> Result<Config, ConfigError> {
     Ok(config)
 }
 
-/// Loads the configuration or, on any error, prints the one-line error to stderr and exits
-/// with [`EXIT_BAD_CONFIG`]. For the `main` of every process.
-pub fn load_or_exit(path: &Path, process: &str) -> Config {
-    match load(path) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("{process}: configuration error: {e}");
-            std::process::exit(EXIT_BAD_CONFIG);
-        }
-    }
-}
-
 /// Best-effort line of a dotted key in the text: the `key =` line under its `[table]`.
 fn locate(text: &str, key: &str) -> Option<usize> {
     if key.is_empty() {

@@ -122,7 +122,10 @@ fn log_stats(s: &NodeStats, io: &Io, lost_poses: u64, what: &str) {
 fn main() -> ExitCode {
     let args = Args::parse();
     agv_runtime::init_logging("controller");
-    let config = agv_runtime::load_config(&args.config, "controller");
+    let config = match agv_runtime::load_config(&args.config, "controller") {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
     let params = params_from_config(&config);
     let node = match Node::new(params, monotonic_ns()) {
         Ok(n) => n,

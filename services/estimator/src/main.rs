@@ -82,7 +82,10 @@ fn count(r: Result<usize, IpcError>, published: &mut u64, errors: &mut u64) {
 fn main() -> ExitCode {
     let args = Args::parse();
     agv_runtime::init_logging("estimator");
-    let config = agv_runtime::load_config(&args.config, "estimator");
+    let config = match agv_runtime::load_config(&args.config, "estimator") {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
     let domain = std::env::var(DOMAIN_ENV).ok().filter(|d| !d.is_empty());
     let ckpt_path = match config.estimator.checkpoint_path.as_str() {
         "" => checkpoint::default_path(domain.as_deref()),

@@ -71,7 +71,10 @@ fn now(t0: Instant) -> Now {
 fn main() -> ExitCode {
     let args = Args::parse();
     agv_runtime::init_logging("fleet-adapter");
-    let config = agv_runtime::load_config(&args.config, "fleet-adapter");
+    let config = match agv_runtime::load_config(&args.config, "fleet-adapter") {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
     let Some(mut fleet) = config.fleet.clone() else {
         eprintln!(
             "fleet-adapter: configuration error: {}: no [fleet] table (the broker and the vehicle's VDA 5050 identity)",

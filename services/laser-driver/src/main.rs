@@ -85,7 +85,10 @@ fn connect(address: &str, timeout_s: f64) -> Result<(TcpStream, SocketAddr), Lin
 fn main() -> ExitCode {
     let args = Args::parse();
     agv_runtime::init_logging("laser-driver");
-    let config = agv_runtime::load_config(&args.config, "laser-driver");
+    let config = match agv_runtime::load_config(&args.config, "laser-driver") {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
     let laser = &config.devices.laser;
     let bus = Bus::open("laser-driver");
     let publisher = match bus.as_ref().map_err(Clone::clone).and_then(Bus::publisher) {

@@ -114,7 +114,10 @@ fn drain<T: Topic>(
 fn main() -> ExitCode {
     let args = Args::parse();
     agv_runtime::init_logging("live-view");
-    let config = agv_runtime::load_config(&args.config, "live-view");
+    let config = match agv_runtime::load_config(&args.config, "live-view") {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
     if !config.live_view.enabled {
         info!("live view disabled (live_view.enabled = false)");
         return ExitCode::SUCCESS;

@@ -73,7 +73,10 @@ impl Io<'_> {
 fn main() -> ExitCode {
     let args = Args::parse();
     agv_runtime::init_logging("nav200-reader");
-    let config = agv_runtime::load_config(&args.config, "nav200-reader");
+    let config = match agv_runtime::load_config(&args.config, "nav200-reader") {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
     let nav = &config.devices.nav200;
     let node_config = match NodeConfig::from_config(nav) {
         Ok(c) => c,

@@ -108,7 +108,10 @@ impl Ports {
 fn main() -> ExitCode {
     let args = Args::parse();
     agv_runtime::init_logging("planner");
-    let config = agv_runtime::load_config(&args.config, "planner");
+    let config = match agv_runtime::load_config(&args.config, "planner") {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
     let (grid, source) = match grid_from_config(&config) {
         Ok(g) => g,
         Err(e) => {

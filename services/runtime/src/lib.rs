@@ -230,10 +230,25 @@ impl Visit for JsonFields {
     }
 }
 
-/// Loads and validates the configuration, or prints the one-line error and exits with
-/// [`EXIT_BAD_CONFIG`].
-pub fn load_config(path: &Path, process: &str) -> Config {
-    agv_config::load_or_exit(path, process)
+/// Loads and validates the configuration; on an error prints its one line
+/// (`PROCESS: configuration error: FILE:LINE: KEY: ...`) to stderr and returns the exit code
+/// [`EXIT_BAD_CONFIG`] for `main` to return (a library never exits the process):
+///
+/// ```no_run
+/// # use std::process::ExitCode;
+/// # fn main() -> ExitCode {
+/// let config = match agv_runtime::load_config("vehicle.toml".as_ref(), "estimator") {
+///     Ok(c) => c,
+///     Err(code) => return code,
+/// };
+/// # ExitCode::SUCCESS
+/// # }
+/// ```
+pub fn load_config(path: &Path, process: &str) -> Result<Config, std::process::ExitCode> {
+    agv_config::load(path).map_err(|e| {
+        eprintln!("{process}: configuration error: {e}");
+        std::process::ExitCode::from(EXIT_BAD_CONFIG as u8)
+    })
 }
 
 /// Exponential back-off between reconnection attempts.

@@ -218,7 +218,10 @@ fn run(args: &RunArgs) -> ExitCode {
     if args.no_slip {
         world.slip = agv_sim::world::Slip::default();
     }
-    let config = agv_runtime::load_config(&args.config, "agv-sim");
+    let config = match agv_runtime::load_config(&args.config, "agv-sim") {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
     let interface = args
         .can
         .clone()
