@@ -43,8 +43,8 @@ const HEADER: &str = "sec-websocket-protocol";
 /// Why a head could not be read.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum HeadError {
-    /// Not an HTTP/1.x head: what the parser said and the byte offset it reached.
-    Malformed(String),
+    /// Not an HTTP/1.x head: what the parser said.
+    Malformed(httparse::Error),
     /// More than [`MAX_HEAD`] bytes without the blank line that ends a head.
     TooLong,
     /// The peer closed the connection before the head was complete (bytes received so far).
@@ -61,7 +61,14 @@ impl fmt::Display for HeadError {
     }
 }
 
-impl std::error::Error for HeadError {}
+impl std::error::Error for HeadError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            HeadError::Malformed(e) => Some(e),
+            HeadError::TooLong | HeadError::Truncated(_) => None,
+        }
+    }
+}
 
 /// Length of the head at the start of `buf` (through its blank line), if `buf` holds all of it.
 pub fn head_len(buf: &[u8]) -> Option<usize> {
@@ -101,7 +108,7 @@ pub fn rewrite_request(head: &[u8]) -> Result<Request, HeadError> {
     match req.parse(head) {
         Ok(httparse::Status::Complete(_)) => {}
         Ok(httparse::Status::Partial) => return Err(HeadError::Truncated(head.len())),
-        Err(e) => return Err(HeadError::Malformed(e.to_string())),
+        Err(e) => return Err(HeadError::Malformed(e)),
     }
     let current = offered(req.headers).any(|t| t == CURRENT || t == CURRENT_1_1);
     let legacy = !current && offered(req.headers).any(|t| t == LEGACY);
@@ -145,7 +152,7 @@ pub fn rewrite_response(head: &[u8]) -> Result<Vec<u8>, HeadError> {
     match res.parse(head) {
         Ok(httparse::Status::Complete(_)) => {}
         Ok(httparse::Status::Partial) => return Err(HeadError::Truncated(head.len())),
-        Err(e) => return Err(HeadError::Malformed(e.to_string())),
+        Err(e) => return Err(HeadError::Malformed(e)),
     }
     let ours = res.code == Some(101)
         && res
