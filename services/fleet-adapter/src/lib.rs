@@ -16,6 +16,7 @@
 
 pub mod core;
 pub mod messages;
+pub mod session;
 
 use agv_config::Config;
 use agv_config::fleet::Fleet;

@@ -24,6 +24,7 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use agv_config::Config;
 use agv_config::fleet::{Fleet, split_broker};
+use agv_fleet_adapter::session::{Delivery, MqttEvent, Pending, drive_connection, mqtt_options};
 use agv_fleet_adapter::{Channel, Core, Now, Output, topic};
 use agv_ipc_types::ipc::{Bus, Publisher, Subscriber, shutdown_requested};
 use agv_ipc_types::{
@@ -31,9 +32,7 @@ use agv_ipc_types::{
 };
 use clap::Parser;
 use crossbeam_channel::{Receiver, Sender};
-use rumqttc::{
-    Client, Event, Incoming, LastWill, MqttOptions, Outgoing, QoS, TlsConfiguration, Transport,
-};
+use rumqttc::{Client, QoS};
 use tracing::{debug, error, info, warn};
 
 /// The VDA 5050 fleet adapter.
@@ -47,13 +46,6 @@ struct Args {
     /// The broker, `host:port`, instead of `fleet.broker`.
     #[arg(long, env = "AGV_FLEET_BROKER")]
     broker: Option<String>,
-}
-
-/// What the MQTT thread tells the loop.
-enum Mqtt {
-    Connected,
-    Lost(String),
-    Message(String, Vec<u8>),
 }
 
 /// Period of the info-level summary.
@@ -99,112 +91,6 @@ fn main() -> ExitCode {
     }
 }
 
-fn mqtt_options(
-    fleet: &Fleet,
-    will: &agv_fleet_adapter::Publication,
-) -> Result<MqttOptions, String> {
-    let (host, port) = fleet
-        .broker_host_port()
-        .map_err(|e| format!("fleet.broker: {e}"))?;
-    let mut o = MqttOptions::new(fleet.client_id(), host, port);
-    o.set_keep_alive(Duration::from_secs_f64(fleet.keep_alive_s.max(1.0)))
-        .set_clean_session(true)
-        .set_max_packet_size(1 << 20, 1 << 20)
-        .set_last_will(LastWill::new(
-            topic(fleet, Channel::Connection),
-            will.payload.clone(),
-            QoS::AtLeastOnce,
-            true,
-        ));
-    if !fleet.credentials_file.is_empty() {
-        let text = std::fs::read_to_string(&fleet.credentials_file)
-            .map_err(|e| format!("fleet.credentials_file: {}: {e}", fleet.credentials_file))?;
-        let mut lines = text.lines();
-        let user = lines.next().unwrap_or("").trim();
-        let pass = lines.next().unwrap_or("").trim_end_matches('\r');
-        if user.is_empty() {
-            return Err(format!(
-                "fleet.credentials_file: {}: the first line (the user name) is empty",
-                fleet.credentials_file
-            ));
-        }
-        o.set_credentials(user, pass);
-    }
-    if !fleet.tls_ca.is_empty() {
-        let read = |key: &str, path: &str| {
-            std::fs::read(path).map_err(|e| format!("fleet.{key}: {path}: {e}"))
-        };
-        let ca = read("tls_ca", &fleet.tls_ca)?;
-        let client_auth = if fleet.tls_cert.is_empty() {
-            None
-        } else {
-            Some((
-                read("tls_cert", &fleet.tls_cert)?,
-                read("tls_key", &fleet.tls_key)?,
-            ))
-        };
-        // rumqttc is built without a rustls crypto provider: ours is ring (deprecated in
-        // rustls 0.23.48 for its lack of post-quantum key exchange; aws-lc-rs, which has it,
-        // needs cmake and a large C build).
-        #[allow(deprecated)]
-        let _ = rustls::crypto::ring::default_provider().install_default();
-        o.set_transport(Transport::tls_with_config(TlsConfiguration::Simple {
-            ca,
-            alpn: None,
-            client_auth,
-        }));
-    }
-    Ok(o)
-}
-
-/// The MQTT thread: drives the connection, reconnects with back-off, forwards events.
-fn mqtt_thread(
-    mut connection: rumqttc::Connection,
-    tx: Sender<Mqtt>,
-    stopping: Arc<AtomicBool>,
-    fleet: Fleet,
-) {
-    let mut backoff = agv_runtime::Backoff::new(fleet.reconnect_min_s, fleet.reconnect_max_s);
-    let mut up = false;
-    for event in connection.iter() {
-        match event {
-            Ok(Event::Incoming(Incoming::ConnAck(_))) => {
-                up = true;
-                backoff.reset();
-                if tx.send(Mqtt::Connected).is_err() {
-                    return;
-                }
-            }
-            Ok(Event::Incoming(Incoming::Publish(p))) => {
-                if tx
-                    .send(Mqtt::Message(p.topic.clone(), p.payload.to_vec()))
-                    .is_err()
-                {
-                    return;
-                }
-            }
-            Ok(Event::Outgoing(Outgoing::Disconnect)) if stopping.load(Ordering::Relaxed) => {
-                return;
-            }
-            Ok(_) => {}
-            Err(e) => {
-                if stopping.load(Ordering::Relaxed) {
-                    return;
-                }
-                let delay = backoff.next_delay_s();
-                if up {
-                    up = false;
-                    let _ = tx.send(Mqtt::Lost(e.to_string()));
-                } else {
-                    debug!(%e, broker = %fleet.broker, "broker not reachable");
-                }
-                warn!(broker = %fleet.broker, %e, retry_in_s = delay, "MQTT connection down, reconnecting");
-                std::thread::sleep(Duration::from_secs_f64(delay));
-            }
-        }
-    }
-}
-
 /// The loop's own counters, beside the core's.
 #[derive(Debug, Default)]
 struct Io {
@@ -219,19 +105,21 @@ struct Ports<'a> {
     client: Client,
     goals: Publisher<Goal>,
     initial_poses: Publisher<InitialPose>,
-    pending_goal: Option<(Goal, Instant)>,
-    pending_pose: Option<(InitialPose, Instant)>,
+    pending_goal: Pending<Goal>,
+    pending_pose: Pending<InitialPose>,
+    t0: Instant,
     connected: bool,
     io: Io,
 }
 
 impl Ports<'_> {
     fn apply(&mut self, out: Output) {
+        let now_s = self.t0.elapsed().as_secs_f64();
         if let Some(g) = out.goal {
-            self.pending_goal = Some((g, Instant::now()));
+            self.pending_goal.set(g, now_s);
         }
         if let Some(p) = out.initial_pose {
-            self.pending_pose = Some((p, Instant::now()));
+            self.pending_pose.set(p, now_s);
         }
         self.flush_bus();
         if !self.connected {
@@ -258,69 +146,48 @@ impl Ports<'_> {
 }
 
 impl Ports<'_> {
-    /// Publishes the pending Goal and InitialPose; one that reached no subscriber (a
-    /// publisher's first sample can go out before the planner's connection is made) is sent
-    /// again on the next call, for up to [`BUS_RETRY`].
+    /// Publishes the pending Goal and InitialPose ([`Pending`]: one that reached no
+    /// subscriber is sent again on the next call, for up to 2 s).
     fn flush_bus(&mut self) {
-        if let Some((g, since)) = self.pending_goal {
-            match self.goals.publish(&g) {
-                Ok(n) if n > 0 => {
-                    self.pending_goal = None;
-                    self.io.goals_published += 1;
-                    info!(
-                        goal_id = g.goal_id,
-                        x = g.x,
-                        y = g.y,
-                        theta = g.theta,
-                        cancel = g.command() == Some(GoalCommand::Cancel),
-                        "goal published"
-                    );
-                }
-                Ok(_) if since.elapsed() < BUS_RETRY => {}
-                Ok(_) => {
-                    self.pending_goal = None;
-                    warn!(
-                        goal_id = g.goal_id,
-                        "Goal reached no subscriber within 2 s: is the planner running?"
-                    );
-                }
-                Err(e) => {
-                    self.pending_goal = None;
-                    warn!(%e, goal_id = g.goal_id, "Goal not published");
-                }
+        let now_s = self.t0.elapsed().as_secs_f64();
+        let goals = &self.goals;
+        match self.pending_goal.attempt(now_s, |g| goals.publish(g)) {
+            Some((g, Delivery::Delivered(_))) => {
+                self.io.goals_published += 1;
+                info!(
+                    goal_id = g.goal_id,
+                    x = g.x,
+                    y = g.y,
+                    theta = g.theta,
+                    cancel = g.command() == Some(GoalCommand::Cancel),
+                    "goal published"
+                );
             }
+            Some((g, Delivery::GaveUp)) => warn!(
+                goal_id = g.goal_id,
+                "Goal reached no subscriber within 2 s: is the planner running?"
+            ),
+            Some((g, Delivery::Failed(e))) => warn!(%e, goal_id = g.goal_id, "Goal not published"),
+            Some((_, Delivery::Retrying)) | None => {}
         }
-        if let Some((p, since)) = self.pending_pose {
-            match self.initial_poses.publish(&p) {
-                Ok(n) if n > 0 => {
-                    self.pending_pose = None;
-                    info!(
-                        pose_id = p.pose_id,
-                        x = p.x,
-                        y = p.y,
-                        theta = p.theta,
-                        "initPosition: InitialPose published"
-                    );
-                }
-                Ok(_) if since.elapsed() < BUS_RETRY => {}
-                Ok(_) => {
-                    self.pending_pose = None;
-                    warn!(
-                        pose_id = p.pose_id,
-                        "InitialPose reached no subscriber within 2 s: is the estimator running?"
-                    );
-                }
-                Err(e) => {
-                    self.pending_pose = None;
-                    warn!(%e, "InitialPose not published");
-                }
-            }
+        let poses = &self.initial_poses;
+        match self.pending_pose.attempt(now_s, |p| poses.publish(p)) {
+            Some((p, Delivery::Delivered(_))) => info!(
+                pose_id = p.pose_id,
+                x = p.x,
+                y = p.y,
+                theta = p.theta,
+                "initPosition: InitialPose published"
+            ),
+            Some((p, Delivery::GaveUp)) => warn!(
+                pose_id = p.pose_id,
+                "InitialPose reached no subscriber within 2 s: is the estimator running?"
+            ),
+            Some((_, Delivery::Failed(e))) => warn!(%e, "InitialPose not published"),
+            Some((_, Delivery::Retrying)) | None => {}
         }
     }
 }
-
-/// How long a Goal or InitialPose that reached no subscriber is sent again.
-const BUS_RETRY: Duration = Duration::from_secs(2);
 
 fn drain<T: agv_ipc_types::ipc::Topic>(sub: &Subscriber<T>, io: &mut Io, mut on: impl FnMut(&T)) {
     loop {
@@ -357,15 +224,15 @@ fn run(config: &Config, fleet: &Fleet) -> Result<(), String> {
         now(t0),
     );
     let will = core.last_will(now(t0));
-    let options = mqtt_options(fleet, &will)?;
+    let options = mqtt_options(fleet, &will).map_err(|e| e.to_string())?;
     let (client, connection) = Client::new(options, 256);
-    let (tx, rx): (Sender<Mqtt>, Receiver<Mqtt>) = crossbeam_channel::bounded(1024);
+    let (tx, rx): (Sender<MqttEvent>, Receiver<MqttEvent>) = crossbeam_channel::bounded(1024);
     let stopping = Arc::new(AtomicBool::new(false));
     let thread = {
         let (stopping, fleet) = (stopping.clone(), fleet.clone());
         std::thread::Builder::new()
             .name("mqtt".into())
-            .spawn(move || mqtt_thread(connection, tx, stopping, fleet))
+            .spawn(move || drive_connection(connection, tx, stopping, fleet))
             .map_err(|e| format!("cannot start the MQTT thread: {e}"))?
     };
     let order_topic = topic(fleet, Channel::Order);
@@ -382,8 +249,9 @@ fn run(config: &Config, fleet: &Fleet) -> Result<(), String> {
         client,
         goals,
         initial_poses,
-        pending_goal: None,
-        pending_pose: None,
+        pending_goal: Pending::default(),
+        pending_pose: Pending::default(),
+        t0,
         connected: false,
         io: Io::default(),
     };
@@ -408,7 +276,7 @@ fn run(config: &Config, fleet: &Fleet) -> Result<(), String> {
     while !shutdown_requested() {
         while let Ok(m) = rx.try_recv() {
             match m {
-                Mqtt::Connected => {
+                MqttEvent::Connected => {
                     ports.connected = true;
                     for t in [&order_topic, &actions_topic] {
                         if let Err(e) = ports.client.try_subscribe(t.as_str(), QoS::AtLeastOnce) {
@@ -419,11 +287,11 @@ fn run(config: &Config, fleet: &Fleet) -> Result<(), String> {
                     let out = core.on_connected(now(t0));
                     ports.apply(out);
                 }
-                Mqtt::Lost(e) => {
+                MqttEvent::Lost(e) => {
                     ports.connected = false;
                     warn!(broker = %fleet.broker, %e, "connection to the broker lost");
                 }
-                Mqtt::Message(t, payload) => {
+                MqttEvent::Message(t, payload) => {
                     let out = if t == order_topic {
                         let s = core.stats();
                         let out = core.on_order(now(t0), &payload);
