@@ -84,27 +84,21 @@ pub struct ReportParams {
 }
 
 impl Default for ReportParams {
-    /// The paper's vehicle (Table 1): r = 0.09 m, b = 0.3 m; the planner's default inflation
-    /// (the 100 x 60 cm body's circumradius, 0.583 m); truth gaps up to 0.25 s.
+    /// The configuration's defaults ([`agv_config::Config::default`], the paper's vehicle of
+    /// Table 1: r = 0.09 m, b = 0.3 m; the planner's inflation, the 100 x 60 cm body's
+    /// circumradius 0.583 m), truth gaps up to 0.25 s, no field drawn.
     fn default() -> Self {
         ReportParams {
-            wheel_radius_m: 0.09,
-            half_track_m: 0.3,
-            start: None,
-            max_truth_gap_s: 0.25,
-            inflation_radius_m: 0.5f64.hypot(0.3),
-            max_wheel_speed_rad_s: agv_config::Vehicle::default().max_wheel_speed_rad_s,
             field: None,
+            ..ReportParams::from_config(&agv_config::Config::default())
         }
     }
 }
 
 impl ReportParams {
-    /// The parameters of a run with the vehicle configuration `config` (the one the processes
-    /// ran with): r and b of `[vehicle]`, and the planner's inflation radius as the planner
-    /// computes it, the footprint's circumradius about the axle (`vehicle.length_m`,
-    /// `width_m`, `axle_offset_m`) plus `planner.clearance_m`. The dead reckoning starts at
-    /// the world's start pose; truth gaps as in [`ReportParams::default`].
+    /// r and b, the body (for the planner's inflation radius: its circumradius plus
+    /// `planner.clearance_m`), the wheel-speed limit and the protective field's geometry of a
+    /// vehicle configuration.
     pub fn from_config(config: &agv_config::Config) -> Self {
         let v = &config.vehicle;
         let footprint = Footprint {
@@ -116,10 +110,10 @@ impl ReportParams {
             wheel_radius_m: v.wheel_radius_m,
             half_track_m: v.half_track_m,
             start: None,
+            max_truth_gap_s: 0.25,
             inflation_radius_m: footprint.circumradius() + config.planner.clearance_m,
             max_wheel_speed_rad_s: v.max_wheel_speed_rad_s,
             field: Some(crate::safety::FieldGeometry::from_config(config)),
-            ..ReportParams::default()
         }
     }
 }

@@ -261,13 +261,15 @@ pub struct VehicleGeometry {
 }
 
 impl Default for VehicleGeometry {
+    /// The configuration's vehicle ([`agv_config::Vehicle::default`]: the paper's, Table 1).
     fn default() -> Self {
+        let v = agv_config::Vehicle::default();
         Self {
-            wheel_radius_m: 0.09,
-            half_track_m: 0.3,
-            length_m: 1.0,
-            width_m: 0.6,
-            axle_offset_m: 0.0,
+            wheel_radius_m: v.wheel_radius_m,
+            half_track_m: v.half_track_m,
+            length_m: v.length_m,
+            width_m: v.width_m,
+            axle_offset_m: v.axle_offset_m,
         }
     }
 }
