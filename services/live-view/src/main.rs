@@ -55,6 +55,13 @@ struct Args {
     /// take the CPU first when it is short.
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(i32).range(0..=19))]
     niceness: i32,
+    /// Wake at most this often (Hz; 0: at every sample). Samples queue between the wakes
+    /// (the topics' buffers hold 80 ms or more of each) and are all forwarded at the next
+    /// one: a viewer needs no sub-millisecond latency, and each wake-up of this process
+    /// at every odometry, pose, command and truth sample competed with the control chain
+    /// for the CPU at the very moments the chain runs.
+    #[arg(long, default_value_t = 50.0)]
+    max_wake_hz: f64,
 }
 
 /// Period of the info-level summary.
@@ -280,7 +287,13 @@ fn main() -> ExitCode {
             + walkers.lost()
     };
     let mut last_summary = Instant::now();
+    let min_wake_interval = if args.max_wake_hz.is_finite() && args.max_wake_hz > 0.0 {
+        Duration::from_secs_f64(1.0 / args.max_wake_hz)
+    } else {
+        Duration::ZERO
+    };
     loop {
+        let woke_at = Instant::now();
         let outcome = sel.wait(Duration::from_millis(500), |wake| {
             let Wake::Data(id) = wake else { return };
             let Some(i) = ids.iter().position(|x| *x == id) else {
@@ -305,7 +318,14 @@ fn main() -> ExitCode {
         });
         match outcome {
             Ok(WaitOutcome::Shutdown) => break,
-            Ok(_) => {}
+            Ok(WaitOutcome::Woke) => {
+                // Let the next samples queue up to the wake interval.
+                let rest = min_wake_interval.saturating_sub(woke_at.elapsed());
+                if !rest.is_zero() && agv_runtime::sleep_unless(rest, shutdown_requested) {
+                    break;
+                }
+            }
+            Ok(WaitOutcome::TimedOut) => {}
             Err(e) => {
                 error!(%e, "WaitSet failed");
                 return ExitCode::from(1);
