@@ -465,6 +465,17 @@ impl<T: Topic> Publisher<T> {
     /// sends and notifies as [`Publisher::publish`] does. For large samples (scans, paths,
     /// maps) this avoids building the sample on the stack first.
     pub fn publish_with(&self, fill: impl FnOnce(&mut T)) -> Result<usize, IpcError> {
+        let reached = self.send_with(fill)?;
+        self.notify()?;
+        Ok(reached)
+    }
+
+    /// As [`Publisher::publish_with`] without notifying the topic's event: the sample is
+    /// queued at the subscribers, but none is woken for it. For a burst of samples that
+    /// belong together (the frames of one CAN cycle): send them all, then call
+    /// [`Publisher::notify`] once, so that each subscriber wakes once for the burst instead of
+    /// once per sample. A subscriber also sees the sample at its next wake for any reason.
+    pub fn send_with(&self, fill: impl FnOnce(&mut T)) -> Result<usize, IpcError> {
         let mut sample = self
             .publisher
             .loan_uninit()
@@ -485,10 +496,16 @@ impl<T: Topic> Publisher<T> {
             .send()
             .map_err(|e| IpcError::new(IpcErrorKind::Send, T::SERVICE, e))?;
         self.seq.set(seq.wrapping_add(1));
+        Ok(reached)
+    }
+
+    /// Notifies the topic's event: wakes every subscriber waiting on it (after
+    /// [`Publisher::send_with`]). [`Publisher::publish`] does this itself.
+    pub fn notify(&self) -> Result<(), IpcError> {
         self.notifier
             .notify()
             .map_err(|e| IpcError::new(IpcErrorKind::Notify, T::SERVICE, e))?;
-        Ok(reached)
+        Ok(())
     }
 
     /// Sequence number the next sample will carry.
@@ -750,6 +767,18 @@ pub enum WaitStrategy {
     /// Busy-poll the attached subscribers for up to the given time, then sleep as `Block`
     /// does. For the latency-critical hops of the control chain.
     SpinThenBlock(Duration),
+    /// For a topic that comes once per `period` (the odometry of every SYNC, the pose after
+    /// it): sleep in the WaitSet until `lead` before the next sample is due (one `period`
+    /// after the last one of the first attached topic was taken), then busy-poll until it
+    /// arrives or `2 * lead` passed, then sleep as `Block` does. The receiver is awake when
+    /// its sample comes and pays no wake-up, for about `2 * lead / period` of a CPU. Before
+    /// the first sample, and for the other topics, it waits as `Block` does.
+    SpinWindow {
+        /// The paced topic's period.
+        period: Duration,
+        /// How long before the sample is due the spinning starts.
+        lead: Duration,
+    },
 }
 
 /// Index of a topic attached to a [`Selector`].
@@ -807,6 +836,7 @@ impl WaitSet {
             waitset: self,
             entries: Vec::new(),
             strategy,
+            paced_at: core::cell::Cell::new(None),
         }
     }
 }
@@ -856,6 +886,8 @@ pub struct Selector<'w, 'a> {
     waitset: &'w WaitSet,
     entries: Vec<Entry<'w, 'a>>,
     strategy: WaitStrategy,
+    /// When the first attached topic last woke the callback ([`WaitStrategy::SpinWindow`]).
+    paced_at: core::cell::Cell<Option<Instant>>,
 }
 
 impl fmt::Debug for Selector<'_, '_> {
@@ -932,7 +964,33 @@ impl<'w, 'a> Selector<'w, 'a> {
             return Ok(WaitOutcome::Shutdown);
         }
         let mut timeout = timeout;
-        if let WaitStrategy::SpinThenBlock(spin) = self.strategy {
+        let spin = match self.strategy {
+            WaitStrategy::Block => None,
+            WaitStrategy::SpinThenBlock(spin) => Some(spin),
+            WaitStrategy::SpinWindow { period, lead } => {
+                match self
+                    .paced_at
+                    .get()
+                    .and_then(|t| (t + period).checked_sub(lead))
+                {
+                    None => None,
+                    Some(window) => {
+                        let entered = Instant::now();
+                        if window.saturating_duration_since(entered) > timeout {
+                            // The window is beyond this wait: an ordinary one.
+                            return self.wait_once(timeout, &mut on);
+                        }
+                        match self.sleep_until(window, &mut on)? {
+                            WaitOutcome::TimedOut => {}
+                            outcome => return Ok(outcome),
+                        }
+                        timeout = timeout.saturating_sub(entered.elapsed());
+                        Some(lead.saturating_mul(2))
+                    }
+                }
+            }
+        };
+        if let Some(spin) = spin {
             let start = Instant::now();
             let budget = spin.min(timeout);
             let ready = loop {
@@ -956,11 +1014,46 @@ impl<'w, 'a> Selector<'w, 'a> {
                 if outcome != WaitOutcome::TimedOut {
                     return Ok(outcome);
                 }
+                self.note_wake(i);
                 on(Wake::Data(TopicId(i)));
                 return Ok(WaitOutcome::Woke);
             }
         }
         self.wait_once(timeout, &mut on)
+    }
+
+    /// Waits in the WaitSet until `window`, handling what comes meanwhile (then returns
+    /// `Woke`); the last part, below the WaitSet's millisecond resolution, is a precise
+    /// sleep. `TimedOut` when the window was reached with nothing to report.
+    fn sleep_until(
+        &self,
+        window: Instant,
+        on: &mut impl FnMut(Wake),
+    ) -> Result<WaitOutcome, IpcError> {
+        let until = window.saturating_duration_since(Instant::now());
+        if until.is_zero() {
+            return Ok(WaitOutcome::TimedOut);
+        }
+        // epoll rounds its timeout up to whole milliseconds: ask for a millisecond less.
+        let coarse = until.saturating_sub(Duration::from_millis(1));
+        if !coarse.is_zero() {
+            let outcome = self.wait_once(coarse, on)?;
+            if outcome != WaitOutcome::TimedOut {
+                return Ok(outcome);
+            }
+        }
+        let rest = window.saturating_duration_since(Instant::now());
+        if !rest.is_zero() {
+            std::thread::sleep(rest);
+        }
+        Ok(WaitOutcome::TimedOut)
+    }
+
+    /// Records a wake of the first attached topic (the paced one of `SpinWindow`).
+    fn note_wake(&self, index: usize) {
+        if index == 0 {
+            self.paced_at.set(Some(Instant::now()));
+        }
     }
 
     fn wait_once(
@@ -988,6 +1081,7 @@ impl<'w, 'a> Selector<'w, 'a> {
                         if let Some(source) = e.source() {
                             source.drain();
                         }
+                        self.note_wake(i);
                         on(Wake::Data(TopicId(i)));
                         break;
                     } else if id.has_missed_deadline(guard) {

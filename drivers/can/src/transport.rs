@@ -139,6 +139,18 @@ impl std::error::Error for CanError {
 pub trait CanTransport {
     /// Sends one frame.
     fn send(&self, frame: &CanFrame) -> Result<(), CanError>;
+    /// Sends one frame of a burst (the frames of one cycle): the receivers may be woken for
+    /// it only at the next [`CanTransport::flush`], once for the whole burst. A SocketCAN
+    /// frame goes on the wire at once, as [`CanTransport::send`] does; the user-space bus
+    /// queues it at the receivers without waking them.
+    fn send_deferred(&self, frame: &CanFrame) -> Result<(), CanError> {
+        self.send(frame)
+    }
+    /// Wakes the receivers of the frames sent with [`CanTransport::send_deferred`] since the
+    /// last flush (nothing to do when there are none, or on SocketCAN).
+    fn flush(&self) -> Result<(), CanError> {
+        Ok(())
+    }
     /// Waits up to `timeout` for the next frame or error report; `Ok(None)` on timeout.
     /// A zero timeout polls.
     fn recv(&self, timeout: Duration) -> Result<Option<CanEvent>, CanError>;

@@ -5,7 +5,9 @@
 //! as nodes on one wire do. Like a CAN bus, frames from one sender arrive in the order sent;
 //! unlike a CAN bus, there is no arbitration, so two senders' frames may interleave
 //! differently at different receivers. Frames a slow receiver loses to its queue (256
-//! frames) are counted in [`TransportStats::rx_lost`].
+//! frames) are counted in [`TransportStats::rx_lost`]. The frames of one cycle sent with
+//! [`CanTransport::send_deferred`] and then [`CanTransport::flush`] wake each receiver once
+//! for all of them (one event), not once per frame.
 
 use core::cell::Cell;
 use core::time::Duration;
@@ -28,6 +30,8 @@ pub struct UserBus {
     interface: String,
     sender: u64,
     stats: Cell<TransportStats>,
+    /// Frames were sent with `send_deferred` and no endpoint was woken for them yet.
+    unflushed: Cell<bool>,
 }
 
 impl core::fmt::Debug for UserBus {
@@ -66,6 +70,7 @@ impl UserBus {
             sender: (u64::from(std::process::id()) << 32) | (n & 0xFFFF_FFFF),
             interface,
             stats: Cell::new(TransportStats::default()),
+            unflushed: Cell::new(false),
         })
     }
 }
@@ -78,11 +83,12 @@ impl UserBus {
     }
 }
 
-impl CanTransport for UserBus {
-    fn send(&self, frame: &CanFrame) -> Result<(), CanError> {
+impl UserBus {
+    /// Queues `frame` at every endpoint, without waking them.
+    fn enqueue(&self, frame: &CanFrame) -> Result<(), CanError> {
         let sender = self.sender;
         self.publisher
-            .publish_with(|s| {
+            .send_with(|s| {
                 s.sender = sender;
                 s.id_word = frame.raw_id();
                 s.len = frame.len() as u8;
@@ -92,6 +98,31 @@ impl CanTransport for UserBus {
             .map_err(|e| CanError::new(CanErrorKind::Send, &self.interface, e))?;
         self.bump(|s| s.tx_frames += 1);
         Ok(())
+    }
+}
+
+impl CanTransport for UserBus {
+    fn send(&self, frame: &CanFrame) -> Result<(), CanError> {
+        self.enqueue(frame)?;
+        self.unflushed.set(false);
+        self.publisher
+            .notify()
+            .map_err(|e| CanError::new(CanErrorKind::Send, &self.interface, e))
+    }
+
+    fn send_deferred(&self, frame: &CanFrame) -> Result<(), CanError> {
+        self.enqueue(frame)?;
+        self.unflushed.set(true);
+        Ok(())
+    }
+
+    fn flush(&self) -> Result<(), CanError> {
+        if !self.unflushed.replace(false) {
+            return Ok(());
+        }
+        self.publisher
+            .notify()
+            .map_err(|e| CanError::new(CanErrorKind::Send, &self.interface, e))
     }
 
     fn recv(&self, timeout: Duration) -> Result<Option<CanEvent>, CanError> {

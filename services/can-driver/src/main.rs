@@ -45,6 +45,12 @@ struct Args {
     /// in CPU time every period.
     #[arg(long, default_value_t = 0)]
     sync_lead_us: u64,
+    /// Run the loop SCHED_FIFO at this priority (1-99; 0: normal scheduling), where the
+    /// machine permits it (CAP_SYS_NICE or RLIMIT_RTPRIO); else it runs on at normal
+    /// scheduling, and says so. A SYNC timer woken on a busy CPU then runs at once instead
+    /// of after another process's time slice (the SYNC's millisecond outliers).
+    #[arg(long, default_value_t = 0)]
+    sync_priority: u8,
 }
 
 fn main() -> ExitCode {
@@ -106,6 +112,15 @@ fn main() -> ExitCode {
             return ExitCode::from(agv_runtime::EXIT_BAD_CONFIG as u8);
         }
     };
+    match agv_runtime::set_fifo_priority(args.sync_priority) {
+        agv_runtime::Scheduling::Normal => {}
+        agv_runtime::Scheduling::Fifo(p) => info!(priority = p, "SYNC loop runs SCHED_FIFO"),
+        agv_runtime::Scheduling::Refused(e) => info!(
+            priority = args.sync_priority,
+            error = %e,
+            "SCHED_FIFO not permitted here: the SYNC loop runs at normal scheduling"
+        ),
+    }
     info!(%interface, period_s = params.period_s, "can-driver started");
     match params.safety {
         Some(s) => info!(
@@ -230,11 +245,24 @@ fn controlled_stop(
     }
 }
 
+/// Sends `frames` in order as one burst: on the user-space bus each receiver is woken once
+/// for all of them (a drive process gets the RPDOs and the SYNC in one wake-up), on
+/// SocketCAN each goes on the wire at once. A frame that could not be sent, or a burst whose
+/// receivers could not be woken, counts as a send failure.
 fn send_all(transport: &dyn CanTransport, core: &mut Core, frames: &[Frame]) {
+    if frames.is_empty() {
+        return;
+    }
     for f in frames {
-        if transport.send(&agv_can::CanFrame::from(f)).is_err() {
+        if transport
+            .send_deferred(&agv_can::CanFrame::from(f))
+            .is_err()
+        {
             core.on_send_failure();
         }
+    }
+    if transport.flush().is_err() {
+        core.on_send_failure();
     }
 }
 

@@ -36,6 +36,11 @@ struct Args {
     /// Busy-poll for new poses up to this many µs before sleeping (0: always sleep).
     #[arg(long, default_value_t = 0)]
     spin_us: u64,
+    /// Latency mode: spin from this many µs before the next odometry/pose is due (one SYNC
+    /// period after the last) until it comes or twice that passed, sleep otherwise (0: off;
+    /// overrides `--spin-us`). Costs about 2 x N µs per period of a CPU.
+    #[arg(long, default_value_t = 0)]
+    spin_window_us: u64,
 }
 
 /// The loop's own counters (I/O), beside the node's.
@@ -134,10 +139,18 @@ fn main() -> ExitCode {
             return ExitCode::from(agv_runtime::EXIT_BAD_CONFIG as u8);
         }
     };
+    let strategy = match (args.spin_window_us, args.spin_us) {
+        (0, 0) => WaitStrategy::Block,
+        (0, us) => WaitStrategy::SpinThenBlock(Duration::from_micros(us)),
+        (lead, _) => WaitStrategy::SpinWindow {
+            period: Duration::from_secs_f64(config.control.period_s),
+            lead: Duration::from_micros(lead),
+        },
+    };
     match run(
         node,
         Duration::from_secs_f64(params.pose_timeout_s),
-        args.spin_us,
+        strategy,
     ) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -148,7 +161,7 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(mut node: Node, deadline: Duration, spin_us: u64) -> Result<(), String> {
+fn run(mut node: Node, deadline: Duration, strategy: WaitStrategy) -> Result<(), String> {
     let bus = Bus::open("controller").map_err(|e| e.to_string())?;
     let out = bus.publisher::<WheelCommand>().map_err(|e| e.to_string())?;
     let poses = bus
@@ -157,10 +170,7 @@ fn run(mut node: Node, deadline: Duration, spin_us: u64) -> Result<(), String> {
     let paths = bus.subscriber::<Path>().map_err(|e| e.to_string())?;
     let fields = bus.subscriber::<SafetyField>().map_err(|e| e.to_string())?;
     let ws = WaitSet::new().map_err(|e| e.to_string())?;
-    let mut sel = ws.selector(match spin_us {
-        0 => WaitStrategy::Block,
-        us => WaitStrategy::SpinThenBlock(Duration::from_micros(us)),
-    });
+    let mut sel = ws.selector(strategy);
     let pose_id = sel
         .attach(&poses, Some(deadline))
         .map_err(|e| e.to_string())?;

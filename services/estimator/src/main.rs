@@ -44,6 +44,11 @@ struct Args {
     /// Spinning saves the CPU's wake-up latency at the price of CPU time.
     #[arg(long, default_value_t = 0)]
     spin_us: u64,
+    /// Latency mode: spin from this many µs before the next odometry/pose is due (one SYNC
+    /// period after the last) until it comes or twice that passed, sleep otherwise (0: off;
+    /// overrides `--spin-us`). Costs about 2 x N µs per period of a CPU.
+    #[arg(long, default_value_t = 0)]
+    spin_window_us: u64,
 }
 
 /// Period of the info-level summary.
@@ -141,9 +146,13 @@ fn run(args: &Args, mut node: Node, ckpt_path: &std::path::Path) -> Result<(), I
         .transpose()?;
     let mut writer = CheckpointWriter::start(ckpt_path);
     let deadline = Duration::from_secs_f64(params.odometry_deadline_s);
-    let strategy = match args.spin_us {
-        0 => WaitStrategy::Block,
-        us => WaitStrategy::SpinThenBlock(Duration::from_micros(us)),
+    let strategy = match (args.spin_window_us, args.spin_us) {
+        (0, 0) => WaitStrategy::Block,
+        (0, us) => WaitStrategy::SpinThenBlock(Duration::from_micros(us)),
+        (lead, _) => WaitStrategy::SpinWindow {
+            period: Duration::from_secs_f64(params.control_period_s),
+            lead: Duration::from_micros(lead),
+        },
     };
     let ws = WaitSet::new()?;
     let mut sel = ws.selector(strategy);

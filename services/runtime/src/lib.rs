@@ -33,7 +33,9 @@ use tracing_subscriber::registry::LookupSpan;
 
 pub use agv_config::{Config, EXIT_BAD_CONFIG};
 
+mod realtime;
 mod timing;
+pub use realtime::{Scheduling, set_fifo_priority};
 pub use timing::{Periodic, sleep_unless};
 
 /// The environment variable that selects the log format of every process: `text` (the

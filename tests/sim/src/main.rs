@@ -434,6 +434,7 @@ fn run(args: &RunArgs) -> ExitCode {
         faults: schedule,
         fault_events: Vec::with_capacity(8),
         silent: [false; 2],
+        truth_unnotified: false,
     };
     let mut receive_errors = 0u64;
     // Event-driven real time: the loop sleeps until a frame arrives or the next ground-truth
@@ -497,11 +498,14 @@ fn run(args: &RunArgs) -> ExitCode {
             }
             event = transport.recv(Duration::ZERO).ok().flatten();
         }
+        // The answers as one burst: can-driver wakes once for the TPDOs of both drives.
         for f in out.drain(..) {
             if let Ok(cf) = agv_can::CanFrame::new(f.id(), f.data()) {
-                let _ = transport.send(&cf);
+                let _ = transport.send_deferred(&cf);
             }
         }
+        let _ = transport.flush();
+        physics.notify_truth((&truth, walker_truth.as_ref()));
     }
     // The NAV200's link points at a pty that dies with the process: no dangling link.
     remove_link(&link);
@@ -527,6 +531,8 @@ struct Physics {
     fault_events: Vec<fault::Event>,
     /// Per drive: its transceiver is cut now.
     silent: [bool; 2],
+    /// Ground truth was queued and its subscribers not woken yet.
+    truth_unnotified: bool,
 }
 
 impl Physics {
@@ -637,19 +643,34 @@ impl Physics {
             warn!(x = pose.x, y = pose.y, "the vehicle touches an obstacle");
         }
         self.collided_reported = collision;
-        let _ = truth.publish(&GroundTruth {
-            sim_time_s: t,
-            x: pose.x,
-            y: pose.y,
-            theta: pose.theta,
-            v: twist.v,
-            omega: twist.omega,
-            wheel_angle_rad: [wheels.right, wheels.left],
-            collision: u8::from(collision),
-            ..GroundTruth::default()
+        // Queued now, its subscribers woken after the drives answered (`notify_truth`): the
+        // evaluation's wake-ups stay off the SYNC's path.
+        let _ = truth.send_with(|s| {
+            *s = GroundTruth {
+                sim_time_s: t,
+                x: pose.x,
+                y: pose.y,
+                theta: pose.theta,
+                v: twist.v,
+                omega: twist.omega,
+                wheel_angle_rad: [wheels.right, wheels.left],
+                collision: u8::from(collision),
+                ..GroundTruth::default()
+            }
         });
         if let Some(publisher) = walkers {
-            let _ = publisher.publish_with(|s| fill_walkers(s, &sim.world, t));
+            let _ = publisher.send_with(|s| fill_walkers(s, &sim.world, t));
+        }
+        self.truth_unnotified = true;
+    }
+
+    /// Wakes the subscribers of the ground truth (and walkers) queued since the last call.
+    fn notify_truth(&mut self, (truth, walkers): Truth<'_>) {
+        if std::mem::take(&mut self.truth_unnotified) {
+            let _ = truth.notify();
+            if let Some(w) = walkers {
+                let _ = w.notify();
+            }
         }
     }
 }
