@@ -85,6 +85,108 @@ fn spinning_selector_routes_data_and_reports_missed_deadlines() {
     );
 }
 
+#[test]
+fn spin_window_selector_routes_data_and_reports_missed_deadlines() {
+    routes_data_and_deadlines(
+        WaitStrategy::SpinWindow {
+            period: Duration::from_millis(10),
+            lead: Duration::from_micros(500),
+        },
+        "window",
+    );
+}
+
+/// A paced topic (a sample every 10 ms from another thread) through a `SpinWindow`
+/// selector: every sample arrives, in order, none lost, and a wait with nothing due times
+/// out.
+#[test]
+fn spin_window_selector_takes_every_sample_of_a_paced_topic() {
+    let d = domain("pace");
+    let bus = Bus::open_in("selector-pace", Some(&d)).unwrap();
+    let odom = bus.subscriber::<WheelOdometry>().unwrap();
+    let ws = WaitSet::new().unwrap();
+    let mut sel = ws.selector(WaitStrategy::SpinWindow {
+        period: Duration::from_millis(10),
+        lead: Duration::from_micros(500),
+    });
+    let id = sel.attach(&odom, None).unwrap();
+    let d2 = d.clone();
+    let publisher = std::thread::spawn(move || {
+        let bus = Bus::open_in("selector-pace-pub", Some(&d2)).unwrap();
+        let p = bus.publisher::<WheelOdometry>().unwrap();
+        // Let the subscriber connect before the first sample (history 0).
+        std::thread::sleep(Duration::from_millis(50));
+        for i in 0..20 {
+            p.publish(&WheelOdometry {
+                sync_counter: i,
+                ..Default::default()
+            })
+            .unwrap();
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    });
+    let mut got = Vec::new();
+    let watchdog = Instant::now() + Duration::from_secs(30);
+    while got.len() < 20 && Instant::now() < watchdog {
+        sel.wait(Duration::from_millis(200), |wake| {
+            if wake == Wake::Data(id) {
+                while let Some(s) = odom.try_recv().unwrap() {
+                    got.push(s.sync_counter);
+                }
+            }
+        })
+        .unwrap();
+    }
+    publisher.join().unwrap();
+    assert_eq!(got, (0..20).collect::<Vec<u32>>());
+    assert_eq!(odom.lost(), 0);
+    // The publisher is gone: the next wait (its window passed) times out.
+    let outcome = sel.wait(Duration::from_millis(30), |_| {}).unwrap();
+    assert_eq!(outcome, WaitOutcome::TimedOut);
+    drop(sel);
+    drop((odom, bus));
+    let _ = agv_ipc_types::ipc::cleanup_domain(Some(&d));
+}
+
+/// `send_with` queues without waking; `notify` wakes once for everything queued.
+#[test]
+fn send_with_queues_without_waking_and_notify_wakes_once() {
+    let d = domain("burst");
+    let bus = Bus::open_in("selector-burst", Some(&d)).unwrap();
+    let p = bus.publisher::<WheelOdometry>().unwrap();
+    let odom = bus.subscriber::<WheelOdometry>().unwrap();
+    let ws = WaitSet::new().unwrap();
+    let mut sel = ws.selector(WaitStrategy::Block);
+    let id = sel.attach(&odom, None).unwrap();
+    for i in 0..3 {
+        p.send_with(|s| s.sync_counter = i).unwrap();
+    }
+    let mut wakes = 0;
+    let outcome = sel.wait(Duration::from_millis(50), |_| wakes += 1).unwrap();
+    assert_eq!(
+        outcome,
+        WaitOutcome::TimedOut,
+        "no event for queued samples"
+    );
+    assert_eq!(wakes, 0);
+    p.notify().unwrap();
+    let mut got = Vec::new();
+    let outcome = sel
+        .wait(Duration::from_secs(5), |wake| {
+            wakes += 1;
+            assert_eq!(wake, Wake::Data(id));
+            while let Some(s) = odom.try_recv().unwrap() {
+                got.push(s.sync_counter);
+            }
+        })
+        .unwrap();
+    assert_eq!(outcome, WaitOutcome::Woke);
+    assert_eq!((wakes, got), (1, vec![0, 1, 2]));
+    drop(sel);
+    drop((odom, p, bus));
+    let _ = agv_ipc_types::ipc::cleanup_domain(Some(&d));
+}
+
 // The child process: this test binary re-executed as `waiter` (`AGV_TEST_ROLE`).
 child_roles! { "waiter" => waiter }
 

@@ -56,6 +56,47 @@ fn user_bus_delivers_to_others_in_order_and_not_to_the_sender() {
     let _ = agv_ipc_types::ipc::cleanup_domain(Some(&d));
 }
 
+/// A burst (`send_deferred` then `flush`) wakes a receiver once, with every frame in order.
+#[test]
+fn user_bus_burst_wakes_a_receiver_once_for_all_its_frames() {
+    use agv_ipc_types::ipc::{WaitOutcome, WaitSet, WaitStrategy};
+    let d = domain("burst");
+    let a = UserBus::open_in("test", Some(&d)).unwrap();
+    let b = UserBus::open_in("test", Some(&d)).unwrap();
+    let ws = WaitSet::new().unwrap();
+    let mut sel = ws.selector(WaitStrategy::Block);
+    sel.attach(b.waitable(), None).unwrap();
+    for i in 0..3u8 {
+        a.send_deferred(&CanFrame::new(0x200 + u16::from(i), &[i]).unwrap())
+            .unwrap();
+    }
+    let mut wakes = 0;
+    let outcome = sel.wait(Duration::from_millis(50), |_| wakes += 1).unwrap();
+    assert_eq!(outcome, WaitOutcome::TimedOut, "not woken before the flush");
+    a.flush().unwrap();
+    a.flush().unwrap(); // nothing left to wake for: no second event
+    let mut got = Vec::new();
+    let outcome = sel
+        .wait(Duration::from_secs(10), |_| {
+            wakes += 1;
+            while let Some(CanEvent::Frame(f)) = b.recv(Duration::ZERO).unwrap() {
+                got.push(f.to_string());
+            }
+        })
+        .unwrap();
+    assert_eq!(outcome, WaitOutcome::Woke);
+    assert_eq!(wakes, 1);
+    assert_eq!(got, ["200#00", "201#01", "202#02"]);
+    assert_eq!(
+        sel.wait(Duration::from_millis(30), |_| {}).unwrap(),
+        WaitOutcome::TimedOut
+    );
+    assert_eq!(a.stats().tx_frames, 3);
+    drop(sel);
+    drop((a, b));
+    let _ = agv_ipc_types::ipc::cleanup_domain(Some(&d));
+}
+
 #[test]
 fn user_bus_carries_error_frames_as_bus_errors() {
     let d = domain("err");
