@@ -7,8 +7,8 @@ use std::process::ExitCode;
 
 use agv_estimator::ekf::PredictError;
 use agv_estimator::mrclam::{ConvertOptions, MrclamError, MrclamFile, MrclamFiles};
-use agv_estimator::replay::{ReplayError, ReplayParams, RunError};
-use agv_estimator::{UpdateError, mrclam};
+use agv_estimator::replay::{ReplayError, ReplayParams, RunError, replay_on_map};
+use agv_estimator::{MapLandmark, UpdateError, mrclam};
 use clap::Subcommand;
 use serde_json::{Value, json};
 
@@ -42,7 +42,7 @@ pub(crate) enum ReplayCommand {
     /// bad configuration or flag value; 1 on other failures (the filter diverged, an output
     /// file cannot be written).
     #[command(after_long_help = LOG_FORMAT)]
-    Ekf(EkfArgs),
+    Ekf(Box<EkfArgs>),
     /// Convert one robot of the UTIAS MRCLAM dataset to the log format of `agv replay ekf`.
     ///
     /// Reads Robot1_Odometry.dat, Robot1_Measurement.dat, Robot1_Groundtruth.dat and
@@ -102,6 +102,43 @@ pub(crate) struct EkfArgs {
     /// estimator.gate_chi2; must stay <= estimator.new_landmark_chi2).
     #[arg(long, value_name = "CHI2", allow_negative_numbers = true)]
     gate: Option<f64>,
+    /// Velocity random walk added to eq. (18): variance of the distance travelled per
+    /// second, m^2/s (overrides estimator.velocity_noise_m2_s).
+    #[arg(long, value_name = "M2_S", allow_negative_numbers = true)]
+    velocity_noise: Option<f64>,
+    /// Yaw-rate random walk: variance of the heading change per second, rad^2/s (overrides
+    /// estimator.yaw_rate_noise_rad2_s).
+    #[arg(long, value_name = "RAD2_S", allow_negative_numbers = true)]
+    yaw_rate_noise: Option<f64>,
+    /// Reject an observation *with* identity whose squared Mahalanobis distance (2 DOF) to
+    /// its landmark exceeds this (an outlier; counted in rejected_outlier); default: trust
+    /// identities.
+    #[arg(long, value_name = "CHI2", allow_negative_numbers = true)]
+    outlier_chi2: Option<f64>,
+    /// A landmark map to start from (overrides estimator.map_file): the estimator's map
+    /// file (`agv-landmark-map 1`) or MRCLAM's Landmark_Groundtruth.dat layout
+    /// (`ID X Y [X_STD Y_STD]`, the ID being the landmark's subject, which is the ID of the
+    /// observations `agv replay mrclam-log` writes). With a map the mode is `localize`
+    /// unless --mode says otherwise.
+    #[arg(long, value_name = "FILE")]
+    landmark_map: Option<PathBuf>,
+    /// `slam` (map and localise, from the map if one is given) or `localize` (the pose only,
+    /// on the fixed map: needs a map); default: `localize` with --landmark-map, else
+    /// estimator.mode.
+    #[arg(long, value_name = "MODE")]
+    mode: Option<Mode>,
+    /// Write the final map (its confirmed landmarks) to FILE in the estimator's map format.
+    #[arg(long, value_name = "FILE")]
+    save_map: Option<PathBuf>,
+}
+
+/// `--mode` of `agv replay ekf`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum Mode {
+    /// EKF-SLAM.
+    Slam,
+    /// EKF localisation on the fixed map.
+    Localize,
 }
 
 /// Arguments of `agv replay mrclam-log`.
@@ -232,6 +269,41 @@ fn ekf(args: &EkfArgs) -> Result<ExitCode, Failure> {
     if let Some(v) = flag("gate", args.gate, false)? {
         p.gate_chi2 = v;
     }
+    if let Some(v) = flag("velocity-noise", args.velocity_noise, true)? {
+        p.velocity_noise_m2_s = v;
+    }
+    if let Some(v) = flag("yaw-rate-noise", args.yaw_rate_noise, true)? {
+        p.yaw_rate_noise_rad2_s = v;
+    }
+    if let Some(v) = flag("outlier-chi2", args.outlier_chi2, false)? {
+        p.outlier_chi2 = Some(v);
+    }
+    let map_path = match &args.landmark_map {
+        Some(m) => Some(m.clone()),
+        None if !config.estimator.map_file.is_empty() => {
+            Some(PathBuf::from(&config.estimator.map_file))
+        }
+        None => None,
+    };
+    p.localize = match args.mode {
+        Some(m) => m == Mode::Localize,
+        None if args.landmark_map.is_some() => true,
+        None => p.localize,
+    };
+    let map = match &map_path {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| Failure::bad_input(format!("{}: cannot read: {e}", path.display())))?;
+            agv_estimator::parse_map(&text)
+                .map_err(|e| Failure::bad_input(format!("{}: {e}", path.display())))?
+        }
+        None => Vec::new(),
+    };
+    if p.localize && map_path.is_none() {
+        return Err(Failure::bad_input(
+            "--mode localize: needs a map (--landmark-map FILE or estimator.map_file)",
+        ));
+    }
     let params = ReplayParams {
         ekf: p,
         ..ReplayParams::default()
@@ -247,8 +319,12 @@ fn ekf(args: &EkfArgs) -> Result<ExitCode, Failure> {
     let log = args.log.display();
     let text = std::fs::read_to_string(&args.log)
         .map_err(|e| Failure::bad_input(format!("{log}: cannot read: {e}")))?;
-    let summary = agv_estimator::replay(&text, &params).map_err(|e| match e {
+    let summary = replay_on_map(&text, &params, &map).map_err(|e| match e {
         ReplayError::Parse(e) => Failure::bad_input(format!("{log}: {e}")),
+        ReplayError::Run(RunError::Map(e)) => Failure::bad_input(format!(
+            "{}: {e}",
+            map_path.as_deref().unwrap_or(Path::new("map")).display()
+        )),
         ReplayError::Run(RunError::Filter(e)) => Failure::bad_input(format!(
             "parameters or init pose not accepted (from {} and the flags): {e}",
             args.config.display()
@@ -278,14 +354,44 @@ fn ekf(args: &EkfArgs) -> Result<ExitCode, Failure> {
             .map_err(|e| Failure::other(format!("{}: cannot write: {e}", path.display())))?;
     }
 
+    if let Some(path) = &args.save_map {
+        let landmarks: Vec<MapLandmark> = summary
+            .landmarks
+            .iter()
+            .filter(|l| l.confirmed)
+            .map(|l| MapLandmark {
+                tag: l.tag,
+                x: l.x,
+                y: l.y,
+                covariance: l.covariance,
+            })
+            .collect();
+        let text = agv_estimator::write_map(
+            &landmarks,
+            &format!("landmark map of agv replay ekf --log {log}"),
+        );
+        std::fs::write(path, text)
+            .map_err(|e| Failure::other(format!("{}: cannot write: {e}", path.display())))?;
+    }
+
     let mut out = serde_json::Map::new();
     out.insert("log".into(), args.log.display().to_string().into());
+    out.insert(
+        "mode".into(),
+        if p.localize { "localize" } else { "slam" }.into(),
+    );
+    out.insert(
+        "landmark_map".into(),
+        map_path.as_ref().map(|m| m.display().to_string()).into(),
+    );
+    out.insert("map_landmarks".into(), map.len().into());
     out.insert("config".into(), args.config.display().to_string().into());
     out.insert("params".into(), to_value(&params)?);
     if let Some(m) = &summary.ekf_error {
         out.insert("ate_rmse_m".into(), json!(m.ate_rmse_m));
         out.insert("ate_max_m".into(), json!(m.ate_max_m));
         out.insert("heading_rmse_deg".into(), json!(m.heading_rmse_deg));
+        out.insert("ate_aligned_rmse_m".into(), json!(m.ate_aligned_rmse_m));
     }
     if let Some(m) = &summary.dead_reckoning_error {
         out.insert("dead_reckoning_ate_rmse_m".into(), json!(m.ate_rmse_m));

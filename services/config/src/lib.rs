@@ -234,6 +234,11 @@ pub struct Estimator {
     pub kr: f64,
     /// k_l of eq. (18): variance of the left wheel's increment per rad turned, rad.
     pub kl: f64,
+    /// Velocity random walk added to eq. (18)'s wheel noise: variance of the distance
+    /// travelled per second of prediction, m^2/s (0: the paper's model alone).
+    pub velocity_noise_m2_s: f64,
+    /// Yaw-rate random walk: variance of the heading change per second, rad^2/s (0: none).
+    pub yaw_rate_noise_rad2_s: f64,
     /// Chi-square threshold of the Mahalanobis gate for data association (2 degrees of
     /// freedom; 9.21 keeps 99 % of true matches).
     pub gate_chi2: f64,
@@ -266,6 +271,17 @@ pub struct Estimator {
     pub checkpoint_path: String,
     /// The checkpoint is written at most this often, s (0.25: 4 Hz).
     pub checkpoint_period_s: f64,
+    /// `"slam"`: map and localise at once (EKF-SLAM); `"localize"`: localise on the fixed
+    /// map of `map_file` (the state is the pose only: no mapping, an update costs O(1) in the
+    /// map's size).
+    pub mode: EstimatorMode,
+    /// A landmark map file (the estimator's own format, or MRCLAM's
+    /// `Landmark_Groundtruth.dat` layout) to start from: required in `localize` mode; in
+    /// `slam` mode, optional, the map to go on mapping from. Empty: none.
+    pub map_file: String,
+    /// Where the estimator writes its map (the confirmed landmarks) on a clean stop
+    /// (SIGTERM/SIGINT), in `slam` mode. Empty: not written.
+    pub save_map_file: String,
     /// A checkpoint older than this at start is refused, s.
     pub checkpoint_max_age_s: f64,
     /// Without a usable checkpoint, start from the first valid NAV200 fix (otherwise wait
@@ -303,6 +319,8 @@ impl Default for Estimator {
             sigma_alpha_alpha: 0.001,
             kr: 0.0005,
             kl: 0.0005,
+            velocity_noise_m2_s: 0.0,
+            yaw_rate_noise_rad2_s: 0.0,
             gate_chi2: 9.21,
             new_landmark_chi2: 25.0,
             confirm_sightings: 3,
@@ -316,6 +334,9 @@ impl Default for Estimator {
             nav200_sigma_theta_rad: 0.1 * std::f64::consts::PI / 180.0,
             checkpoint_path: String::new(),
             checkpoint_period_s: 0.25,
+            mode: EstimatorMode::Slam,
+            map_file: String::new(),
+            save_map_file: String::new(),
             checkpoint_max_age_s: 30.0,
             initialise_from_nav200: false,
             integrity_window_s: 2.0,
@@ -406,6 +427,18 @@ pub struct Devices {
     pub nav200: Nav200,
     /// The CAN bus and the two wheel drives.
     pub can: Can,
+}
+
+/// What the estimator estimates (`estimator.mode`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum EstimatorMode {
+    /// EKF-SLAM: the pose and the landmark map.
+    #[default]
+    #[serde(rename = "slam")]
+    Slam,
+    /// EKF localisation on the fixed map of `estimator.map_file`: the pose only.
+    #[serde(rename = "localize")]
+    Localize,
 }
 
 /// SICK telegram dialect.
@@ -916,6 +949,8 @@ fn validate(c: &Config) -> Result<(), Invalid> {
     positive(e.sigma_alpha_alpha, "estimator.sigma_alpha_alpha")?;
     non_negative(e.kr, "estimator.kr")?;
     non_negative(e.kl, "estimator.kl")?;
+    non_negative(e.velocity_noise_m2_s, "estimator.velocity_noise_m2_s")?;
+    non_negative(e.yaw_rate_noise_rad2_s, "estimator.yaw_rate_noise_rad2_s")?;
     positive(e.gate_chi2, "estimator.gate_chi2")?;
     check(
         e.new_landmark_chi2.is_finite() && e.new_landmark_chi2 >= e.gate_chi2,
@@ -949,6 +984,21 @@ fn validate(c: &Config) -> Result<(), Invalid> {
     positive(e.nav200_sigma_xy_m, "estimator.nav200_sigma_xy_m")?;
     positive(e.nav200_sigma_theta_rad, "estimator.nav200_sigma_theta_rad")?;
     positive(e.checkpoint_period_s, "estimator.checkpoint_period_s")?;
+    check(
+        e.mode != EstimatorMode::Localize || !e.map_file.trim().is_empty(),
+        "estimator.map_file",
+        || "must name a map file when estimator.mode = \"localize\" (got none)".to_string(),
+    )?;
+    check(
+        e.mode != EstimatorMode::Localize || e.save_map_file.is_empty(),
+        "estimator.save_map_file",
+        || {
+            format!(
+                "must be empty when estimator.mode = \"localize\" (the map is not changed) (got \"{}\")",
+                e.save_map_file
+            )
+        },
+    )?;
     positive(e.checkpoint_max_age_s, "estimator.checkpoint_max_age_s")?;
     positive(e.integrity_window_s, "estimator.integrity_window_s")?;
     positive(e.nis_degraded, "estimator.nis_degraded")?;
@@ -1254,6 +1304,28 @@ mod test {
             assert_eq!(e.key, "live_view.address", "{bad}");
             assert!(e.to_string().contains(bad), "{e}");
         }
+    }
+
+    #[test]
+    fn estimator_mode_and_map_files_are_checked_together() {
+        let c = p("schema_version = 1\n").unwrap();
+        assert_eq!(c.estimator.mode, EstimatorMode::Slam);
+        let c = p("schema_version = 1\n[estimator]\nmode = \"localize\"\nmap_file = \"m.map\"\n")
+            .unwrap();
+        assert_eq!(c.estimator.mode, EstimatorMode::Localize);
+        let c =
+            p("schema_version = 1\n[estimator]\nmap_file = \"m.map\"\nsave_map_file = \"n.map\"\n")
+                .unwrap();
+        assert_eq!(c.estimator.save_map_file, "n.map");
+        let e = p("schema_version = 1\n[estimator]\nmode = \"localize\"\n").unwrap_err();
+        assert_eq!(e.key, "estimator.map_file");
+        assert!(e.message.contains("localize"), "{e}");
+        let e = p("schema_version = 1\n[estimator]\nmode = \"localize\"\nmap_file = \"m\"\nsave_map_file = \"n\"\n")
+            .unwrap_err();
+        assert_eq!(e.key, "estimator.save_map_file");
+        let e = p("schema_version = 1\n[estimator]\nmode = \"mapping\"\n").unwrap_err();
+        assert_eq!(e.key, "estimator.mode");
+        assert!(e.message.contains("localize"), "{e}");
     }
 
     #[test]

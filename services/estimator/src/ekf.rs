@@ -33,6 +33,7 @@ use crate::equations::{
     MIN_OBSERVATION_RANGE_M, inverse_observation, inverse_observation_jacobians, motion_jacobians,
     observation_jacobians, observe, process_noise,
 };
+use crate::map::{MapErrorKind, MapLandmark};
 
 /// The largest landmark cap [`Ekf::new`] accepts (P is then about 16 MB).
 pub const MAX_LANDMARKS_LIMIT: usize = 1000;
@@ -52,6 +53,14 @@ pub struct EkfParams {
     pub kr: f64,
     /// k_l of eq. (18): variance of the left wheel's increment per rad turned, rad.
     pub kl: f64,
+    /// Velocity random walk, added to eq. (18)'s wheel noise: variance of the distance
+    /// travelled per second of prediction, m^2/s (0: the paper's model alone). It covers
+    /// motion the wheel increments do not show (commanded rather than measured velocities,
+    /// slip, a vehicle pushed at rest): unlike eq. (18) it grows with time, not with the
+    /// increments.
+    pub velocity_noise_m2_s: f64,
+    /// The same for the heading: variance of the heading change per second, rad^2/s.
+    pub yaw_rate_noise_rad2_s: f64,
     /// sigma_rho_rho of R, eq. (25): the *variance* of a range observation, m^2
     /// (Table 1: 0.002).
     pub sigma_rho_rho: f64,
@@ -89,6 +98,13 @@ pub struct EkfParams {
     /// Without an associated observation for this long the status is
     /// [`EkfStatus::DeadReckoning`], s.
     pub dead_reckoning_after_s: f64,
+    /// Localisation on a fixed map ([`Ekf::set_map`]) instead of SLAM: the state that is
+    /// estimated is the pose only (3 x 3), the landmarks are constants whose covariance is
+    /// added to the innovation's (S = H_x P_xx H_x^T + H_y P_ll H_y^T + R), nothing is
+    /// augmented (an observation of no landmark of the map is counted
+    /// [`ObservationCounts::rejected_unmapped`]) and nothing is pruned. One observation's
+    /// update is O(1) instead of O(n^2), a prediction O(1) instead of O(n).
+    pub localize: bool,
 }
 
 impl Default for EkfParams {
@@ -98,6 +114,8 @@ impl Default for EkfParams {
             half_track: 0.3,
             kr: 0.0005,
             kl: 0.0005,
+            velocity_noise_m2_s: 0.0,
+            yaw_rate_noise_rad2_s: 0.0,
             sigma_rho_rho: 0.002,
             sigma_alpha_alpha: 0.001,
             gate_chi2: 9.21,
@@ -111,6 +129,7 @@ impl Default for EkfParams {
             fuse_absolute_pose: false,
             pose_gate_chi2: None,
             dead_reckoning_after_s: 1.0,
+            localize: false,
         }
     }
 }
@@ -153,6 +172,18 @@ impl EkfParams {
         check("half_track", self.half_track, self.half_track > 0.0, POS)?;
         check("kr", self.kr, self.kr >= 0.0, NONNEG)?;
         check("kl", self.kl, self.kl >= 0.0, NONNEG)?;
+        check(
+            "velocity_noise_m2_s",
+            self.velocity_noise_m2_s,
+            self.velocity_noise_m2_s >= 0.0,
+            NONNEG,
+        )?;
+        check(
+            "yaw_rate_noise_rad2_s",
+            self.yaw_rate_noise_rad2_s,
+            self.yaw_rate_noise_rad2_s >= 0.0,
+            NONNEG,
+        )?;
         check(
             "sigma_rho_rho",
             self.sigma_rho_rho,
@@ -631,6 +662,9 @@ pub struct ObservationCounts {
     pub rejected_overflow: u64,
     /// Its landmark lies at the vehicle centre, or S was singular.
     pub rejected_degenerate: u64,
+    /// In [`EkfParams::localize`] mode: would have started a landmark (no landmark of the
+    /// map has its identity, or, without identity, it is far from every one).
+    pub rejected_unmapped: u64,
     /// Tentative landmarks that reached [`EkfParams::confirm_sightings`].
     pub confirmed: u64,
     /// Tentative landmarks removed after [`EkfParams::tentative_timeout_s`] unseen.
@@ -650,6 +684,7 @@ impl ObservationCounts {
         self.rejected_cap += o.rejected_cap;
         self.rejected_overflow += o.rejected_overflow;
         self.rejected_degenerate += o.rejected_degenerate;
+        self.rejected_unmapped += o.rejected_unmapped;
         self.confirmed += o.confirmed;
         self.pruned += o.pruned;
     }
@@ -663,6 +698,7 @@ impl ObservationCounts {
             Reject::Cap => self.rejected_cap += 1,
             Reject::Overflow => self.rejected_overflow += 1,
             Reject::Degenerate => self.rejected_degenerate += 1,
+            Reject::Unmapped => self.rejected_unmapped += 1,
         }
     }
 }
@@ -725,6 +761,7 @@ enum Reject {
     Cap,
     Overflow,
     Degenerate,
+    Unmapped,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -863,6 +900,41 @@ impl fmt::Display for RestoreError {
 
 impl std::error::Error for RestoreError {}
 
+/// Why [`Ekf::set_map`] refused a map (the filter is unchanged).
+#[derive(Debug, Clone, PartialEq)]
+pub enum SetMapError {
+    /// More landmarks than the filter's cap.
+    TooManyLandmarks {
+        /// Landmarks in the map.
+        got: usize,
+        /// The cap.
+        cap: usize,
+    },
+    /// A landmark is not usable.
+    Landmark {
+        /// Its index in the map, 0-based.
+        index: usize,
+        /// What is wrong.
+        kind: MapErrorKind,
+    },
+}
+
+impl fmt::Display for SetMapError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            SetMapError::TooManyLandmarks { got, cap } => write!(
+                f,
+                "map of {got} landmarks, more than the cap of {cap} (estimator.max_landmarks)"
+            ),
+            SetMapError::Landmark { index, kind } => {
+                write!(f, "map landmark {}: {kind}", index + 1)
+            }
+        }
+    }
+}
+
+impl std::error::Error for SetMapError {}
+
 /// The EKF-SLAM filter. See the [module documentation](self) for storage and costs.
 #[derive(Clone)]
 pub struct Ekf {
@@ -892,6 +964,8 @@ pub struct Ekf {
     gain_l: Vec<[f64; 3]>,
     /// K, P H^T and G by component (structure of arrays) for the Joseph kernel: 9 x dim.
     soa: Vec<f64>,
+    /// The map every start and reset begins from ([`Ekf::set_map`]); empty: none.
+    prior_map: Vec<MapLandmark>,
 }
 
 impl fmt::Debug for Ekf {
@@ -938,6 +1012,7 @@ impl Ekf {
             gain: vec![[0.0; 3]; dim],
             gain_l: vec![[0.0; 3]; dim],
             soa: vec![0.0; 9 * dim],
+            prior_map: Vec::new(),
         };
         ekf.set_initial(pose);
         Ok(ekf)
@@ -957,10 +1032,84 @@ impl Ekf {
         self.last_association_t = None;
         self.divergence = None;
         self.p_finite = true;
+        self.seed_map();
     }
 
-    /// Starts again at `pose` with the initial covariance and no landmarks (ids are not
-    /// reused); clears [`EkfStatus::Diverged`]. Counters are kept ([`Counters::resets`]).
+    /// Sets the map that this start and every later [`Ekf::reset`] / [`Ekf::reset_with`]
+    /// begin from, and puts it into the state now in place of the current landmarks (the
+    /// pose and its covariance are kept; the landmarks' cross-covariances with the pose and
+    /// with each other are zero: the map is independent of where the vehicle is now). Each
+    /// landmark is confirmed, with the map's covariance; its tag is its identity. In SLAM
+    /// mode the filter goes on mapping from it; with [`EkfParams::localize`] it localises on
+    /// it. Allocates (a copy of the map): for a start, not for the control loop. Refuses
+    /// (and changes nothing) more landmarks than the cap, a landmark that is not finite or
+    /// whose covariance is not one, and a tag given twice; an empty map clears it.
+    pub fn set_map(&mut self, map: &[MapLandmark]) -> Result<(), SetMapError> {
+        if map.len() > self.cap {
+            return Err(SetMapError::TooManyLandmarks {
+                got: map.len(),
+                cap: self.cap,
+            });
+        }
+        for (index, l) in map.iter().enumerate() {
+            l.check()
+                .map_err(|kind| SetMapError::Landmark { index, kind })?;
+            if let Some(t) = l.tag
+                && map[..index].iter().any(|o| o.tag == Some(t))
+            {
+                return Err(SetMapError::Landmark {
+                    index,
+                    kind: MapErrorKind::DuplicateTag { tag: t },
+                });
+            }
+        }
+        self.prior_map.clear();
+        self.prior_map.extend_from_slice(map);
+        self.seed_map();
+        Ok(())
+    }
+
+    /// The map set by [`Ekf::set_map`].
+    pub fn prior_map(&self) -> &[MapLandmark] {
+        &self.prior_map
+    }
+
+    /// Replaces the landmarks by the prior map (no allocation: the storage is the cap's).
+    fn seed_map(&mut self) {
+        let old_n = self.n();
+        self.landmarks.clear();
+        let new_n = 3 + 2 * self.prior_map.len();
+        let n = old_n.max(new_n);
+        // Landmark rows and columns to zero (the pose block is kept).
+        for c in 3..n {
+            for r in 0..n {
+                self.p[(r, c)] = 0.0;
+                self.p[(c, r)] = 0.0;
+            }
+        }
+        for k in 0..self.prior_map.len() {
+            let l = self.prior_map[k];
+            let li = 3 + 2 * k;
+            self.x[li] = l.x;
+            self.x[li + 1] = l.y;
+            let [a, b, d] = l.covariance;
+            self.p[(li, li)] = a;
+            self.p[(li, li + 1)] = b;
+            self.p[(li + 1, li)] = b;
+            self.p[(li + 1, li + 1)] = d;
+            self.landmarks.push(LandmarkInfo {
+                id: self.next_id,
+                tag: l.tag,
+                sightings: 0,
+                confirmed: true,
+                last_seen: self.last_t.unwrap_or(0.0),
+            });
+            self.next_id = self.next_id.wrapping_add(1);
+        }
+    }
+
+    /// Starts again at `pose` with the initial covariance and no landmarks but those of the
+    /// map of [`Ekf::set_map`] (ids are not reused); clears [`EkfStatus::Diverged`]. Counters are kept ([`Counters::resets`]).
     /// Errors with [`EkfNewError::NonFinitePose`] (and changes nothing) for a NaN/inf pose.
     pub fn reset(&mut self, pose: Pose2) -> Result<(), EkfNewError> {
         if !(pose.x.is_finite() && pose.y.is_finite() && pose.theta.is_finite()) {
@@ -1084,6 +1233,15 @@ impl Ekf {
         for r in 0..n {
             for c in 0..n {
                 self.p[(r, c)] = s.covariance[r * n + c];
+            }
+        }
+        if self.params.localize {
+            // Localising, the pose is uncorrelated with the (constant) map.
+            for r in 0..3 {
+                for c in 3..n {
+                    self.p[(r, c)] = 0.0;
+                    self.p[(c, r)] = 0.0;
+                }
             }
         }
         self.landmarks.clear();
@@ -1279,7 +1437,19 @@ impl Ekf {
         let pose = self.pose();
         let next = self.drive.integrate(pose, dphi);
         let jac = motion_jacobians(&self.drive, pose.theta, dphi);
-        let q = process_noise(self.params.kr, self.params.kl, dphi);
+        let mut q = process_noise(self.params.kr, self.params.kl, dphi);
+        let (qv, qw) = (
+            self.params.velocity_noise_m2_s,
+            self.params.yaw_rate_noise_rad2_s,
+        );
+        if qv > 0.0 || qw > 0.0 {
+            // The random walk over the time since the last operation, in wheel angles:
+            // dphi_R,L = (ds +- b dtheta) / r, so Q += J diag(qv dt, qw dt) J^T.
+            let dt = self.last_t.map_or(0.0, |l| (t - l).max(0.0));
+            let (r, b) = (self.drive.wheel_radius, self.drive.half_track);
+            let (sv, sw) = (qv * dt / (r * r), qw * dt * b * b / (r * r));
+            q += Matrix2::new(sv + sw, sv - sw, sv - sw, sv + sw);
+        }
         let prr = self.pose_covariance();
         let mut new_prr = jac.a * prr * jac.a.transpose() + jac.w * q * jac.w.transpose();
         new_prr = (new_prr + new_prr.transpose()) * 0.5;
@@ -1294,7 +1464,8 @@ impl Ekf {
         self.p.fixed_view_mut::<3, 3>(0, 0).copy_from(&new_prr);
         // Cross terms: rows 0 and 1 of P_xy gain A(0,2) resp. A(1,2) times row 2.
         let (a02, a12) = (jac.a[(0, 2)], jac.a[(1, 2)]);
-        let n = self.n();
+        // Localising, the pose is uncorrelated with the (constant) map.
+        let n = if self.params.localize { 3 } else { self.n() };
         let mut finite = true;
         for c in 3..n {
             let p2 = self.p[(2, c)];
@@ -1468,7 +1639,9 @@ impl Ekf {
             let p = self.scan[k];
             match p.decision {
                 Decision::New => {
-                    if self.landmarks.len() >= self.cap {
+                    if self.params.localize {
+                        counts.reject(Reject::Unmapped);
+                    } else if self.landmarks.len() >= self.cap {
                         counts.reject(Reject::Cap);
                     } else {
                         self.augment(t, p.z, p.tag);
@@ -1591,6 +1764,9 @@ impl Ekf {
     /// One observation's EKF update (eqs. (19)-(28), Joseph form). False (nothing changed)
     /// if the landmark is at the vehicle centre or S is not positive-definite.
     fn apply_observation(&mut self, z: Vector2<f64>, slot: usize) -> bool {
+        if self.params.localize {
+            return self.apply_on_fixed_map(z, slot);
+        }
         let n = self.n();
         let li = 3 + 2 * slot;
         let pose = self.pose();
@@ -1655,6 +1831,54 @@ impl Ekf {
             &self.gain[..n],
             &self.pht[..n],
             &self.gain_l[..n],
+            &mut self.soa,
+        );
+        true
+    }
+
+    /// One observation's update of the pose alone against a landmark of a fixed map
+    /// ([`EkfParams::localize`]): H_x = dh/dx_v, S = H_x P_xx H_x^T + (H_y P_ll H_y^T + R)
+    /// (the landmark's uncertainty as part of the measurement noise), K = P_xx H_x^T S^-1,
+    /// the Joseph form on the 3 x 3 block only. O(1). False (nothing changed) as
+    /// [`Ekf::apply_observation`].
+    fn apply_on_fixed_map(&mut self, z: Vector2<f64>, slot: usize) -> bool {
+        let li = 3 + 2 * slot;
+        let pose = self.pose();
+        let lm = self.landmark_pos(slot);
+        let (Some(zhat), Some((hx, hy))) = (observe(pose, lm), observation_jacobians(pose, lm))
+        else {
+            return false;
+        };
+        let prr = self.pose_covariance();
+        let pll: Matrix2<f64> = self.p.fixed_view::<2, 2>(li, li).into_owned();
+        let pht: Matrix3x2<f64> = prr * hx.transpose();
+        let mut s = hx * pht + hy * pll * hy.transpose() + self.r;
+        let off = 0.5 * (s[(0, 1)] + s[(1, 0)]);
+        s[(0, 1)] = off;
+        s[(1, 0)] = off;
+        let Some(s_inv) = spd_inverse2(s) else {
+            return false;
+        };
+        let l00 = s[(0, 0)].sqrt();
+        let l10 = s[(1, 0)] / l00;
+        let l11 = (s[(1, 1)] - l10 * l10).max(0.0).sqrt();
+        let v = Vector2::new(z.x - zhat.x, wrap_angle(z.y - zhat.y));
+        for i in 0..3 {
+            let b = [pht[(i, 0)], pht[(i, 1)]];
+            let k0 = b[0] * s_inv[(0, 0)] + b[1] * s_inv[(1, 0)];
+            let k1 = b[0] * s_inv[(0, 1)] + b[1] * s_inv[(1, 1)];
+            self.pht[i] = [b[0], b[1], 0.0];
+            self.gain[i] = [k0, k1, 0.0];
+            self.gain_l[i] = [k0 * l00 + k1 * l10, k1 * l11, 0.0];
+            self.x[i] += k0 * v.x + k1 * v.y;
+        }
+        self.x[2] = wrap_angle(self.x[2]);
+        self.p_finite &= joseph_update::<2>(
+            &mut self.p,
+            3,
+            &self.gain[..3],
+            &self.pht[..3],
+            &self.gain_l[..3],
             &mut self.soa,
         );
         true
@@ -2062,6 +2286,146 @@ mod test {
             e.check_covariance(),
             Err(CovarianceError::NonFinite { .. })
         ));
+    }
+
+    fn map() -> Vec<MapLandmark> {
+        vec![
+            MapLandmark {
+                tag: Some(7),
+                x: 3.0,
+                y: 0.0,
+                covariance: [1e-4, 0.0, 1e-4],
+            },
+            MapLandmark {
+                tag: None,
+                x: 0.0,
+                y: 4.0,
+                covariance: [1e-4, 2e-5, 2e-4],
+            },
+        ]
+    }
+
+    #[test]
+    fn localising_keeps_the_map_fixed_and_the_state_small() {
+        let params = EkfParams {
+            localize: true,
+            initial_pose_variance: [0.04, 0.04, 0.01],
+            ..EkfParams::default()
+        };
+        // Start 0.1 m off in x: the vehicle is at the origin.
+        let mut e = Ekf::new(
+            params,
+            Pose2 {
+                x: 0.1,
+                y: 0.0,
+                theta: 0.0,
+            },
+        )
+        .expect("valid");
+        e.set_map(&map()).expect("a map");
+        assert_eq!(e.landmark_count(), 2);
+        let before: Vec<_> = e.landmarks().map(|l| (l.x, l.y, l.covariance)).collect();
+        for k in 0..20 {
+            let t = f64::from(k) * 0.1;
+            e.predict(t, Wheels::default()).expect("predicts");
+            let c = e
+                .update(
+                    t,
+                    &[
+                        obs(3.0, 0.0, 7),
+                        Observation {
+                            range: 4.0,
+                            bearing: core::f64::consts::FRAC_PI_2,
+                            id: None,
+                        },
+                        // Neither in the map: not added.
+                        obs(2.0, 1.0, 99),
+                        Observation {
+                            range: 9.0,
+                            bearing: -2.0,
+                            id: None,
+                        },
+                    ],
+                )
+                .expect("updates");
+            assert_eq!(
+                (c.associated, c.rejected_unmapped, c.new_landmarks),
+                (2, 2, 0)
+            );
+        }
+        let after: Vec<_> = e.landmarks().map(|l| (l.x, l.y, l.covariance)).collect();
+        assert_eq!(before, after, "the map does not move");
+        assert_eq!(e.landmark_count(), 2);
+        assert!(e.pose().x.abs() < 0.02, "{:?}", e.pose());
+        // The pose is not correlated with the map.
+        let p = e.covariance();
+        for c in 3..e.n() {
+            for r in 0..3 {
+                assert_eq!((p[(r, c)], p[(c, r)]), (0.0, 0.0));
+            }
+        }
+        e.check_covariance().expect("a covariance");
+        // A reset starts from the map again.
+        e.reset(Pose2::default()).expect("finite");
+        assert_eq!(e.landmark_count(), 2);
+        assert_eq!(e.landmarks().next().map(|l| l.tag), Some(Some(7)));
+    }
+
+    #[test]
+    fn slam_goes_on_mapping_from_a_map() {
+        let mut e = Ekf::new(EkfParams::default(), Pose2::default()).expect("valid");
+        e.set_map(&map()).expect("a map");
+        e.predict(0.0, Wheels::default()).expect("predicts");
+        let c = e
+            .update(0.0, &[obs(3.0, 0.0, 7), obs(2.0, 1.0, 99)])
+            .expect("updates");
+        assert_eq!((c.associated, c.new_landmarks), (1, 1));
+        assert_eq!(e.landmark_count(), 3);
+        // The map's landmark is estimated: it is now correlated with the pose.
+        e.predict(
+            0.1,
+            Wheels {
+                right: 0.1,
+                left: 0.1,
+            },
+        )
+        .expect("predicts");
+        e.update(0.1, &[obs(2.99, 0.0, 7)]).expect("updates");
+        assert!(e.covariance()[(0, 3)] != 0.0);
+        e.check_covariance().expect("a covariance");
+    }
+
+    #[test]
+    fn a_bad_map_is_refused_and_changes_nothing() {
+        let mut e = Ekf::new(
+            EkfParams {
+                max_landmarks: 1,
+                ..EkfParams::default()
+            },
+            Pose2::default(),
+        )
+        .expect("valid");
+        assert_eq!(
+            e.set_map(&map()),
+            Err(SetMapError::TooManyLandmarks { got: 2, cap: 1 })
+        );
+        let mut e = Ekf::new(EkfParams::default(), Pose2::default()).expect("valid");
+        let mut bad = map();
+        bad[1].tag = Some(7);
+        let err = e.set_map(&bad).unwrap_err();
+        assert_eq!(err.to_string(), "map landmark 2: tag 7 appears twice");
+        bad[1].tag = None;
+        bad[1].covariance = [1.0, 2.0, 1.0];
+        assert!(
+            e.set_map(&bad)
+                .unwrap_err()
+                .to_string()
+                .contains("semi-definite")
+        );
+        bad[1].x = f64::NAN;
+        assert!(e.set_map(&bad).is_err());
+        assert_eq!(e.landmark_count(), 0);
+        assert!(e.prior_map().is_empty());
     }
 
     #[test]

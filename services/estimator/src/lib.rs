@@ -18,6 +18,9 @@
 //! - [`spike`]: pole-like landmarks from a scan (section 4.1).
 //! - [`replay`](mod@replay): the text log format, a run over it with error figures against the truth and
 //!   against dead reckoning.
+//! - [`map`](mod@map): the landmark map file (versioned text; also MRCLAM's
+//!   `Landmark_Groundtruth.dat` layout), saved on a clean stop, loaded for localisation
+//!   ([`EkfParams::localize`], [`Ekf::set_map`]) or to map on from.
 //! - [`mrclam`]: converter from the UTIAS MRCLAM dataset to that log format.
 //! - [`node`]: the `estimator` process's policy, [`Node`] (odometry to a pose per sample,
 //!   the laser update and its map, NAV200 fusion, the missed odometry deadline, the start
@@ -71,6 +74,7 @@ pub mod checkpoint;
 pub mod ekf;
 pub mod equations;
 pub mod integrity;
+pub mod map;
 pub mod mrclam;
 pub mod node;
 pub mod replay;
@@ -80,9 +84,10 @@ pub mod writer;
 pub use ekf::{
     Counters, CovarianceError, DivergenceReason, Ekf, EkfNewError, EkfParams, EkfSnapshot,
     EkfStatus, FuseError, LandmarkRecord, LandmarkView, Observation, ObservationCounts, Operation,
-    PredictError, PruneError, RestoreError, UpdateError,
+    PredictError, PruneError, RestoreError, SetMapError, UpdateError,
 };
 pub use integrity::{Integrity, IntegrityParams, Verdict};
+pub use map::{MapError, MapLandmark, parse_map, write_map};
 pub use node::{
     Event, Found, LoopCounters, MISSED_PERIODS, MapUpdate, NavOutcome, Node, NodeParams, NodeStats,
     PoseOutcome, PoseSource, Refusal, ResumeRefusal, Start,
@@ -95,7 +100,8 @@ use agv_model::Wheels;
 
 /// The filter's parameters from the vehicle configuration: r and b from `[vehicle]`, R, Q,
 /// the association gates and the landmark management from `[estimator]`, absolute pose
-/// fusion from `estimator.fuse_nav200`. What the configuration does not hold
+/// fusion from `estimator.fuse_nav200`, localisation on a fixed map
+/// ([`EkfParams::localize`]) from `estimator.mode`. What the configuration does not hold
 /// ([`EkfParams::max_observations_per_scan`], [`EkfParams::outlier_chi2`],
 /// [`EkfParams::pose_gate_chi2`], [`EkfParams::dead_reckoning_after_s`],
 /// [`EkfParams::initial_pose_variance`] = Table 1's P0 = 0) keeps the [`EkfParams`] default.
@@ -106,6 +112,8 @@ pub fn params_from_config(c: &agv_config::Config) -> EkfParams {
         half_track: c.vehicle.half_track_m,
         kr: e.kr,
         kl: e.kl,
+        velocity_noise_m2_s: e.velocity_noise_m2_s,
+        yaw_rate_noise_rad2_s: e.yaw_rate_noise_rad2_s,
         sigma_rho_rho: e.sigma_rho_rho,
         sigma_alpha_alpha: e.sigma_alpha_alpha,
         gate_chi2: e.gate_chi2,
@@ -114,6 +122,7 @@ pub fn params_from_config(c: &agv_config::Config) -> EkfParams {
         tentative_timeout_s: e.tentative_timeout_s,
         max_landmarks: e.max_landmarks as usize,
         fuse_absolute_pose: e.fuse_nav200,
+        localize: e.mode == agv_config::EstimatorMode::Localize,
         ..EkfParams::default()
     }
 }

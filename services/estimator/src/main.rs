@@ -12,6 +12,11 @@
 //! node gives one ([`Node::checkpoint`], at most every `estimator.checkpoint_period_s`), it
 //! goes to the writer thread ([`agv_estimator::CheckpointWriter`]): a slow disk never delays a
 //! pose.
+//!
+//! The landmark map (`estimator.map_file`, [`agv_estimator::map`]) is read once at the start
+//! (unreadable or malformed: a configuration error, exit 2); on a clean stop the confirmed
+//! landmarks are written to `estimator.save_map_file` (atomically: a temporary file renamed).
+//! Each `on_scan` call is timed (monotonic clock) for the summary lines.
 
 #![cfg_attr(
     not(test),
@@ -104,8 +109,22 @@ fn main() -> ExitCode {
         }
         Loaded::Bytes(b) => Found::Bytes(b),
     };
+    let map = match config.estimator.map_file.as_str() {
+        "" => None,
+        path => match std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read: {e}"))
+            .and_then(|t| agv_estimator::parse_map(&t).map_err(|e| e.to_string()))
+        {
+            Ok(m) => Some(m),
+            Err(e) => {
+                let cfg = args.config.display();
+                eprintln!("estimator: configuration error: {cfg}: estimator.map_file: {path}: {e}");
+                return ExitCode::from(agv_runtime::EXIT_BAD_CONFIG as u8);
+            }
+        },
+    };
     let params = NodeParams::from_config(&config);
-    let (node, start) = match Node::start(params, identity, monotonic_ns(), found) {
+    let (mut node, start) = match Node::start(params, identity, monotonic_ns(), found) {
         Ok(n) => n,
         Err(e) => {
             let path = args.config.display();
@@ -114,8 +133,22 @@ fn main() -> ExitCode {
         }
     };
     drop(loaded);
+    if let Some(map) = &map {
+        if let Err(e) = node.set_map(map) {
+            let (cfg, path) = (args.config.display(), &config.estimator.map_file);
+            eprintln!("estimator: configuration error: {cfg}: estimator.map_file: {path}: {e}");
+            return ExitCode::from(agv_runtime::EXIT_BAD_CONFIG as u8);
+        }
+        info!(
+            map_file = %config.estimator.map_file,
+            landmarks = map.len(),
+            localize = params.ekf.localize,
+            "landmark map loaded"
+        );
+    }
     start.log(&ckpt_path);
-    match run(&args, node, &ckpt_path) {
+    let save_map = PathBuf::from(&config.estimator.save_map_file);
+    match run(&args, node, &ckpt_path, &save_map) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             error!(%e, "estimator failed");
@@ -125,7 +158,12 @@ fn main() -> ExitCode {
 }
 
 /// The loop: until SIGTERM/SIGINT, or an IPC error.
-fn run(args: &Args, mut node: Node, ckpt_path: &std::path::Path) -> Result<(), IpcError> {
+fn run(
+    args: &Args,
+    mut node: Node,
+    ckpt_path: &std::path::Path,
+    save_map: &std::path::Path,
+) -> Result<(), IpcError> {
     let params = *node.params();
     let bus = Bus::open("estimator")?;
     let poses = bus.publisher::<PoseEstimate>()?;
@@ -174,7 +212,10 @@ fn run(args: &Args, mut node: Node, ckpt_path: &std::path::Path) -> Result<(), I
             Wake::Data(id) if id == scan_id => {
                 drain_odometry(&mut node, &mut io);
                 each(&scans, &mut io, |s, io| {
-                    if let Some(u) = node.on_scan(s) {
+                    let t0 = monotonic_ns();
+                    let update = node.on_scan(s);
+                    io.time_scan(monotonic_ns().saturating_sub(t0));
+                    if let Some(u) = update {
                         let r = maps.publish_with(|m| node.write_map(&u, m));
                         count(r, &mut io.maps, &mut io.publish_errors);
                     }
@@ -209,6 +250,23 @@ fn run(args: &Args, mut node: Node, ckpt_path: &std::path::Path) -> Result<(), I
         }
     }
     writer.finish(&mut node, &mut io);
+    if !save_map.as_os_str().is_empty() {
+        save(&node, save_map);
+    }
     node.log_stopped(&io);
     Ok(())
+}
+
+/// Writes the node's confirmed landmarks to `path` (a temporary file renamed over it).
+fn save(node: &Node, path: &std::path::Path) {
+    let map = node.map();
+    let text = agv_estimator::write_map(
+        &map,
+        "landmark map of the estimator (EKF-SLAM), written on a clean stop",
+    );
+    let tmp = checkpoint::temporary_path(path);
+    match checkpoint::store(path, &tmp, text.as_bytes()) {
+        Ok(()) => info!(path = %path.display(), landmarks = map.len(), "landmark map saved"),
+        Err(e) => error!(path = %path.display(), %e, "landmark map not saved"),
+    }
 }

@@ -111,9 +111,9 @@ use crate::checkpoint::{self, Checkpoint, DecodeError, Identity, OdometryMark};
 use crate::integrity::{Integrity, IntegrityParams, ScanRecord, Verdict, position_sigma};
 use crate::{
     DivergenceReason, Ekf, EkfNewError, EkfParams, EkfSnapshot, EkfStatus, FuseError,
-    JUMP_MARGIN_RAD, JUMP_SPEED_FACTOR, Observation, PredictError, RestoreError, SpikeError,
-    SpikeParams, UpdateError, WheelIncrements, extract_spikes, params_from_config,
-    spike_params_from_config,
+    JUMP_MARGIN_RAD, JUMP_SPEED_FACTOR, MapLandmark, Observation, PredictError, RestoreError,
+    SetMapError, SpikeError, SpikeParams, UpdateError, WheelIncrements, extract_spikes,
+    params_from_config, spike_params_from_config,
 };
 
 /// Standard deviation added to the position after a restart, per metre driven in the gap
@@ -826,6 +826,20 @@ impl Node {
         Ok(c)
     }
 
+    /// Sets the landmark map the filter starts from now and on every later start (a given
+    /// pose, a NAV200 fix): see [`Ekf::set_map`]; with [`EkfParams::localize`] the node
+    /// localises on it. A checkpoint being resumed still replaces it by its own map. For the
+    /// process's start (allocates).
+    pub fn set_map(&mut self, map: &[MapLandmark]) -> Result<(), SetMapError> {
+        self.ekf.set_map(map)
+    }
+
+    /// The confirmed landmarks of the filter's map, as a map file holds them
+    /// ([`crate::map::write_map`]). Allocates: for a clean stop.
+    pub fn map(&self) -> Vec<MapLandmark> {
+        crate::map::confirmed(self.ekf.landmarks())
+    }
+
     /// The settings.
     pub fn params(&self) -> &NodeParams {
         &self.params
@@ -1444,6 +1458,31 @@ pub struct LoopCounters {
     pub lost_scans: u64,
     /// Longest checkpoint write (encode, write, rename), µs.
     pub max_checkpoint_write_us: u64,
+    /// Scans handled by [`Node::on_scan`] with the time measured (by the process).
+    pub timed_scans: u64,
+    /// Sum of the times of those [`Node::on_scan`] calls (extraction, association, update),
+    /// ns.
+    pub scan_update_ns_total: u64,
+    /// Longest of them, ns.
+    pub scan_update_ns_max: u64,
+}
+
+impl LoopCounters {
+    /// Counts one [`Node::on_scan`] call that took `ns`.
+    pub fn time_scan(&mut self, ns: u64) {
+        self.timed_scans += 1;
+        self.scan_update_ns_total = self.scan_update_ns_total.saturating_add(ns);
+        self.scan_update_ns_max = self.scan_update_ns_max.max(ns);
+    }
+
+    /// Mean time of a timed [`Node::on_scan`] call, µs (0 before the first).
+    pub fn mean_scan_update_us(&self) -> f64 {
+        if self.timed_scans == 0 {
+            0.0
+        } else {
+            self.scan_update_ns_total as f64 / self.timed_scans as f64 * 1e-3
+        }
+    }
 }
 
 impl Node {
@@ -1487,6 +1526,8 @@ impl Node {
             checkpoints = s.checkpoints,
             checkpoint_failures = s.checkpoint_failures,
             max_checkpoint_write_us = io.max_checkpoint_write_us,
+            scan_update_mean_us = io.mean_scan_update_us(),
+            scan_update_max_us = io.scan_update_ns_max / 1000,
             "estimator summary"
         );
     }
@@ -1532,6 +1573,7 @@ impl Node {
             filter.rejected_cap = f.observations.rejected_cap,
             filter.rejected_overflow = f.observations.rejected_overflow,
             filter.rejected_degenerate = f.observations.rejected_degenerate,
+            filter.rejected_unmapped = f.observations.rejected_unmapped,
             filter.confirmed = f.observations.confirmed,
             filter.pruned = f.observations.pruned,
             filter.pose_fusions = f.pose_fusions,
@@ -1547,6 +1589,11 @@ impl Node {
             checkpoints = s.checkpoints,
             checkpoint_failures = s.checkpoint_failures,
             max_checkpoint_write_us = io.max_checkpoint_write_us,
+            timed_scans = io.timed_scans,
+            scan_update_mean_us = io.mean_scan_update_us(),
+            scan_update_max_us = io.scan_update_ns_max / 1000,
+            landmarks = self.ekf.landmark_count(),
+            localize = self.params.ekf.localize,
             unused_without_pose = s.unused_without_pose,
             initial_poses = s.initial_poses,
             mean_nis = s.nis_sum / (s.associated + s.ambiguous).max(1) as f64,

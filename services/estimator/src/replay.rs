@@ -37,8 +37,10 @@ use agv_model::{DiffDrive, Pose2, Twist, Wheels, wrap_angle};
 use serde::{Deserialize, Serialize};
 
 use crate::ekf::{
-    Counters, Ekf, EkfNewError, EkfParams, EkfStatus, Observation, PredictError, UpdateError,
+    Counters, Ekf, EkfNewError, EkfParams, EkfStatus, Observation, PredictError, SetMapError,
+    UpdateError,
 };
+use crate::map::MapLandmark;
 
 /// One record of a log.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -414,6 +416,8 @@ pub struct LandmarkSummary {
     pub sigma_x: f64,
     /// Standard deviation of y, m.
     pub sigma_y: f64,
+    /// Covariance of (x, y): `[var_xx, var_xy, var_yy]`, m^2.
+    pub covariance: [f64; 3],
     /// Observations associated.
     pub sightings: u32,
     /// Confirmed (else tentative).
@@ -466,10 +470,12 @@ pub struct ReplaySummary {
 }
 
 /// Error of [`run`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum RunError {
     /// The parameters or the `init` pose are not accepted by the filter.
     Filter(EkfNewError),
+    /// The landmark map is not accepted by the filter ([`Ekf::set_map`]).
+    Map(SetMapError),
     /// The prediction of a motion record failed.
     Predict {
         /// Line of the record.
@@ -490,6 +496,7 @@ impl fmt::Display for RunError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             RunError::Filter(e) => write!(f, "replay: {e}"),
+            RunError::Map(e) => write!(f, "replay: {e}"),
             RunError::Predict { line, error } => write!(f, "replay: line {line}: {error}"),
             RunError::Update { line, error } => write!(f, "replay: line {line}: {error}"),
         }
@@ -520,8 +527,18 @@ impl std::error::Error for ReplayError {}
 
 /// Parses and runs a log.
 pub fn replay(text: &str, params: &ReplayParams) -> Result<ReplaySummary, ReplayError> {
+    replay_on_map(text, params, &[])
+}
+
+/// Parses and runs a log with the filter starting from the landmark map `map`
+/// ([`Ekf::set_map`]; localisation on it with [`EkfParams::localize`]).
+pub fn replay_on_map(
+    text: &str,
+    params: &ReplayParams,
+    map: &[MapLandmark],
+) -> Result<ReplaySummary, ReplayError> {
     let lines = parse_log(text).map_err(ReplayError::Parse)?;
-    run(&lines, params).map_err(ReplayError::Run)
+    run_on_map(&lines, params, map).map_err(ReplayError::Run)
 }
 
 fn timed(t: f64, p: Pose2) -> TimedPose {
@@ -573,6 +590,15 @@ impl Runner {
 /// Runs parsed records through a filter (and dead reckoning), see the
 /// [module documentation](self).
 pub fn run(lines: &[LogLine], params: &ReplayParams) -> Result<ReplaySummary, RunError> {
+    run_on_map(lines, params, &[])
+}
+
+/// [`run`] with the filter starting from the landmark map `map` ([`Ekf::set_map`]).
+pub fn run_on_map(
+    lines: &[LogLine],
+    params: &ReplayParams,
+    map: &[MapLandmark],
+) -> Result<ReplaySummary, RunError> {
     let init = lines
         .iter()
         .filter_map(|l| match l.record {
@@ -581,7 +607,10 @@ pub fn run(lines: &[LogLine], params: &ReplayParams) -> Result<ReplaySummary, Ru
         })
         .next_back()
         .unwrap_or_default();
-    let ekf = Ekf::new(params.ekf, init).map_err(RunError::Filter)?;
+    let mut ekf = Ekf::new(params.ekf, init).map_err(RunError::Filter)?;
+    if !map.is_empty() {
+        ekf.set_map(map).map_err(RunError::Map)?;
+    }
     let mut runner = Runner {
         ekf,
         drive: params.ekf.drive(),
@@ -680,6 +709,11 @@ pub fn run(lines: &[LogLine], params: &ReplayParams) -> Result<ReplaySummary, Ru
                 y: l.y,
                 sigma_x: l.covariance[(0, 0)].max(0.0).sqrt(),
                 sigma_y: l.covariance[(1, 1)].max(0.0).sqrt(),
+                covariance: [
+                    l.covariance[(0, 0)],
+                    0.5 * (l.covariance[(0, 1)] + l.covariance[(1, 0)]),
+                    l.covariance[(1, 1)],
+                ],
                 sightings: l.sightings,
                 confirmed: l.confirmed,
             })

@@ -211,3 +211,66 @@ fn mrclam7_robot1_with_and_without_identities() {
         results[1].1.dead_reckoning_final_pose
     );
 }
+
+/// Localisation on the surveyed map (`Landmark_Groundtruth.dat`, subjects as tags, their
+/// survey standard deviations as covariances) against SLAM on the same log, with
+/// identities: on a known map the frame is fixed by the map, so the *raw* error (no
+/// alignment) must beat SLAM's, whose frame rests on the first landmarks it saw; and the
+/// state must not grow (every observation associated with one of the 15 landmarks).
+#[test]
+fn mrclam7_robot1_localisation_on_the_known_map_beats_slam() {
+    let dir = data_dir();
+    let read = |name: &str| {
+        let path = dir.join(name);
+        std::fs::read_to_string(&path)
+            .unwrap_or_else(|e| panic!("MRCLAM data: cannot read {}: {e}", path.display()))
+    };
+    let (odometry, measurement, groundtruth, barcodes) = (
+        read("Robot1_Odometry.dat"),
+        read("Robot1_Measurement.dat"),
+        read("Robot1_Groundtruth.dat"),
+        read("Barcodes.dat"),
+    );
+    let map = agv_estimator::parse_map(&read("Landmark_Groundtruth.dat")).expect("map parses");
+    assert_eq!(map.len(), 15);
+    let converted = to_log(
+        &MrclamFiles {
+            odometry: &odometry,
+            measurement: &measurement,
+            groundtruth: &groundtruth,
+            barcodes: &barcodes,
+        },
+        &ConvertOptions {
+            identities: true,
+            max_duration_s: None,
+        },
+    )
+    .expect("converts");
+    let slam = replay(&converted.log, &params()).expect("replays");
+    let mut localize = params();
+    localize.ekf.localize = true;
+    let loc =
+        agv_estimator::replay::replay_on_map(&converted.log, &localize, &map).expect("replays");
+    let (s, l) = (
+        slam.ekf_error.expect("truth"),
+        loc.ekf_error.expect("truth"),
+    );
+    println!("{}", line("EKF-SLAM", &s));
+    println!("{}", line("localisation on the map", &l));
+    assert!(finite(&l));
+    assert_ne!(loc.status, EkfStatus::Diverged);
+    assert!(
+        l.ate_rmse_m < s.ate_rmse_m,
+        "raw ATE: localisation {} m must beat SLAM {} m",
+        l.ate_rmse_m,
+        s.ate_rmse_m
+    );
+    let o = &loc.counts.observations;
+    assert_eq!(loc.landmarks.len(), 15, "the map does not grow");
+    assert_eq!((o.new_landmarks, o.rejected_unmapped), (0, 0));
+    assert_eq!(o.associated, o.received);
+    // The map is fixed: every landmark where the survey put it.
+    for (lm, m) in loc.landmarks.iter().zip(&map) {
+        assert_eq!((lm.tag, lm.x, lm.y), (m.tag, m.x, m.y));
+    }
+}
