@@ -43,6 +43,14 @@ pub struct DemoArgs {
     /// bytes for D s). Repeatable.
     #[arg(long, value_name = "KIND[:ARG]@T[+D]")]
     fault: Vec<agv_demo::Fault>,
+    /// Write the estimator's map (its confirmed landmarks, the versioned map file) to FILE
+    /// when the run stops (estimator.save_map_file).
+    #[arg(long, value_name = "FILE", conflicts_with = "map")]
+    save_map: Option<PathBuf>,
+    /// Localise on the map FILE (a --save-map of an earlier run) instead of mapping:
+    /// estimator.mode = "localize", estimator.map_file = FILE.
+    #[arg(long, value_name = "FILE")]
+    map: Option<PathBuf>,
 }
 
 /// Runs `agv demo`.
@@ -61,6 +69,8 @@ pub fn run(args: &DemoArgs) -> ExitCode {
         progress: !args.quiet,
         can: args.can.clone(),
         faults: args.fault.clone(),
+        save_map: args.save_map.clone(),
+        map: args.map.clone(),
     };
     let run = match agv_demo::run(&opts) {
         Ok(r) => r,

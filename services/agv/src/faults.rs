@@ -258,6 +258,8 @@ fn one_run(
         progress: false,
         can: None,
         faults: faults.to_vec(),
+        save_map: None,
+        map: None,
     };
     let hog = load.then(agv_bench::loop_bench::Load::start);
     let run = agv_demo::run(&opts).map_err(|e| e.to_string());

@@ -57,6 +57,12 @@ pub struct Options {
     pub can: Option<String>,
     /// Faults to inject, each at its time after the goal (`agv demo --fault`).
     pub faults: Vec<Fault>,
+    /// The estimator writes its map here when the run stops (`estimator.save_map_file`;
+    /// `agv demo --save-map`).
+    pub save_map: Option<PathBuf>,
+    /// The estimator localises on this map (`estimator.mode = "localize"`,
+    /// `estimator.map_file`; `agv demo --map`).
+    pub map: Option<PathBuf>,
 }
 
 /// A run that was carried out.
@@ -238,6 +244,23 @@ fn prepare(opts: &Options, world: &World) -> Result<(agv_config::Config, PathBuf
         y: world.start.y,
         theta: world.start.theta,
     };
+    // The processes run elsewhere: absolute paths.
+    let absolute = |p: &std::path::Path| {
+        std::path::absolute(p)
+            .map(|a| a.display().to_string())
+            .map_err(|e| DemoError(format!("{}: {e}", p.display())))
+    };
+    if let Some(m) = &opts.map {
+        if !m.is_file() {
+            return Err(DemoError(format!("--map {}: no such file", m.display())));
+        }
+        config.estimator.mode = agv_config::EstimatorMode::Localize;
+        config.estimator.map_file = absolute(m)?;
+        config.estimator.save_map_file.clear();
+    }
+    if let Some(m) = &opts.save_map {
+        config.estimator.save_map_file = absolute(m)?;
+    }
     let path = write_config(&config, &opts.out, "agv demo for this run")?;
     Ok((config, path))
 }

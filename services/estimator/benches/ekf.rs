@@ -8,8 +8,12 @@
 //! innovation on average), so the filter stays in its regime however long it runs; every
 //! sample of criterion starts again from the same filter.
 //!
-//! - `predict/m`: one prediction (a 0.01 s step with both wheels turning).
-//! - `update/one-id/m`: an update with one identified observation, after a prediction (not
+//! Every figure is given for both modes side by side: `slam` (EKF-SLAM, the landmarks in
+//! the state) and `localize` (the pose only, on a fixed map of the same m landmarks,
+//! [`EkfParams::localize`]), as `.../slam/m` and `.../localize/m`.
+//!
+//! - `predict/MODE/m`: one prediction (a 0.01 s step with both wheels turning).
+//! - `update/one-id/MODE/m`: an update with one identified observation, after a prediction (not
 //!   timed).
 //! - `update/gated/m`: an update with up to ten observations without identity (gating against
 //!   all m landmarks): those of ten chosen landmarks that are in view, after a prediction.
@@ -20,7 +24,7 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use agv_estimator::equations::observe;
-use agv_estimator::{Ekf, EkfParams, Observation};
+use agv_estimator::{Ekf, EkfParams, MapLandmark, Observation};
 use agv_model::{Pose2, Wheels};
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use nalgebra::Vector2;
@@ -31,7 +35,47 @@ const WHEELS: Wheels = Wheels {
     left: 0.049,
 };
 
-fn filter(m: usize) -> Ekf {
+const MODES: [&str; 2] = ["slam", "localize"];
+
+/// [`slam_filter`], or a localising filter on its map.
+fn filter(m: usize, mode: &str) -> Ekf {
+    let slam = slam_filter(m);
+    if mode == "slam" {
+        return slam;
+    }
+    let map: Vec<MapLandmark> = slam
+        .landmarks()
+        .map(|l| MapLandmark {
+            tag: l.tag,
+            x: l.x,
+            y: l.y,
+            covariance: [
+                l.covariance[(0, 0)],
+                l.covariance[(0, 1)],
+                l.covariance[(1, 1)],
+            ],
+        })
+        .collect();
+    let params = EkfParams {
+        localize: true,
+        ..*slam.params()
+    };
+    let mut e = Ekf::new(params, Pose2::default()).expect("valid");
+    e.set_map(&map).expect("a map");
+    for k in 0..50 {
+        e.predict(
+            f64::from(k) * 0.01,
+            Wheels {
+                right: 0.05,
+                left: 0.04,
+            },
+        )
+        .expect("predicts");
+    }
+    e
+}
+
+fn slam_filter(m: usize) -> Ekf {
     let params = EkfParams {
         confirm_sightings: 1,
         ..EkfParams::default()
@@ -93,9 +137,12 @@ fn step(e: &mut Ekf, t: &mut f64, count: usize, identified: bool, obs: &mut Vec<
 
 fn predict(c: &mut Criterion) {
     let mut g = c.benchmark_group("predict");
-    for m in LANDMARKS {
-        let base = filter(m);
-        g.bench_with_input(BenchmarkId::from_parameter(m), &base, |b, base| {
+    for (m, mode) in LANDMARKS
+        .into_iter()
+        .flat_map(|m| MODES.map(|mode| (m, mode)))
+    {
+        let base = filter(m, mode);
+        g.bench_with_input(BenchmarkId::new(mode, m), &base, |b, base| {
             b.iter_custom(|iters| {
                 let mut e = base.clone();
                 let mut t = 1.0;
@@ -116,52 +163,63 @@ fn predict(c: &mut Criterion) {
 fn update(c: &mut Criterion) {
     let mut g = c.benchmark_group("update");
     let mut obs = Vec::with_capacity(16);
-    for m in LANDMARKS {
-        let base = filter(m);
-        g.bench_with_input(BenchmarkId::new("one-id", m), &base, |b, base| {
-            b.iter_custom(|iters| {
-                let mut e = base.clone();
-                let mut t = 1.0;
-                let mut took = Duration::ZERO;
-                for _ in 0..iters {
-                    step(&mut e, &mut t, 1, true, &mut obs);
-                    let start = Instant::now();
-                    let c = e.update(black_box(t), black_box(&obs)).expect("updates");
-                    took += start.elapsed();
-                    assert_eq!(c.associated, 1);
-                }
-                e.check_covariance().expect("healthy after the benchmark");
-                took
-            });
-        });
+    for (m, mode) in LANDMARKS
+        .into_iter()
+        .flat_map(|m| MODES.map(|mode| (m, mode)))
+    {
+        let base = filter(m, mode);
+        g.bench_with_input(
+            BenchmarkId::new(format!("one-id/{mode}"), m),
+            &base,
+            |b, base| {
+                b.iter_custom(|iters| {
+                    let mut e = base.clone();
+                    let mut t = 1.0;
+                    let mut took = Duration::ZERO;
+                    for _ in 0..iters {
+                        step(&mut e, &mut t, 1, true, &mut obs);
+                        let start = Instant::now();
+                        let c = e.update(black_box(t), black_box(&obs)).expect("updates");
+                        took += start.elapsed();
+                        assert_eq!(c.associated, 1);
+                    }
+                    e.check_covariance().expect("healthy after the benchmark");
+                    took
+                });
+            },
+        );
         // Per update, and per observation: each update's time over its own count.
         let (mut fewest, mut most) = (usize::MAX, 0);
         for per_obs in [false, true] {
             let id = if per_obs { "gated-per-obs" } else { "gated" };
             // (Nothing to tell when a filter on the command line skipped the updates.)
             if per_obs && most > 0 {
-                println!("update/gated/{m}: {fewest}-{most} observations per update");
+                println!("update/gated/{mode}/{m}: {fewest}-{most} observations per update");
             }
-            g.bench_with_input(BenchmarkId::new(id, m), &base, |b, base| {
-                b.iter_custom(|iters| {
-                    let mut e = base.clone();
-                    let mut t = 1.0;
-                    let mut took = Duration::ZERO;
-                    for _ in 0..iters {
-                        step(&mut e, &mut t, 10, false, &mut obs);
-                        assert!(!obs.is_empty(), "no landmark in view");
-                        let start = Instant::now();
-                        let c = e.update(black_box(t), black_box(&obs)).expect("updates");
-                        let dt = start.elapsed();
-                        assert_eq!(c.associated as usize, obs.len());
-                        took += if per_obs { dt / obs.len() as u32 } else { dt };
-                        fewest = fewest.min(obs.len());
-                        most = most.max(obs.len());
-                    }
-                    e.check_covariance().expect("healthy after the benchmark");
-                    took
-                });
-            });
+            g.bench_with_input(
+                BenchmarkId::new(format!("{id}/{mode}"), m),
+                &base,
+                |b, base| {
+                    b.iter_custom(|iters| {
+                        let mut e = base.clone();
+                        let mut t = 1.0;
+                        let mut took = Duration::ZERO;
+                        for _ in 0..iters {
+                            step(&mut e, &mut t, 10, false, &mut obs);
+                            assert!(!obs.is_empty(), "no landmark in view");
+                            let start = Instant::now();
+                            let c = e.update(black_box(t), black_box(&obs)).expect("updates");
+                            let dt = start.elapsed();
+                            assert_eq!(c.associated as usize, obs.len());
+                            took += if per_obs { dt / obs.len() as u32 } else { dt };
+                            fewest = fewest.min(obs.len());
+                            most = most.max(obs.len());
+                        }
+                        e.check_covariance().expect("healthy after the benchmark");
+                        took
+                    });
+                },
+            );
         }
     }
     g.finish();
