@@ -55,7 +55,7 @@ pub(crate) enum ReplayCommand {
     /// Exit code: 0 on success; 2 for a missing or malformed input file (file and line are
     /// named); 1 if the output cannot be written.
     #[command(
-        after_help = "Example (the estimator's validation on MRCLAM dataset 7, robot 1, an iRobot Create):\n  agv replay mrclam-log --data tests/data/mrclam7 --out /tmp/m.log\n  agv replay ekf --log /tmp/m.log --wheel-radius 0.036 --half-track 0.13 --kr 0.015 --kl 0.015 \\\n      --range-sigma 0.15 --bearing-sigma 0.05"
+        after_help = "Example (the estimator's validation on MRCLAM dataset 7, robot 1, an iRobot Create):\n  agv replay mrclam-log --data tests/data/mrclam7 --out /tmp/m.log\n  agv replay ekf --log /tmp/m.log --config services/agv/tests/data/mrclam7-create.toml \\\n      [--landmark-map tests/data/mrclam7/Landmark_Groundtruth.dat]"
     )]
     MrclamLog(MrclamArgs),
 }
@@ -110,6 +110,10 @@ pub(crate) struct EkfArgs {
     /// estimator.yaw_rate_noise_rad2_s).
     #[arg(long, value_name = "RAD2_S", allow_negative_numbers = true)]
     yaw_rate_noise: Option<f64>,
+    /// Confirm a landmark first seen with an identity at once (overrides
+    /// estimator.confirm_identified_at_once).
+    #[arg(long)]
+    confirm_identified: bool,
     /// Reject an observation *with* identity whose squared Mahalanobis distance (2 DOF) to
     /// its landmark exceeds this (an outlier; counted in rejected_outlier); default: trust
     /// identities.
@@ -274,6 +278,9 @@ fn ekf(args: &EkfArgs) -> Result<ExitCode, Failure> {
     }
     if let Some(v) = flag("yaw-rate-noise", args.yaw_rate_noise, true)? {
         p.yaw_rate_noise_rad2_s = v;
+    }
+    if args.confirm_identified {
+        p.confirm_identified_at_once = true;
     }
     if let Some(v) = flag("outlier-chi2", args.outlier_chi2, false)? {
         p.outlier_chi2 = Some(v);

@@ -247,6 +247,10 @@ pub struct Estimator {
     pub new_landmark_chi2: f64,
     /// Sightings after which a tentative landmark is confirmed.
     pub confirm_sightings: u32,
+    /// A landmark first seen with an identity (a barcode, a reflector number) is confirmed
+    /// at once instead of after `confirm_sightings` (laser spikes have none: no effect on
+    /// them).
+    pub confirm_identified_at_once: bool,
     /// A tentative landmark not seen again within this time is removed, s.
     pub tentative_timeout_s: f64,
     /// Landmarks the state may hold; new ones are refused beyond it.
@@ -324,6 +328,7 @@ impl Default for Estimator {
             gate_chi2: 9.21,
             new_landmark_chi2: 25.0,
             confirm_sightings: 3,
+            confirm_identified_at_once: false,
             tentative_timeout_s: 2.0,
             max_landmarks: 200,
             spike_threshold_m: 0.5,

@@ -79,6 +79,11 @@ pub struct EkfParams {
     pub outlier_chi2: Option<f64>,
     /// Sightings (the first included) after which a tentative landmark is confirmed.
     pub confirm_sightings: u32,
+    /// A landmark started by an observation *with* identity is confirmed at once (never
+    /// pruned): the identity says it is a landmark, not clutter, so its first sighting is
+    /// not thrown away when the next comes after [`EkfParams::tentative_timeout_s`]. Off:
+    /// identified landmarks are tentative like the others.
+    pub confirm_identified_at_once: bool,
     /// A tentative landmark not seen again for longer than this is removed, s.
     pub tentative_timeout_s: f64,
     /// Landmarks the state may hold; new ones beyond it are refused (counted). At most
@@ -122,6 +127,7 @@ impl Default for EkfParams {
             new_landmark_chi2: 25.0,
             outlier_chi2: None,
             confirm_sightings: 3,
+            confirm_identified_at_once: false,
             tentative_timeout_s: 2.0,
             max_landmarks: 200,
             max_observations_per_scan: 64,
@@ -1646,7 +1652,7 @@ impl Ekf {
                     } else {
                         self.augment(t, p.z, p.tag);
                         counts.new_landmarks += 1;
-                        if self.params.confirm_sightings <= 1 {
+                        if self.landmarks.last().is_some_and(|l| l.confirmed) {
                             counts.confirmed += 1;
                         }
                     }
@@ -1910,7 +1916,8 @@ impl Ekf {
             id: self.next_id,
             tag,
             sightings: 1,
-            confirmed: self.params.confirm_sightings <= 1,
+            confirmed: self.params.confirm_sightings <= 1
+                || (tag.is_some() && self.params.confirm_identified_at_once),
             last_seen: t,
         });
         self.next_id = self.next_id.wrapping_add(1);

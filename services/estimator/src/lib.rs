@@ -119,6 +119,7 @@ pub fn params_from_config(c: &agv_config::Config) -> EkfParams {
         gate_chi2: e.gate_chi2,
         new_landmark_chi2: e.new_landmark_chi2,
         confirm_sightings: e.confirm_sightings,
+        confirm_identified_at_once: e.confirm_identified_at_once,
         tentative_timeout_s: e.tentative_timeout_s,
         max_landmarks: e.max_landmarks as usize,
         fuse_absolute_pose: e.fuse_nav200,

@@ -1313,7 +1313,9 @@ impl Node {
             Ok(c) => {
                 nis_sum = self.ekf.last_nis_sum();
                 ambiguous = c.ambiguous;
-                not_new = c.associated + c.ambiguous + c.rejected;
+                // Unmapped observations (localising) are what SLAM would have added: not
+                // failed associations.
+                not_new = c.associated + c.ambiguous + c.rejected - c.rejected_unmapped;
                 self.stats.nis_sum += nis_sum;
                 self.stats.ambiguous += c.ambiguous;
                 (c.associated, c.new_landmarks)

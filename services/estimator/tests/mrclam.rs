@@ -10,12 +10,16 @@
 //! Parameters (why):
 //! - r = 0.036 m, b = 0.13 m: the Create's wheel radius and half track. The dataset has body
 //!   velocities, so r and b only shape the wheel-space noise model of eq. (18).
-//! - k_r = k_l = 0.015 rad: from the data's own odometry (2 s windows of commanded vs Vicon
-//!   rotation: residual std 0.055 rad for ~11 rad of wheel rotation, i.e. k ~ 0.014).
+//! - k_r = k_l = 0.12 rad: the odometry is commanded velocity. 2 s windows of commanded vs
+//!   Vicon rotation give k ~ 0.014, but with it the filter is overconfident (an outlier gate
+//!   then loses track); on this run 0.12 gives the lowest error (aligned ATE with ids 0.294
+//!   -> 0.222 m), flat from 0.08 to 0.18 (`services/agv/tests/data/mrclam7-create.toml`).
+//! - Gate gamma = 20 (chi-square, 2 DOF) instead of 9.21: the heavy-tailed range errors put
+//!   true matches beyond the 99 % gate; without ids aligned ATE 1.23 -> 0.24 m.
 //! - R = diag(0.15^2 m^2, 0.05^2 rad^2): the camera's range errors against the truth have a
 //!   std of 0.125 m with heavy tails (99th percentile 0.44 m), bearing std 0.027 rad (99th
 //!   percentile 0.073 rad).
-//! - Everything else is the default: gate 9.21, new landmark at 25, confirmation after 3
+//! - Everything else is the default: new landmark at 25, confirmation after 3
 //!   sightings, 2 s timeout for tentative landmarks, P0 = 0 (init from the first truth pose).
 
 use std::path::PathBuf;
@@ -35,8 +39,9 @@ fn params() -> ReplayParams {
         ekf: EkfParams {
             wheel_radius: 0.036,
             half_track: 0.13,
-            kr: 0.015,
-            kl: 0.015,
+            kr: 0.12,
+            kl: 0.12,
+            gate_chi2: 20.0,
             sigma_rho_rho: 0.15 * 0.15,
             sigma_alpha_alpha: 0.05 * 0.05,
             ..EkfParams::default()

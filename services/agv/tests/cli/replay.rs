@@ -216,6 +216,89 @@ fn bad_logs_configurations_and_flags_are_one_line_and_exit_2() {
     assert_one_line_error(&out, "parameters (from");
 }
 
+/// The map a SLAM replay saves is a map file a second replay localises on: the map does
+/// not grow and the raw error is no worse; a bad map file or a localisation without a map
+/// is a one-line error, exit 2.
+#[test]
+fn a_saved_map_is_localised_on() {
+    let log = write_tmp("circle-map.log", &synthetic_log());
+    let map = tmp_dir().join("circle.map");
+    let config = shipped_config();
+    let (log_s, config_s, map_s) = (
+        log.to_str().unwrap(),
+        config.to_str().unwrap(),
+        map.to_str().unwrap(),
+    );
+    let slam = run_json(&[
+        "replay",
+        "ekf",
+        "--log",
+        log_s,
+        "--config",
+        config_s,
+        "--save-map",
+        map_s,
+    ]);
+    assert_eq!(slam["mode"], "slam");
+    let text = std::fs::read_to_string(&map).unwrap();
+    assert!(text.contains("\nagv-landmark-map 1\n"), "{text}");
+    assert_eq!(
+        text.lines().filter(|l| l.starts_with("landmark ")).count(),
+        6
+    );
+    let loc = run_json(&[
+        "replay",
+        "ekf",
+        "--log",
+        log_s,
+        "--config",
+        config_s,
+        "--landmark-map",
+        map_s,
+    ]);
+    assert_eq!(loc["mode"], "localize");
+    assert_eq!(loc["map_landmarks"], 6);
+    assert_eq!(loc["landmarks"].as_array().unwrap().len(), 6);
+    assert_eq!(loc["counts"]["new_landmarks"], 0);
+    let (ate_slam, ate_loc) = (
+        slam["ate_rmse_m"].as_f64().unwrap(),
+        loc["ate_rmse_m"].as_f64().unwrap(),
+    );
+    assert!(ate_loc <= ate_slam * 1.05, "{ate_loc} vs {ate_slam}");
+    // SLAM from the map: mapping goes on, from the six.
+    let from = run_json(&[
+        "replay",
+        "ekf",
+        "--log",
+        log_s,
+        "--config",
+        config_s,
+        "--landmark-map",
+        map_s,
+        "--mode",
+        "slam",
+    ]);
+    assert_eq!(from["mode"], "slam");
+    assert_eq!(from["counts"]["new_landmarks"], 0);
+
+    let bad = write_tmp("bad.map", "agv-landmark-map 1\nlandmark - 1 2 0 0\n");
+    let out = agv(&[
+        "replay",
+        "ekf",
+        "--log",
+        log_s,
+        "--config",
+        config_s,
+        "--landmark-map",
+        bad.to_str().unwrap(),
+    ]);
+    assert_one_line_error(&out, &format!("{}: line 2: missing VAR_YY", bad.display()));
+    let out = agv(&[
+        "replay", "ekf", "--log", log_s, "--config", config_s, "--mode", "localize",
+    ]);
+    assert_one_line_error(&out, "--mode localize: needs a map");
+}
+
 /// A tiny MRCLAM set: the converter's output replays, and identities come through.
 #[test]
 fn mrclam_log_converts_a_small_set() {
