@@ -88,11 +88,16 @@ fn pose_of(p: &PoseEstimate) -> Pose2 {
 #[test]
 fn poses_follow_the_odometry_and_poles_become_landmarks() {
     let domain = format!("test{}", std::process::id());
+    // Where the map goes on the clean stop.
+    let saved = std::env::temp_dir().join(format!("estimator-test-{domain}.map"));
     let cfg = write_config(
         "run",
         // A long control period: the odometry deadline (5 periods = 0.5 s) stays out of the
         // way of a slow test machine; the samples carry their own 10 ms stamps.
-        "schema_version = 1\n[control]\nperiod_s = 0.1\ncommand_timeout_s = 0.2\npose_timeout_s = 0.2\n[start]\nx = 1.0\ny = 2.0\ntheta = 0.3\n",
+        &format!(
+            "schema_version = 1\n[control]\nperiod_s = 0.1\ncommand_timeout_s = 0.2\npose_timeout_s = 0.2\n[start]\nx = 1.0\ny = 2.0\ntheta = 0.3\n[estimator]\nsave_map_file = \"{}\"\n",
+            saved.display()
+        ),
     );
     let bus = Bus::open_in("estimator-test", Some(&domain)).unwrap();
     let odom_pub = bus.publisher::<WheelOdometry>().unwrap();
@@ -274,6 +279,19 @@ fn poses_follow_the_odometry_and_poles_become_landmarks() {
     let status = estimator.sigterm_and_wait(WATCHDOG);
     assert!(status.success(), "{status}");
     let log = log.join(WATCHDOG).join("\n");
+    // The clean stop wrote the map: the three poles, where the published map had them.
+    let text = std::fs::read_to_string(&saved).expect("the map saved on SIGTERM");
+    let _ = std::fs::remove_file(&saved);
+    let file = agv_estimator::parse_map(&text).expect("a map file");
+    assert_eq!(file.len(), 3, "{text}");
+    for (f, l) in file.iter().zip(map.landmarks()) {
+        assert!(
+            (f.x - l.x).abs() < 1e-9 && (f.y - l.y).abs() < 1e-9,
+            "{text}"
+        );
+        assert_eq!(f.tag, None);
+    }
+    assert!(log.contains("landmark map saved"), "{log}");
     // One warning per gap in the odometry (at least the one before the first sample and the
     // pause above; a slow machine may add more), not one per missed deadline; every gap
     // ended.
