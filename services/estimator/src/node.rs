@@ -36,7 +36,8 @@
 //!   `Diverged`.
 //!
 //! - **InitialPose** ([`Node::on_initial_pose`]): the filter starts again at the given pose
-//!   with its covariance (all zero: `initial_pose_variance`) and an empty map, in any mode;
+//!   with its covariance (all zero: `initial_pose_variance`) and an empty map (or the map
+//!   of `estimator.map_file`, [`Node::set_map`]), in any mode;
 //!   a non-finite pose or a covariance that is not one is refused.
 //!
 //! # Start and restart ([`Node::start`])
