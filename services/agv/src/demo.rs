@@ -53,6 +53,14 @@ pub struct DemoArgs {
     /// changed).
     #[arg(long, value_name = "S", default_value_t = 1.0)]
     record_grid_interval: f64,
+    /// Write the estimator's map (its confirmed landmarks, the versioned map file) to FILE
+    /// when the run stops (estimator.save_map_file).
+    #[arg(long, value_name = "FILE", conflicts_with = "map")]
+    save_map: Option<PathBuf>,
+    /// Localise on the map FILE (a --save-map of an earlier run) instead of mapping:
+    /// estimator.mode = "localize", estimator.map_file = FILE.
+    #[arg(long, value_name = "FILE")]
+    map: Option<PathBuf>,
 }
 
 /// Runs `agv demo`.
@@ -75,6 +83,8 @@ pub fn run(args: &DemoArgs) -> ExitCode {
         progress: !args.quiet,
         can: args.can.clone(),
         faults: args.fault.clone(),
+        save_map: args.save_map.clone(),
+        map: args.map.clone(),
     };
     let run = match agv_demo::run(&opts) {
         Ok(r) => r,

@@ -10,12 +10,16 @@
 //! Parameters (why):
 //! - r = 0.036 m, b = 0.13 m: the Create's wheel radius and half track. The dataset has body
 //!   velocities, so r and b only shape the wheel-space noise model of eq. (18).
-//! - k_r = k_l = 0.015 rad: from the data's own odometry (2 s windows of commanded vs Vicon
-//!   rotation: residual std 0.055 rad for ~11 rad of wheel rotation, i.e. k ~ 0.014).
+//! - k_r = k_l = 0.12 rad: the odometry is commanded velocity. 2 s windows of commanded vs
+//!   Vicon rotation give k ~ 0.014, but with it the filter is overconfident (an outlier gate
+//!   then loses track); on this run 0.12 gives the lowest error (aligned ATE with ids 0.294
+//!   -> 0.222 m), flat from 0.08 to 0.18 (`services/agv/tests/data/mrclam7-create.toml`).
+//! - Gate gamma = 20 (chi-square, 2 DOF) instead of 9.21: the heavy-tailed range errors put
+//!   true matches beyond the 99 % gate; without ids aligned ATE 1.23 -> 0.24 m.
 //! - R = diag(0.15^2 m^2, 0.05^2 rad^2): the camera's range errors against the truth have a
 //!   std of 0.125 m with heavy tails (99th percentile 0.44 m), bearing std 0.027 rad (99th
 //!   percentile 0.073 rad).
-//! - Everything else is the default: gate 9.21, new landmark at 25, confirmation after 3
+//! - Everything else is the default: new landmark at 25, confirmation after 3
 //!   sightings, 2 s timeout for tentative landmarks, P0 = 0 (init from the first truth pose).
 
 use std::path::PathBuf;
@@ -35,8 +39,9 @@ fn params() -> ReplayParams {
         ekf: EkfParams {
             wheel_radius: 0.036,
             half_track: 0.13,
-            kr: 0.015,
-            kl: 0.015,
+            kr: 0.12,
+            kl: 0.12,
+            gate_chi2: 20.0,
             sigma_rho_rho: 0.15 * 0.15,
             sigma_alpha_alpha: 0.05 * 0.05,
             ..EkfParams::default()
@@ -210,4 +215,67 @@ fn mrclam7_robot1_with_and_without_identities() {
         results[0].1.dead_reckoning_final_pose,
         results[1].1.dead_reckoning_final_pose
     );
+}
+
+/// Localisation on the surveyed map (`Landmark_Groundtruth.dat`, subjects as tags, their
+/// survey standard deviations as covariances) against SLAM on the same log, with
+/// identities: on a known map the frame is fixed by the map, so the *raw* error (no
+/// alignment) must beat SLAM's, whose frame rests on the first landmarks it saw; and the
+/// state must not grow (every observation associated with one of the 15 landmarks).
+#[test]
+fn mrclam7_robot1_localisation_on_the_known_map_beats_slam() {
+    let dir = data_dir();
+    let read = |name: &str| {
+        let path = dir.join(name);
+        std::fs::read_to_string(&path)
+            .unwrap_or_else(|e| panic!("MRCLAM data: cannot read {}: {e}", path.display()))
+    };
+    let (odometry, measurement, groundtruth, barcodes) = (
+        read("Robot1_Odometry.dat"),
+        read("Robot1_Measurement.dat"),
+        read("Robot1_Groundtruth.dat"),
+        read("Barcodes.dat"),
+    );
+    let map = agv_estimator::parse_map(&read("Landmark_Groundtruth.dat")).expect("map parses");
+    assert_eq!(map.len(), 15);
+    let converted = to_log(
+        &MrclamFiles {
+            odometry: &odometry,
+            measurement: &measurement,
+            groundtruth: &groundtruth,
+            barcodes: &barcodes,
+        },
+        &ConvertOptions {
+            identities: true,
+            max_duration_s: None,
+        },
+    )
+    .expect("converts");
+    let slam = replay(&converted.log, &params()).expect("replays");
+    let mut localize = params();
+    localize.ekf.localize = true;
+    let loc =
+        agv_estimator::replay::replay_on_map(&converted.log, &localize, &map).expect("replays");
+    let (s, l) = (
+        slam.ekf_error.expect("truth"),
+        loc.ekf_error.expect("truth"),
+    );
+    println!("{}", line("EKF-SLAM", &s));
+    println!("{}", line("localisation on the map", &l));
+    assert!(finite(&l));
+    assert_ne!(loc.status, EkfStatus::Diverged);
+    assert!(
+        l.ate_rmse_m < s.ate_rmse_m,
+        "raw ATE: localisation {} m must beat SLAM {} m",
+        l.ate_rmse_m,
+        s.ate_rmse_m
+    );
+    let o = &loc.counts.observations;
+    assert_eq!(loc.landmarks.len(), 15, "the map does not grow");
+    assert_eq!((o.new_landmarks, o.rejected_unmapped), (0, 0));
+    assert_eq!(o.associated, o.received);
+    // The map is fixed: every landmark where the survey put it.
+    for (lm, m) in loc.landmarks.iter().zip(&map) {
+        assert_eq!((lm.tag, lm.x, lm.y), (m.tag, m.x, m.y));
+    }
 }
