@@ -108,6 +108,59 @@ async fn connection(
     Ok(())
 }
 
+/// Why the front cannot listen.
+#[derive(Debug)]
+pub struct BindError {
+    /// The address it tried.
+    pub address: SocketAddr,
+    /// Why not.
+    pub source: std::io::Error,
+}
+
+impl std::fmt::Display for BindError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "cannot listen on {}: {}", self.address, self.source)
+    }
+}
+
+impl std::error::Error for BindError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        Some(&self.source)
+    }
+}
+
+/// Listens on `address` (with `any_port_if_busy`, on any free port of its IP when that port
+/// is taken, logged) for the server at `upstream`, serving on `runtime`; returns the address
+/// served and the front's counters.
+pub fn start(
+    runtime: &tokio::runtime::Runtime,
+    address: SocketAddr,
+    any_port_if_busy: bool,
+    upstream: SocketAddr,
+) -> Result<(SocketAddr, Arc<FrontStats>), BindError> {
+    let fail = |address, source| BindError { address, source };
+    let listener = match std::net::TcpListener::bind(address) {
+        Ok(l) => l,
+        Err(e) if any_port_if_busy && address.port() != 0 => {
+            warn!(%e, %address, "cannot listen there; taking any free port");
+            let any = SocketAddr::new(address.ip(), 0);
+            std::net::TcpListener::bind(any).map_err(|e| fail(any, e))?
+        }
+        Err(e) => return Err(fail(address, e)),
+    };
+    let served = listener.local_addr().map_err(|e| fail(address, e))?;
+    let listener = {
+        let _in_runtime = runtime.enter();
+        listener
+            .set_nonblocking(true)
+            .and_then(|()| TcpListener::from_std(listener))
+            .map_err(|e| fail(served, e))?
+    };
+    let stats = Arc::new(FrontStats::default());
+    runtime.spawn(serve(listener, upstream, Arc::clone(&stats)));
+    Ok((served, stats))
+}
+
 /// Accepts clients on `listener` for the server at `upstream` until the runtime stops.
 pub async fn serve(listener: TcpListener, upstream: SocketAddr, stats: Arc<FrontStats>) {
     loop {

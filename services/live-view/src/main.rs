@@ -32,7 +32,6 @@ use agv_ipc_types::{
     DriveStatus, Goal, GroundTruth, LandmarkMap, LaserScan, NavPose, OccupancyGrid, Path,
     PoseEstimate, SafetyField, WalkerTruth, WheelCommand, WheelOdometry,
 };
-use agv_live_view::front::FrontStats;
 use agv_live_view::{Converter, Sink, channels};
 use agv_report::TopicSample;
 use agv_report::safety::FieldGeometry;
@@ -181,49 +180,14 @@ fn main() -> ExitCode {
         }
     };
     let upstream = SocketAddr::from(([127, 0, 0, 1], handle.port()));
-    let listener = match std::net::TcpListener::bind(address) {
-        Ok(l) => l,
-        Err(e) if args.any_port_if_busy && address.port() != 0 => {
-            warn!(%e, %address, "cannot listen there; taking any free port");
-            match std::net::TcpListener::bind(SocketAddr::new(address.ip(), 0)) {
-                Ok(l) => l,
-                Err(e) => {
-                    eprintln!("live-view: cannot listen on {}: {e}", address.ip());
-                    return ExitCode::from(1);
-                }
-            }
-        }
-        Err(e) => {
-            eprintln!("live-view: cannot listen on {address} (live_view.address): {e}");
-            return ExitCode::from(1);
-        }
-    };
-    let served = match listener.local_addr() {
-        Ok(a) => a,
-        Err(e) => {
-            eprintln!("live-view: cannot read the listening address: {e}");
-            return ExitCode::from(1);
-        }
-    };
-    let listener = {
-        let _in_runtime = runtime.enter();
-        match listener
-            .set_nonblocking(true)
-            .and_then(|()| tokio::net::TcpListener::from_std(listener))
-        {
-            Ok(l) => l,
+    let (served, front) =
+        match agv_live_view::front::start(&runtime, address, args.any_port_if_busy, upstream) {
+            Ok(f) => f,
             Err(e) => {
-                eprintln!("live-view: cannot listen on {served}: {e}");
+                eprintln!("live-view: {e} (live_view.address)");
                 return ExitCode::from(1);
             }
-        }
-    };
-    let front = Arc::new(FrontStats::default());
-    runtime.spawn(agv_live_view::front::serve(
-        listener,
-        upstream,
-        Arc::clone(&front),
-    ));
+        };
 
     let mut server = Server {
         channels: Vec::new(),
