@@ -119,10 +119,7 @@ fn main() -> ExitCode {
     };
     let map = match config.estimator.map_file.as_str() {
         "" => None,
-        path => match std::fs::read_to_string(path)
-            .map_err(|e| format!("cannot read: {e}"))
-            .and_then(|t| agv_estimator::parse_map(&t).map_err(|e| e.to_string()))
-        {
+        path => match agv_estimator::map::read_map_file(path.as_ref()) {
             Ok(m) => Some(m),
             Err(e) => {
                 let cfg = args.config.display();

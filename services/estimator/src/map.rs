@@ -260,6 +260,39 @@ pub fn parse_map(text: &str) -> Result<Vec<MapLandmark>, MapError> {
     Ok(out)
 }
 
+/// Why a map file cannot be loaded ([`read_map_file`]).
+#[derive(Debug)]
+pub enum MapFileError {
+    /// The file cannot be read.
+    Read(std::io::Error),
+    /// Its text is not a map ([`parse_map`]: the line and what is wrong).
+    Parse(MapError),
+}
+
+impl fmt::Display for MapFileError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            MapFileError::Read(e) => write!(f, "cannot read: {e}"),
+            MapFileError::Parse(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for MapFileError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            MapFileError::Read(e) => Some(e),
+            MapFileError::Parse(e) => Some(e),
+        }
+    }
+}
+
+/// Reads and parses the map file at `path` (either layout, see the [module docs](self)).
+pub fn read_map_file(path: &std::path::Path) -> Result<Vec<MapLandmark>, MapFileError> {
+    let text = std::fs::read_to_string(path).map_err(MapFileError::Read)?;
+    parse_map(&text).map_err(MapFileError::Parse)
+}
+
 /// The map file (version [`MAP_VERSION`]) of `landmarks`, with `comment` as a first
 /// comment line (may be empty). Numbers are written so that they read back exactly.
 pub fn write_map(landmarks: &[MapLandmark], comment: &str) -> String {
@@ -382,5 +415,21 @@ mod test {
             e("6 1 2\nagv-landmark-map 1\n"),
             "line 2: bad value 'agv-landmark-map' for ID"
         );
+    }
+
+    #[test]
+    fn a_map_file_that_is_missing_or_malformed_says_which() {
+        let missing = std::path::Path::new("/nonexistent/agv-map.txt");
+        assert!(matches!(read_map_file(missing), Err(MapFileError::Read(_))));
+        let dir = std::env::temp_dir().join(format!("agv-map-file-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let f = dir.join("map.txt");
+        std::fs::write(&f, "agv-landmark-map 1\nlandmark - 1 2 nope 0 1\n").unwrap();
+        let e = read_map_file(&f).unwrap_err();
+        assert!(matches!(e, MapFileError::Parse(_)), "{e}");
+        assert!(e.to_string().contains('2'), "names the line: {e}");
+        std::fs::write(&f, write_map(&[], "empty")).unwrap();
+        assert_eq!(read_map_file(&f).unwrap(), vec![]);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
