@@ -51,6 +51,8 @@
     warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
 )]
 
+pub mod logging;
+
 use core::fmt;
 
 use agv_can::BusError;
