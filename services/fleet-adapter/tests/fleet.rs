@@ -791,19 +791,27 @@ fn vda5050_two_vehicles_on_one_broker_each_finish_their_own_order() {
     // `agv goal` has exited (its publisher and history gone): a planner killed now takes the
     // goal in force from the launcher's copy, not the fleet adapter's older order goal.
     let planner = pid_of(&vehicles[1].runtime, "planner");
+    let stderr = vehicles[1].log.with_extension("stderr");
+    let before = std::fs::read_to_string(&stderr).map_or(0, |t| t.len());
     let _ = Command::new("kill")
         .args(["-KILL", &planner.to_string()])
         .status();
-    let stderr = vehicles[1].log.with_extension("stderr");
+    // The restarted planner ends with agv goal's goal in force: from the history it reads at
+    // its start, or (when the launcher's copy connects after the fleet adapter's older order
+    // goal) as the newer goal that comes next; the older one is then ignored as stale.
     let taken = format!(
         "goal in force taken from the topic's history (published before this planner started) goal_id={goal_id}"
     );
+    let new_goal = format!("new goal goal_id={goal_id} ");
     wait_until(
         "the restarted planner takes agv goal's goal from the history",
         Duration::from_secs(20),
         || {
             std::thread::sleep(Duration::from_millis(100));
-            std::fs::read_to_string(&stderr).is_ok_and(|t| t.contains(&taken))
+            std::fs::read_to_string(&stderr).is_ok_and(|t| {
+                t.get(before..)
+                    .is_some_and(|after| after.contains(&taken) || after.contains(&new_goal))
+            })
         },
     );
     println!(

@@ -218,6 +218,10 @@ pub struct Stats {
     pub goals_failed: u64,
     /// Goals cancelled ([`GoalCommand::Cancel`]).
     pub cancels: u64,
+    /// Goals and cancels ignored as older (by `stamp_ns`) than the newest one taken: a
+    /// publisher's history delivered after a newer command (a restarted planner connects to
+    /// its senders one by one).
+    pub stale_goals: u64,
 }
 
 /// The planner's policy: the grid and D* Lite ([`Planner`]), the goal, the current path and
@@ -231,6 +235,8 @@ pub struct Node {
     pose_origin_ns: u64,
     vehicle_cell: Option<Cell>,
     goal: Option<Goal>,
+    /// `stamp_ns` of the newest goal or cancel taken (0: none yet): an older one is stale.
+    newest_command_ns: u64,
     /// A goal is waiting for the first pose.
     goal_pending: bool,
     /// The goal could not be set from where the vehicle is (outside the grid): tried again
@@ -284,6 +290,7 @@ impl Node {
             pose: None,
             vehicle_cell: None,
             goal: None,
+            newest_command_ns: 0,
             goal_pending: false,
             pose_origin_ns: 0,
             start_failed: false,
@@ -387,6 +394,19 @@ impl Node {
     /// build does not know is refused, and the goal in force kept.
     pub fn on_goal(&mut self, now_s: f64, g: &Goal) -> Output {
         self.stats.goals += 1;
+        if g.command().is_some() && g.header.stamp_ns < self.newest_command_ns {
+            self.stats.stale_goals += 1;
+            info!(
+                goal_id = g.goal_id,
+                stamp_ns = g.header.stamp_ns,
+                newest_ns = self.newest_command_ns,
+                "goal older than the command in force (a history delivered late): ignored"
+            );
+            return Output::default();
+        }
+        if g.command().is_some() {
+            self.newest_command_ns = self.newest_command_ns.max(g.header.stamp_ns);
+        }
         match g.command() {
             Some(GoalCommand::Go) => {}
             Some(GoalCommand::Cancel) => return self.cancel(g),
@@ -870,6 +890,7 @@ impl Node {
             unconfirmed_echoes = s.unconfirmed_echoes,
             goals_failed = s.goals_failed,
             cancels = s.cancels,
+            stale_goals = s.stale_goals,
             receive_errors,
             publish_errors,
             lost_scans,

@@ -701,3 +701,30 @@ fn the_newest_goal_of_the_history_is_the_one_in_force() {
     let newest = agv_planner::node::newest_goal([at(7, 300), at(5, 150)]);
     assert_eq!(newest.map(|g| g.goal_id), Some(7));
 }
+
+/// A restarted planner connects to its goal senders one by one, so an older goal (a
+/// publisher's history delivered late) can come after a newer one: it is ignored, by its
+/// stamp; a newer goal or cancel is taken.
+#[test]
+fn a_goal_older_than_the_command_in_force_is_ignored() {
+    let mut n = node();
+    assert!(!n.on_pose(0.0, &estimate(START, 1)).path);
+    let stamped = |id: u32, stamp_ns: u64| {
+        let mut g = goal(id, 8.0, -2.0, 2);
+        g.header.stamp_ns = stamp_ns;
+        g
+    };
+    let out = n.on_goal(0.1, &stamped(7, 2_000));
+    assert_eq!(published(&n, out).map(|p| p.goal_id), Some(7));
+    // The fleet adapter's older order goal, delivered from its history after this one.
+    assert_eq!(n.on_goal(0.2, &stamped(5, 1_000)), Output::default());
+    assert_eq!(n.stats().stale_goals, 1);
+    // An older cancel is stale too: the goal stays in force.
+    let mut old_cancel = Goal::cancel(6);
+    old_cancel.header.stamp_ns = 1_500;
+    assert_eq!(n.on_goal(0.3, &old_cancel), Output::default());
+    assert_eq!((n.stats().stale_goals, n.stats().cancels), (2, 0));
+    // A newer goal is taken.
+    let out = n.on_goal(0.4, &stamped(8, 3_000));
+    assert_eq!(published(&n, out).map(|p| p.goal_id), Some(8));
+}
