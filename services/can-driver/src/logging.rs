@@ -10,7 +10,7 @@ impl Event {
     /// Logs the event: errors for what stops a drive, warnings for what it refused or a
     /// guard replaced, info for the normal course.
     pub fn log(&self) {
-        match self.clone() {
+        match self {
             Event::Configuring(n) => info!(node = n.get(), "configuring drive"),
             Event::Operational(n) => info!(node = n.get(), "drive operational"),
             Event::Enabled(n) => info!(node = n.get(), "drive enabled (operation enabled)"),
@@ -20,7 +20,7 @@ impl Event {
                 zeroed,
                 controlword,
             } => {
-                if zeroed == Nodes::default() {
+                if *zeroed == Nodes::default() {
                     error!(
                         node = node.get(),
                         silent_s, "drive silent during its start-up (heartbeat lost): nothing sent"
@@ -67,13 +67,13 @@ impl Event {
                  turning or the drive's state not known yet: sent 0x{sent:04X} (quick stop) \
                  instead until it is at rest"
             ),
-            Event::StopBegun { zeroed } if zeroed == Nodes::default() => {
+            Event::StopBegun { zeroed } if *zeroed == Nodes::default() => {
                 info!("stop requested: no drive running, nothing to stop")
             }
             Event::StopBegun { zeroed } => {
                 info!("stop requested: sending target velocity 0 to {zeroed} until the wheels rest")
             }
-            Event::Stopped { nodes, .. } if nodes == Nodes::default() => {}
+            Event::Stopped { nodes, .. } if *nodes == Nodes::default() => {}
             Event::Stopped {
                 at_rest: true,
                 after_s,
@@ -131,7 +131,7 @@ impl Event {
                 error!(node = n.get(), code = format!("0x{c:04X}"), "drive EMCY")
             }
             Event::Stuck(n, m) => warn!(node = n.get(), %m, "drive state machine stuck"),
-            Event::Field(f) => log_field(&f),
+            Event::Field(f) => log_field(f),
             Event::Bus(m) => warn!(error = %m, "CAN bus error"),
         }
     }
