@@ -161,9 +161,11 @@ fn the_demo_reaches_the_goal_after_a_drive_is_silent_for_2_s() {
     let zero = fault["wheels_zero_after_s"]
         .as_f64()
         .unwrap_or_else(|| panic!("the wheels were never both commanded 0: {fault}"));
+    // The times are differences of the drives' 10 ms grid in f64: 0.31 can come out as
+    // 0.3100000000000005, which is the bound, not beyond it (1 us of float slack).
     let bound = 3.0 * period + cycle;
     assert!(
-        zero <= bound,
+        zero <= bound + 1e-6,
         "both wheels commanded 0 {zero:.3} s after the drive went silent, more than 3 \
          heartbeat periods and a control cycle ({bound:.3} s): {fault}"
     );
