@@ -9,7 +9,7 @@ use socketcan::{
     StandardId,
 };
 
-use agv_ipc_types::ipc::{FdSource, Waitable};
+use agv_ipc::{FdSource, Waitable};
 
 use crate::frame::{
     CAN_EFF_FLAG, CAN_EFF_MASK, CAN_ERR_FLAG, CAN_RTR_FLAG, CAN_SFF_MASK, CanFrame, Kind,

@@ -154,10 +154,10 @@ pub trait CanTransport {
     /// Waits up to `timeout` for the next frame or error report; `Ok(None)` on timeout.
     /// A zero timeout polls.
     fn recv(&self, timeout: Duration) -> Result<Option<CanEvent>, CanError>;
-    /// What a [`Selector`](agv_ipc_types::ipc::Selector) waits on to learn that a frame can
+    /// What a [`Selector`](agv_ipc::Selector) waits on to learn that a frame can
     /// be received: the socket's descriptor, or the user-space bus's event. After a wake,
     /// receive with a zero timeout until `Ok(None)`.
-    fn waitable(&self) -> &dyn agv_ipc_types::ipc::Waitable;
+    fn waitable(&self) -> &dyn agv_ipc::Waitable;
     /// The interface name as configured (`can0`, `user:sim`).
     fn interface(&self) -> &str;
     /// Counters.

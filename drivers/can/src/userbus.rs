@@ -13,8 +13,8 @@ use core::cell::Cell;
 use core::time::Duration;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use agv_ipc_types::CanBusFrame;
-use agv_ipc_types::ipc::{Bus, Publisher, Subscriber, Waitable};
+use agv_ipc::{Bus, Publisher, Subscriber, Waitable};
+use agv_ipc_types::rig::CanBusFrame;
 
 use crate::frame::CanFrame;
 use crate::transport::{CanError, CanErrorKind, CanEvent, CanTransport, TransportStats};
@@ -45,9 +45,9 @@ impl core::fmt::Debug for UserBus {
 
 impl UserBus {
     /// Joins bus `name` (the `NAME` of `user:NAME`) in this process's domain
-    /// ([`agv_ipc_types::ipc::DOMAIN_ENV`]).
+    /// ([`agv_ipc::DOMAIN_ENV`]).
     pub fn open(name: &str) -> Result<Self, CanError> {
-        let domain = std::env::var(agv_ipc_types::ipc::DOMAIN_ENV)
+        let domain = std::env::var(agv_ipc::DOMAIN_ENV)
             .ok()
             .filter(|d| !d.is_empty());
         Self::open_in(name, domain.as_deref())
@@ -56,8 +56,7 @@ impl UserBus {
     /// Joins bus `name` in the given domain (`None`: the default domain).
     pub fn open_in(name: &str, domain: Option<&str>) -> Result<Self, CanError> {
         let interface = format!("{}{name}", crate::USER_BUS_PREFIX);
-        let err =
-            |e: agv_ipc_types::ipc::IpcError| CanError::new(CanErrorKind::Open, &interface, e);
+        let err = |e: agv_ipc::IpcError| CanError::new(CanErrorKind::Open, &interface, e);
         let n = ENDPOINTS.fetch_add(1, Ordering::Relaxed);
         let node = format!("can-{name}-{}-{n}", std::process::id());
         let bus = Bus::open_in(&node, domain).map_err(err)?;

@@ -53,13 +53,13 @@ fn user_bus_delivers_to_others_in_order_and_not_to_the_sender() {
     assert_eq!(b.stats().rx_frames, 200);
     assert_eq!(b.stats().rx_lost, 0);
     drop((a, b, c));
-    let _ = agv_ipc_types::ipc::cleanup_domain(Some(&d));
+    let _ = agv_ipc::cleanup_domain(Some(&d));
 }
 
 /// A burst (`send_deferred` then `flush`) wakes a receiver once, with every frame in order.
 #[test]
 fn user_bus_burst_wakes_a_receiver_once_for_all_its_frames() {
-    use agv_ipc_types::ipc::{WaitOutcome, WaitSet, WaitStrategy};
+    use agv_ipc::{WaitOutcome, WaitSet, WaitStrategy};
     let d = domain("burst");
     let a = UserBus::open_in("test", Some(&d)).unwrap();
     let b = UserBus::open_in("test", Some(&d)).unwrap();
@@ -94,7 +94,7 @@ fn user_bus_burst_wakes_a_receiver_once_for_all_its_frames() {
     assert_eq!(a.stats().tx_frames, 3);
     drop(sel);
     drop((a, b));
-    let _ = agv_ipc_types::ipc::cleanup_domain(Some(&d));
+    let _ = agv_ipc::cleanup_domain(Some(&d));
 }
 
 #[test]
@@ -110,7 +110,7 @@ fn user_bus_carries_error_frames_as_bus_errors() {
     }
     assert_eq!(driver.stats().rx_errors, 1);
     drop((injector, driver));
-    let _ = agv_ipc_types::ipc::cleanup_domain(Some(&d));
+    let _ = agv_ipc::cleanup_domain(Some(&d));
 }
 
 #[test]

@@ -129,7 +129,7 @@ pub(crate) struct BenchLoopArgs {
 }
 
 fn bench_loop(args: &BenchLoopArgs) -> ExitCode {
-    use agv_ipc_types::ipc::Bus;
+    use agv_ipc::Bus;
     if !(args.duration.is_finite() && args.duration > 0.0) {
         eprintln!("agv bench loop: --duration must be > 0");
         return ExitCode::from(2);
@@ -142,7 +142,7 @@ fn bench_loop(args: &BenchLoopArgs) -> ExitCode {
         }
     };
     let domain = if args.attach {
-        std::env::var(agv_ipc_types::ipc::DOMAIN_ENV).ok()
+        std::env::var(agv_ipc::DOMAIN_ENV).ok()
     } else {
         Some(format!("bench{}", std::process::id()))
     };
@@ -182,7 +182,7 @@ fn bench_loop(args: &BenchLoopArgs) -> ExitCode {
         vars.insert("config".to_string(), args.config.display().to_string());
         let mut env = std::collections::BTreeMap::new();
         if let Some(d) = &domain {
-            env.insert(agv_ipc_types::ipc::DOMAIN_ENV.to_string(), d.clone());
+            env.insert(agv_ipc::DOMAIN_ENV.to_string(), d.clone());
         }
         eprintln!(
             "agv bench loop: starting the sim profile in domain {}",
@@ -193,7 +193,7 @@ fn bench_loop(args: &BenchLoopArgs) -> ExitCode {
             vars,
             env,
             Box::new(|_| {}),
-            &agv_ipc_types::ipc::shutdown_requested,
+            &agv_ipc::shutdown_requested,
         ) {
             Ok(l) => launcher = Some(l),
             Err(e) => {
@@ -254,7 +254,7 @@ fn bench_loop(args: &BenchLoopArgs) -> ExitCode {
         drop(goals);
         drop(probes);
         drop(bus);
-        match agv_ipc_types::ipc::cleanup_domain(domain.as_deref()) {
+        match agv_ipc::cleanup_domain(domain.as_deref()) {
             Ok(c) if c.alive > 0 || c.failed > 0 => eprintln!(
                 "agv bench loop: shared memory of domain {} not cleaned: {} nodes alive, {} \
                  dead nodes not removable",

@@ -419,7 +419,7 @@ fn markdown(rows: &[Row], a: &TableArgs) -> String {
 
 /// Files of `domain` in /dev/shm, and all iceoryx2 files there.
 fn shm_counts(domain: &str) -> (usize, usize) {
-    let prefix = agv_ipc_types::ipc::domain_prefix(Some(domain));
+    let prefix = agv_ipc::domain_prefix(Some(domain));
     let names: Vec<String> = std::fs::read_dir("/dev/shm")
         .into_iter()
         .flatten()
@@ -457,7 +457,7 @@ fn kill_cycles(a: &KillCyclesArgs) -> ExitCode {
     spec.stable_after_s = 0.25;
     // Ctrl-C / SIGTERM stop the cycles and the set (the handler is installed here, before
     // anything starts).
-    let _ = agv_ipc_types::ipc::shutdown_requested();
+    let _ = agv_ipc::shutdown_requested();
     let domain = format!("kc{}", std::process::id());
     let (_, total_before) = shm_counts(&domain);
     let mut vars = std::collections::BTreeMap::new();
@@ -475,7 +475,7 @@ fn kill_cycles(a: &KillCyclesArgs) -> ExitCode {
         }
     }
     let mut env = std::collections::BTreeMap::new();
-    env.insert(agv_ipc_types::ipc::DOMAIN_ENV.to_string(), domain.clone());
+    env.insert(agv_ipc::DOMAIN_ENV.to_string(), domain.clone());
     let removed = std::rc::Rc::new(std::cell::Cell::new(0u64));
     let sink_removed = removed.clone();
     let sink = Box::new(move |l: &agv_launcher::LogLine| {
@@ -488,7 +488,7 @@ fn kill_cycles(a: &KillCyclesArgs) -> ExitCode {
         vars,
         env,
         sink,
-        &agv_ipc_types::ipc::shutdown_requested,
+        &agv_ipc::shutdown_requested,
     ) {
         Ok(l) => l,
         Err(e) => {
@@ -498,7 +498,7 @@ fn kill_cycles(a: &KillCyclesArgs) -> ExitCode {
     };
     let settle = |l: &mut agv_launcher::Launcher, d: Duration| {
         let end = Instant::now() + d;
-        while Instant::now() < end && !agv_ipc_types::ipc::shutdown_requested() {
+        while Instant::now() < end && !agv_ipc::shutdown_requested() {
             l.poll();
             std::thread::sleep(Duration::from_millis(10));
         }
@@ -509,7 +509,7 @@ fn kill_cycles(a: &KillCyclesArgs) -> ExitCode {
     let mut after_first = domain_start;
     let mut failure = None;
     for i in 0..a.cycles {
-        if agv_ipc_types::ipc::shutdown_requested() {
+        if agv_ipc::shutdown_requested() {
             failure = Some(format!("interrupted after {i} cycles"));
             break;
         }
@@ -527,7 +527,7 @@ fn kill_cycles(a: &KillCyclesArgs) -> ExitCode {
             if launcher.pid(&a.process).is_some_and(|p| p != pid) {
                 break;
             }
-            if agv_ipc_types::ipc::shutdown_requested() {
+            if agv_ipc::shutdown_requested() {
                 failure = Some(format!("interrupted in cycle {i}"));
                 break;
             }
@@ -561,7 +561,7 @@ fn kill_cycles(a: &KillCyclesArgs) -> ExitCode {
     let (domain_end, _) = shm_counts(&domain);
     launcher.stop();
     drop(launcher);
-    let cleanup = agv_ipc_types::ipc::cleanup_domain(Some(&domain));
+    let cleanup = agv_ipc::cleanup_domain(Some(&domain));
     let (domain_after, total_after) = shm_counts(&domain);
     let _ = std::fs::remove_dir_all(&dir);
     println!(

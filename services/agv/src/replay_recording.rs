@@ -56,8 +56,8 @@ use agv_ipc_types::service::{
     WHEEL_ODOMETRY,
 };
 use agv_ipc_types::{
-    GroundTruth, Header, LandmarkMap, LaserScan, NavPose, OccupancyGrid, Path, PoseEstimate,
-    SafetyField, WheelCommand, WheelOdometry,
+    Header, LandmarkMap, LaserScan, NavPose, OccupancyGrid, Path, PoseEstimate, SafetyField,
+    WheelCommand, WheelOdometry, rig::GroundTruth,
 };
 use agv_planner::{Node as PlannerNode, NodeParams as PlannerParams, PathStyle, Planner};
 use agv_report::json::{FromJson, JsonError};

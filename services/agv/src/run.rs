@@ -9,8 +9,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use agv_ipc_types::clock::monotonic_ns;
-use agv_ipc_types::ipc::Bus;
+use agv_ipc::Bus;
+use agv_ipc::clock::monotonic_ns;
 use agv_ipc_types::{FieldReason, FieldShape, FieldState, SafetyField};
 
 use clap::Args;

@@ -14,8 +14,8 @@ use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-use agv_ipc_types::clock::monotonic_ns;
-use agv_ipc_types::ipc::{Bus, Publisher, Subscriber, Topic, WaitSet, WaitStrategy, Wake};
+use agv_ipc::clock::monotonic_ns;
+use agv_ipc::{Bus, Publisher, Subscriber, Topic, WaitSet, WaitStrategy, Wake};
 use agv_ipc_types::{LaserScan, Path as PathSample, WheelOdometry};
 use iceoryx2_bb_posix::shared_memory::{SharedMemory, SharedMemoryBuilder};
 use iceoryx2_bb_posix::thread::{ThreadHandle, ThreadProperties};
@@ -795,7 +795,7 @@ fn two_process(
             let mine = ping_pong(link.as_mut(), counts, true);
             let theirs = finish_peer(peer, &spec);
             drop((link, bus));
-            let _ = agv_ipc_types::ipc::cleanup_domain(Some(&tag));
+            let _ = agv_ipc::cleanup_domain(Some(&tag));
             (mine?, theirs?)
         }
         Transport::Iox2Event => {
@@ -820,7 +820,7 @@ fn two_process(
                 .ok_or_else(|| err("the peer process was not started"))??;
             let theirs = finish_peer(peer, &spec);
             drop(bus);
-            let _ = agv_ipc_types::ipc::cleanup_domain(Some(&tag));
+            let _ = agv_ipc::cleanup_domain(Some(&tag));
             (mine, theirs?)
         }
         Transport::Uds => {

@@ -38,11 +38,11 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use agv_ipc_types::clock::monotonic_ns;
-use agv_ipc_types::ipc::{Bus, Subscriber, WaitSet, WaitStrategy, Wake, shutdown_requested};
+use agv_ipc::clock::monotonic_ns;
+use agv_ipc::{Bus, Subscriber, WaitSet, WaitStrategy, Wake, shutdown_requested};
 use agv_ipc_types::{
-    CanBusFrame, CommandReceipt, LandmarkMap, LaserScan, Path, PoseEstimate, WheelCommand,
-    WheelOdometry,
+    LandmarkMap, LaserScan, Path, PoseEstimate, WheelCommand, WheelOdometry, bench::CommandReceipt,
+    rig::CanBusFrame,
 };
 use serde::Serialize;
 
@@ -123,7 +123,7 @@ pub struct Probes {
 impl Probes {
     /// Subscribes on `bus`.
     pub fn new(bus: &Bus) -> Result<Self, String> {
-        let e = |e: agv_ipc_types::ipc::IpcError| e.to_string();
+        let e = |e: agv_ipc::IpcError| e.to_string();
         Ok(Self {
             odom: bus.subscriber().map_err(e)?,
             pose: bus.subscriber().map_err(e)?,

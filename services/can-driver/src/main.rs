@@ -17,12 +17,10 @@ use std::time::{Duration, Instant};
 use agv_can::{CanEvent, CanTransport};
 use agv_can_driver::{Core, Params};
 use agv_canopen::Frame;
-use agv_ipc_types::clock::monotonic_ns;
-use agv_ipc_types::ipc::{
-    Bus, Publisher, WaitOutcome, WaitSet, WaitStrategy, Wake, shutdown_requested,
-};
+use agv_ipc::clock::monotonic_ns;
+use agv_ipc::{Bus, Publisher, WaitOutcome, WaitSet, WaitStrategy, Wake, shutdown_requested};
 use agv_ipc_types::{
-    CommandReceipt, DriveStatus, LaserScan, SafetyField, WheelCommand, WheelOdometry,
+    DriveStatus, LaserScan, SafetyField, WheelCommand, WheelOdometry, bench::CommandReceipt,
 };
 use clap::Parser;
 use tracing::{error, info, warn};
@@ -279,9 +277,9 @@ fn log_events(core: &mut Core) {
 struct Ports<'a> {
     odom: &'a Publisher<WheelOdometry>,
     status: &'a Publisher<DriveStatus>,
-    commands: &'a agv_ipc_types::ipc::Subscriber<WheelCommand>,
+    commands: &'a agv_ipc::Subscriber<WheelCommand>,
     receipts: &'a Publisher<CommandReceipt>,
-    scans: &'a agv_ipc_types::ipc::Subscriber<LaserScan>,
+    scans: &'a agv_ipc::Subscriber<LaserScan>,
     field: &'a Publisher<SafetyField>,
 }
 
@@ -290,9 +288,9 @@ struct WakeCtx<'a> {
     core: &'a mut Core,
     transport: &'a dyn CanTransport,
     ports: Ports<'a>,
-    can_id: agv_ipc_types::ipc::TopicId,
-    cmd_id: agv_ipc_types::ipc::TopicId,
-    scan_id: agv_ipc_types::ipc::TopicId,
+    can_id: agv_ipc::TopicId,
+    cmd_id: agv_ipc::TopicId,
+    scan_id: agv_ipc::TopicId,
     clock: Instant,
     out: Vec<Frame>,
     publish_failed: bool,

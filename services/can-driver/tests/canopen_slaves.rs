@@ -33,7 +33,7 @@ use std::process::{Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use agv_ipc_types::ipc::{Bus, DOMAIN_ENV, domain_prefix};
+use agv_ipc::{Bus, DOMAIN_ENV, domain_prefix};
 use agv_ipc_types::{CommandMode, WheelCommand};
 use agv_testkit::candump::{Rec, read as read_candump};
 use agv_testkit::{Proc, python};

@@ -10,8 +10,8 @@ use std::process::{Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
+use agv_ipc::{Bus, DOMAIN_ENV};
 use agv_ipc_types::WheelOdometry;
-use agv_ipc_types::ipc::{Bus, DOMAIN_ENV};
 use agv_testkit::Proc;
 
 const WATCHDOG: Duration = Duration::from_secs(30);

@@ -22,8 +22,8 @@ use std::time::{Duration, Instant};
 use agv_can::CanEvent;
 use agv_canopen::NodeId;
 use agv_devices::cia402::{Drive, DriveDeviceConfig};
-use agv_ipc_types::clock::monotonic_ns;
-use agv_ipc_types::ipc::{Bus, DOMAIN_ENV};
+use agv_ipc::clock::monotonic_ns;
+use agv_ipc::{Bus, DOMAIN_ENV};
 use agv_ipc_types::{CommandMode, DriveStatus, LEFT, RIGHT, WheelCommand, WheelOdometry};
 use agv_testkit::{Lines, Proc, child_roles, role_command, shm};
 

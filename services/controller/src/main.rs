@@ -17,8 +17,8 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use agv_controller::{Node, NodeStats, Reply, params_from_config};
-use agv_ipc_types::clock::monotonic_ns;
-use agv_ipc_types::ipc::{
+use agv_ipc::clock::monotonic_ns;
+use agv_ipc::{
     Bus, Publisher, Received, Subscriber, Topic, WaitOutcome, WaitSet, WaitStrategy, Wake,
     shutdown_requested,
 };

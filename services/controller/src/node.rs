@@ -3,7 +3,7 @@
 //! (`src/main.rs`) only wires the bus, the WaitSet and the clock to it.
 //!
 //! Every time is CLOCK_MONOTONIC in ns, the clock of the samples' headers
-//! (`agv_ipc_types::clock::monotonic_ns` in the process, any number in a test).
+//! (`agv_ipc::clock::monotonic_ns` in the process, any number in a test).
 //!
 //! - **Path** ([`Node::on_path`]): a path with status `Valid` or `Truncated` is loaded
 //!   ([`Controller::set_path`]: it is anchored at the next pose, at the point closest to the

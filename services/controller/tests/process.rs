@@ -9,8 +9,8 @@ use std::path::PathBuf;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use agv_ipc_types::clock::monotonic_ns;
-use agv_ipc_types::ipc::{Bus, DOMAIN_ENV, Subscriber, Topic};
+use agv_ipc::clock::monotonic_ns;
+use agv_ipc::{Bus, DOMAIN_ENV, Subscriber, Topic};
 use agv_ipc_types::{
     CommandMode, LEFT, Path, PathPoint, PathStatus, PoseEstimate, PoseStatus, RIGHT, TrackingState,
     WheelCommand,
@@ -53,7 +53,7 @@ fn path(plan_id: u32, status: PathStatus, points: &[(f64, f64)], goal_theta: f64
 
 /// The vehicle in the test: it moves under the last command between two poses.
 struct Sim<'a> {
-    poses: &'a agv_ipc_types::ipc::Publisher<PoseEstimate>,
+    poses: &'a agv_ipc::Publisher<PoseEstimate>,
     commands: &'a Subscriber<WheelCommand>,
     pose: Pose2,
     wheels: Wheels,

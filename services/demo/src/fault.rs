@@ -368,7 +368,7 @@ pub fn analyse_fault(rec: &agv_report::Recording, goal_ns: u64, fault: &AppliedF
 #[cfg(test)]
 mod test {
     use super::*;
-    use agv_ipc_types::{GroundTruth, PoseEstimate, WheelCommand};
+    use agv_ipc_types::{PoseEstimate, WheelCommand, rig::GroundTruth};
 
     /// A run that drives at 0.3 m/s, is stopped by a fault at 1 s (command zero at 1.05 s,
     /// at rest at 1.6 s), and drives again at 2.5 s; the estimator silent from 1 s to 2 s.

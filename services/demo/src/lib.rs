@@ -27,8 +27,10 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use agv_ipc_types::clock::monotonic_ns;
-use agv_ipc_types::ipc::{Bus, DOMAIN_ENV, Subscriber, Topic, shutdown_requested};
+use agv_ipc::clock::monotonic_ns;
+use agv_ipc::{Bus, DOMAIN_ENV, Subscriber, Topic, shutdown_requested};
+use agv_ipc_types::bench::CommandReceipt;
+use agv_ipc_types::rig::{GroundTruth, RigFault, RigFaultPhase, WalkerTruth};
 use agv_ipc_types::*;
 use agv_launcher::{Launcher, LogLine, Profile};
 use agv_report::Recording;
@@ -432,7 +434,7 @@ pub fn run(opts: &Options) -> Result<Run, DemoError> {
     drop(recorder);
     drop(goal_pub);
     drop(bus);
-    let _ = agv_ipc_types::ipc::cleanup_domain(Some(&domain));
+    let _ = agv_ipc::cleanup_domain(Some(&domain));
     let (goal_reached, ended, wall_s) = result?;
     Ok(Run {
         recording: rec,
@@ -528,7 +530,7 @@ fn drive(
     goal: Goal,
     launcher: &mut Launcher,
     recorder: &mut Recorder,
-    goal_pub: &agv_ipc_types::ipc::Publisher<Goal>,
+    goal_pub: &agv_ipc::Publisher<Goal>,
     rec: &mut Recording,
     applied: &mut Vec<AppliedFault>,
 ) -> Result<(bool, String, f64), DemoError> {

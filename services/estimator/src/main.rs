@@ -28,8 +28,8 @@ use std::time::{Duration, Instant};
 
 use agv_estimator::checkpoint::{self, Identity, Loaded};
 use agv_estimator::{CheckpointWriter, Found, LoopCounters, Node, NodeParams};
-use agv_ipc_types::clock::monotonic_ns;
-use agv_ipc_types::ipc::{
+use agv_ipc::clock::monotonic_ns;
+use agv_ipc::{
     Bus, DOMAIN_ENV, IpcError, Subscriber, Topic, WaitOutcome, WaitSet, WaitStrategy, Wake,
     shutdown_requested,
 };

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use agv_ipc_types::ipc::{Bus, DOMAIN_ENV, Subscriber, Topic};
+use agv_ipc::{Bus, DOMAIN_ENV, Subscriber, Topic};
 use agv_ipc_types::{
     LEFT, LandmarkMap, LaserScan, NavPose, PoseEstimate, PoseStatus, RIGHT, WheelOdometry,
     WheelState,
@@ -129,7 +129,7 @@ fn poses_follow_the_odometry_and_poles_become_landmarks() {
         wheel_radius: 0.09,
         half_track: 0.3,
     };
-    let t0 = agv_ipc_types::clock::monotonic_ns();
+    let t0 = agv_ipc::clock::monotonic_ns();
     let mut stamp = t0;
     let mut positions = [100.0, -50.0];
     let mut truth = start;
@@ -352,7 +352,7 @@ fn nav200_fixes_are_fused_only_when_configured() {
         if fuse {
             // 2 m straight ahead at 1 m/s: the heading, hence the lateral position, grows
             // uncertain.
-            let mut stamp = agv_ipc_types::clock::monotonic_ns();
+            let mut stamp = agv_ipc::clock::monotonic_ns();
             let step = 1.0 / 0.09 * 0.01;
             let exchange = |k: u32, stamp: u64| -> PoseEstimate {
                 let pos = f64::from(k) * step;

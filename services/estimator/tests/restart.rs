@@ -13,8 +13,8 @@ use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use agv_ipc_types::ipc::{Bus, DOMAIN_ENV, Subscriber};
-use agv_ipc_types::{CommandMode, GroundTruth, PoseEstimate, PoseStatus, WheelCommand};
+use agv_ipc::{Bus, DOMAIN_ENV, Subscriber};
+use agv_ipc_types::{CommandMode, PoseEstimate, PoseStatus, WheelCommand, rig::GroundTruth};
 use agv_model::{Pose2, wrap_angle};
 use agv_testkit::{Lines, Proc, wait_until};
 
@@ -69,7 +69,7 @@ fn distance(a: Pose2, b: Pose2) -> f64 {
 }
 
 /// The newest sample of `sub` (draining its queue), if any came.
-fn newest<T: agv_ipc_types::ipc::Topic>(sub: &Subscriber<T>, last: &mut Option<T>) {
+fn newest<T: agv_ipc::Topic>(sub: &Subscriber<T>, last: &mut Option<T>) {
     while let Some(s) = sub.try_recv().unwrap() {
         *last = Some(*s);
     }

@@ -26,7 +26,7 @@ use agv_config::Config;
 use agv_config::fleet::{Fleet, split_broker};
 use agv_fleet_adapter::session::{Delivery, MqttEvent, Pending, drive_connection, mqtt_options};
 use agv_fleet_adapter::{Channel, Core, Now, Output, topic};
-use agv_ipc_types::ipc::{Bus, Publisher, Subscriber, shutdown_requested};
+use agv_ipc::{Bus, Publisher, Subscriber, shutdown_requested};
 use agv_ipc_types::{
     Goal, GoalCommand, InitialPose, Path, PoseEstimate, SafetyField, WheelCommand,
 };
@@ -189,7 +189,7 @@ impl Ports<'_> {
     }
 }
 
-fn drain<T: agv_ipc_types::ipc::Topic>(sub: &Subscriber<T>, io: &mut Io, mut on: impl FnMut(&T)) {
+fn drain<T: agv_ipc::Topic>(sub: &Subscriber<T>, io: &mut Io, mut on: impl FnMut(&T)) {
     loop {
         match sub.try_recv() {
             Ok(Some(s)) => on(&s),

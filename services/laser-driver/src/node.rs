@@ -5,7 +5,7 @@
 //! publisher and carries the effects out; it decides nothing.
 //!
 //! Every time is CLOCK_MONOTONIC in ns, the clock of the samples' headers
-//! (`agv_ipc_types::clock::monotonic_ns` in the process, any number in a test).
+//! (`agv_ipc::clock::monotonic_ns` in the process, any number in a test).
 //!
 //! - **Connecting**: at start, and [`Node::connect_in_s`] after a failure. The delay is the
 //!   back-off of `[devices.laser]`: `reconnect_min_s`, doubled after every failure up to
@@ -41,8 +41,8 @@ use agv_cola::{
     DEFAULT_MAX_TELEGRAM, Deframer, DeframerStats, Dialect, EmitError, FrameError, ParseError,
     Telegram,
 };
+use agv_ipc::IpcError;
 use agv_ipc_types::LaserScan;
-use agv_ipc_types::ipc::IpcError;
 use agv_runtime::{Backoff, Periodic};
 use tracing::{debug, info, warn};
 

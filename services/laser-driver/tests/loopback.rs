@@ -11,8 +11,8 @@ use std::time::{Duration, Instant};
 
 use agv_cola::{Deframer, Dialect, Telegram};
 use agv_devices::lms151::{Lms151, Lms151Config};
+use agv_ipc::{Bus, DOMAIN_ENV};
 use agv_ipc_types::LaserScan;
-use agv_ipc_types::ipc::{Bus, DOMAIN_ENV};
 use agv_testkit::{Proc, shm};
 
 const WATCHDOG: Duration = Duration::from_secs(60);
@@ -111,7 +111,7 @@ fn beam1(base: f32) -> f32 {
 /// arrived. Scans of the earlier session served with `skip` (still in flight) are passed
 /// over; a scan of neither fails the test.
 fn receive(
-    sub: &agv_ipc_types::ipc::Subscriber<LaserScan>,
+    sub: &agv_ipc::Subscriber<LaserScan>,
     n: usize,
     base: f32,
     skip: Option<f32>,

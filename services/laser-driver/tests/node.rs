@@ -110,16 +110,16 @@ impl Wire {
 }
 
 /// A publish error of the bus, as the publisher returns one (a loan that fails).
-fn publish_error() -> agv_ipc_types::ipc::IpcError {
+fn publish_error() -> agv_ipc::IpcError {
     // The error type has no public constructor: publishing on a closed domain makes one.
-    static ERROR: std::sync::OnceLock<agv_ipc_types::ipc::IpcError> = std::sync::OnceLock::new();
+    static ERROR: std::sync::OnceLock<agv_ipc::IpcError> = std::sync::OnceLock::new();
     ERROR
-        .get_or_init(|| {
-            match agv_ipc_types::ipc::Bus::open_in("laser-node-test", Some("bad domain /")) {
+        .get_or_init(
+            || match agv_ipc::Bus::open_in("laser-node-test", Some("bad domain /")) {
                 Ok(_) => panic!("an invalid domain is refused"),
                 Err(e) => e,
-            }
-        })
+            },
+        )
         .clone()
 }
 

@@ -13,7 +13,7 @@
 use std::io::Write;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use agv_ipc_types::ipc::{Bus, shutdown_requested};
+use agv_ipc::{Bus, shutdown_requested};
 use agv_ipc_types::{Goal, Path, PathStatus, PoseEstimate, TrackingState, WheelCommand};
 
 use crate::LaunchError;
@@ -22,7 +22,7 @@ use crate::LaunchError;
 /// answered, so that slower readers (the launcher's status) see it too.
 const LINGER: Duration = Duration::from_millis(500);
 
-fn linger(goals: &agv_ipc_types::ipc::Publisher<Goal>) {
+fn linger(goals: &agv_ipc::Publisher<Goal>) {
     let until = Instant::now() + LINGER;
     while Instant::now() < until {
         let _ = goals.update_connections();

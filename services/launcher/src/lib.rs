@@ -620,8 +620,8 @@ impl Launcher {
     /// (iceoryx2 keeps a dead node's files until someone removes them, so a process that
     /// crashes again and again would fill /dev/shm), and says what it did.
     fn remove_dead_nodes(&mut self, name: &str) {
-        let domain = self.env.get(agv_ipc_types::ipc::DOMAIN_ENV).cloned();
-        let line = match agv_ipc_types::ipc::cleanup_domain(domain.as_deref()) {
+        let domain = self.env.get(agv_ipc::DOMAIN_ENV).cloned();
+        let line = match agv_ipc::cleanup_domain(domain.as_deref()) {
             Ok(c) if c.removed == 0 && c.failed == 0 => return,
             Ok(c) if c.failed == 0 => format!(
                 "(launcher) removed the shared memory of {} dead node(s) of domain {}",

@@ -4,8 +4,8 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use agv_ipc_types::clock::monotonic_ns;
-use agv_ipc_types::ipc::{Bus, Publisher, Subscriber, Topic, shutdown_requested};
+use agv_ipc::clock::monotonic_ns;
+use agv_ipc::{Bus, Publisher, Subscriber, Topic, shutdown_requested};
 use agv_ipc_types::*;
 use serde::{Deserialize, Serialize};
 
@@ -77,7 +77,7 @@ struct GoalTracker {
 
 impl GoalTracker {
     fn new(bus: &Bus) -> Result<Self, LaunchError> {
-        let e = |e: agv_ipc_types::ipc::IpcError| LaunchError(e.to_string());
+        let e = |e: agv_ipc::IpcError| LaunchError(e.to_string());
         Ok(Self {
             goals: bus.subscriber().map_err(e)?,
             keeper: bus.publisher().map_err(e)?,
@@ -178,28 +178,35 @@ impl<T: Topic> Watch for Watcher<T> {
 }
 
 impl TopicAges {
-    /// Subscribes to every topic (ground truth included: `agv status` is not navigation).
+    /// Subscribes to every topic of the contract's list (ground truth included: `agv status`
+    /// is not navigation), but the user-space CAN bus, whose instances are per bus name.
     pub fn new(bus: &Bus) -> Result<Self, LaunchError> {
-        let mut watchers: Vec<Box<dyn Watch>> = Vec::new();
-        macro_rules! watch {
-            ($($t:ty),*) => {$(
-                watchers.push(Box::new(Watcher(bus.subscriber::<$t>().map_err(|e| LaunchError(e.to_string()))?)));
-            )*};
+        struct Subscribe<'a> {
+            bus: &'a Bus,
+            watchers: Vec<Box<dyn Watch>>,
+            error: Option<LaunchError>,
         }
-        watch!(
-            WheelOdometry,
-            LaserScan,
-            NavPose,
-            PoseEstimate,
-            LandmarkMap,
-            Goal,
-            agv_ipc_types::Path,
-            WheelCommand,
-            DriveStatus,
-            OccupancyGrid,
-            GroundTruth,
-            CommandReceipt
-        );
+        impl agv_ipc_types::service::TopicVisitor for Subscribe<'_> {
+            fn visit<T: Topic>(&mut self) {
+                if self.error.is_some() || T::SERVICE == agv_ipc_types::service::CAN_BUS {
+                    return;
+                }
+                match self.bus.subscriber::<T>() {
+                    Ok(s) => self.watchers.push(Box::new(Watcher(s))),
+                    Err(e) => self.error = Some(LaunchError(e.to_string())),
+                }
+            }
+        }
+        let mut visit = Subscribe {
+            bus,
+            watchers: Vec::new(),
+            error: None,
+        };
+        agv_ipc_types::service::for_each_topic(&mut visit);
+        if let Some(e) = visit.error {
+            return Err(e);
+        }
+        let watchers = visit.watchers;
         Ok(Self {
             watchers,
             last: BTreeMap::new(),
@@ -272,7 +279,7 @@ pub fn run(
 ) -> Result<(), LaunchError> {
     let mut env = BTreeMap::new();
     if let Some(d) = domain {
-        env.insert(agv_ipc_types::ipc::DOMAIN_ENV.to_string(), d.to_string());
+        env.insert(agv_ipc::DOMAIN_ENV.to_string(), d.to_string());
     }
     // A configuration with [fleet] runs the VDA 5050 fleet adapter too; `broker` (from
     // `--set broker=HOST:PORT` or `agv run --broker`) overrides its fleet.broker.
@@ -337,7 +344,7 @@ pub fn run(
     drop(bus);
     let _ = std::fs::remove_file(dir.join("status.json"));
     let _ = std::fs::remove_dir(&dir);
-    match agv_ipc_types::ipc::cleanup_domain(domain) {
+    match agv_ipc::cleanup_domain(domain) {
         Ok(c) if c.alive > 0 => eprintln!(
             "agv run: {} processes of the domain are still alive",
             c.alive

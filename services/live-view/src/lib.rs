@@ -20,7 +20,7 @@
 //! a client that connects gets the grid within that interval.
 //!
 //! ```
-//! use agv_ipc_types::{GroundTruth, Header};
+//! use agv_ipc_types::{rig::GroundTruth, Header};
 //! use agv_live_view::{Converter, Sink, channels, channel_index};
 //! use agv_report::TopicSample;
 //!

@@ -25,12 +25,12 @@ use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
-use agv_ipc_types::ipc::{
+use agv_ipc::{
     Bus, Subscriber, Topic, WaitOutcome, WaitSet, WaitStrategy, Wake, shutdown_requested,
 };
 use agv_ipc_types::{
-    DriveStatus, Goal, GroundTruth, LandmarkMap, LaserScan, NavPose, OccupancyGrid, Path,
-    PoseEstimate, SafetyField, WalkerTruth, WheelCommand, WheelOdometry,
+    DriveStatus, Goal, LandmarkMap, LaserScan, NavPose, OccupancyGrid, Path, PoseEstimate,
+    SafetyField, WheelCommand, WheelOdometry, rig::GroundTruth, rig::WalkerTruth,
 };
 use agv_live_view::{Converter, Sink, channels};
 use agv_report::TopicSample;
@@ -249,7 +249,7 @@ fn main() -> ExitCode {
     let mut sel = ws.selector(WaitStrategy::Block);
     let mut ids = Vec::with_capacity(13);
     {
-        let subs: [&dyn agv_ipc_types::ipc::Waitable; 13] = [
+        let subs: [&dyn agv_ipc::Waitable; 13] = [
             &truth, &odom, &pose, &nav, &scan, &map, &path, &goal, &cmd, &drive, &grid, &field,
             &walkers,
         ];

@@ -12,9 +12,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
+use agv_ipc::clock::monotonic_ns;
+use agv_ipc::{Bus, Publisher, shutdown_requested};
 use agv_ipc_types::NavPose;
-use agv_ipc_types::clock::monotonic_ns;
-use agv_ipc_types::ipc::{Bus, Publisher, shutdown_requested};
 use agv_nav200_reader::node::read_outcome;
 use agv_nav200_reader::{Effect, Node, NodeConfig, NodeEvent, PortError, SinkError};
 use clap::Parser;

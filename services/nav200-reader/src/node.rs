@@ -5,7 +5,7 @@
 //! effects out; it decides nothing.
 //!
 //! Every time is CLOCK_MONOTONIC in ns, the clock of the samples' headers
-//! (`agv_ipc_types::clock::monotonic_ns` in the process, any number in a test).
+//! (`agv_ipc::clock::monotonic_ns` in the process, any number in a test).
 //!
 //! - **Opening**: at start, and [`Node::open_in_s`] after a failure, with back-off (0.5 s,
 //!   doubled up to 5 s; back to 0.5 s once the device acknowledged positioning mode, i.e.
@@ -43,8 +43,8 @@ use core::fmt;
 use std::io;
 use std::time::Duration;
 
+use agv_ipc::IpcError;
 use agv_ipc_types::NavPose;
-use agv_ipc_types::ipc::IpcError;
 use agv_nav200::{Code, FrameError};
 use agv_runtime::{Backoff, Periodic};
 use tracing::{debug, error, info, warn};

@@ -30,8 +30,8 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use agv_devices::nav200::{Fix, NO_POSITION, Nav200Device, Nav200Stats};
+use agv_ipc::{Bus, DOMAIN_ENV, Subscriber};
 use agv_ipc_types::NavPose;
-use agv_ipc_types::ipc::{Bus, DOMAIN_ENV, Subscriber};
 use agv_nav200::ByteOrder;
 use agv_testkit::{Lines, Proc, recv_until, shm, strip_ansi};
 use core::f64::consts::PI;

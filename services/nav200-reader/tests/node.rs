@@ -8,8 +8,8 @@
 //! repeated open error logged once, a publish failure that keeps the port, the summary.
 
 use agv_devices::nav200::{Fix, NO_POSITION, Nav200Device};
+use agv_ipc::IpcError;
 use agv_ipc_types::NavPose;
-use agv_ipc_types::ipc::IpcError;
 use agv_nav200::ByteOrder;
 use agv_nav200_reader::node::{Event, REOPEN_MAX_S, REOPEN_MIN_S};
 use agv_nav200_reader::{
@@ -35,7 +35,7 @@ const POSE: Fix = (12.345, -2.0, -core::f64::consts::FRAC_PI_2, 90, 6);
 /// A publish error of the bus (the type has no public constructor: an invalid domain makes
 /// one).
 fn publish_error() -> IpcError {
-    match agv_ipc_types::ipc::Bus::open_in("nav200-node-test", Some("bad domain /")) {
+    match agv_ipc::Bus::open_in("nav200-node-test", Some("bad domain /")) {
         Ok(_) => panic!("an invalid domain is refused"),
         Err(e) => e,
     }

@@ -16,7 +16,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use agv_ipc_types::ipc::{
+use agv_ipc::{
     Bus, Publisher, Subscriber, Topic, WaitOutcome, WaitSet, WaitStrategy, Wake, shutdown_requested,
 };
 use agv_ipc_types::{Goal, LaserScan, OccupancyGrid as GridSample, Path, PoseEstimate};

@@ -7,7 +7,7 @@ use std::path::{Path as FsPath, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use agv_ipc_types::ipc::{Bus, DOMAIN_ENV, Subscriber, Topic};
+use agv_ipc::{Bus, DOMAIN_ENV, Subscriber, Topic};
 use agv_ipc_types::{
     CELL_OCCUPIED, Goal, LaserScan, OccupancyGrid, Path, PathStatus, PoseEstimate, PoseStatus,
 };
@@ -145,7 +145,7 @@ fn a_path_around_the_wall_then_around_an_unknown_obstacle() {
         goal_id: 7,
         ..Goal::default()
     };
-    goal.header.origin_ns = agv_ipc_types::clock::monotonic_ns();
+    goal.header.origin_ns = agv_ipc::clock::monotonic_ns();
     goal_pub.publish(&goal).unwrap();
 
     let first = wait_for(&paths, "the first path", |_| true);
@@ -189,7 +189,7 @@ fn a_path_around_the_wall_then_around_an_unknown_obstacle() {
             Instant::now() < deadline,
             "timed out waiting for the new path"
         );
-        scan.header.origin_ns = agv_ipc_types::clock::monotonic_ns();
+        scan.header.origin_ns = agv_ipc::clock::monotonic_ns();
         scan_pub.publish(&scan).unwrap();
         if let Some(p) = paths.recv_timeout(Duration::from_millis(100)).unwrap() {
             break *p;

@@ -26,8 +26,8 @@
 
 use agv_ipc_types::service::*;
 use agv_ipc_types::{
-    DriveStatus, FieldState, Goal, GroundTruth, LandmarkMap, LaserScan, NavPose, OccupancyGrid,
-    Path, PathPoint, PoseEstimate, SafetyField, WalkerTruth, WheelCommand, WheelOdometry,
+    DriveStatus, FieldState, Goal, LandmarkMap, LaserScan, NavPose, OccupancyGrid, Path, PathPoint,
+    PoseEstimate, SafetyField, WheelCommand, WheelOdometry, rig::GroundTruth, rig::WalkerTruth,
 };
 use base64::Engine as _;
 use base64::engine::general_purpose::STANDARD as BASE64;

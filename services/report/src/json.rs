@@ -14,9 +14,9 @@
 //! wrong type or an out-of-range integer is a [`JsonError`] naming the sample and the field.
 
 use agv_ipc_types::{
-    DriveInfo, DriveStatus, Goal, GroundTruth, Header, Landmark, LandmarkMap, LaserScan, NavPose,
-    OccupancyGrid, Path, PathPoint, PoseEstimate, SafetyField, WalkerState, WalkerTruth,
-    WheelCommand, WheelOdometry, WheelState,
+    DriveInfo, DriveStatus, Goal, Header, Landmark, LandmarkMap, LaserScan, NavPose, OccupancyGrid,
+    Path, PathPoint, PoseEstimate, SafetyField, WheelCommand, WheelOdometry, WheelState,
+    rig::GroundTruth, rig::WalkerState, rig::WalkerTruth,
 };
 use serde_json::{Map, Value, json};
 

@@ -20,7 +20,7 @@
 //! writers can fail, with an I/O error).
 //!
 //! ```
-//! use agv_ipc_types::{GroundTruth, Header};
+//! use agv_ipc_types::{rig::GroundTruth, Header};
 //! use agv_report::mcap::{McapOptions, write_recording};
 //! use agv_report::{Recording, Report, ReportParams, TopicSample, write_plots};
 //! use agv_world::World;

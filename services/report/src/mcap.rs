@@ -79,8 +79,8 @@ use std::collections::BTreeMap;
 use std::io::{self, Write};
 
 use agv_ipc_types::{
-    DriveStatus, Goal, GroundTruth, NavPose, PoseEstimate, SafetyField, WalkerTruth, WheelCommand,
-    WheelOdometry,
+    DriveStatus, Goal, NavPose, PoseEstimate, SafetyField, WheelCommand, WheelOdometry,
+    rig::GroundTruth, rig::WalkerTruth,
 };
 use serde_json::{Value, json};
 

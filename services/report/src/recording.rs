@@ -23,9 +23,9 @@
 //! other scans keep their header and scalars (the report only needs the scans' `origin_ns`).
 
 use agv_ipc_types::{
-    DriveStatus, GRID_MAX_CELLS, Goal, GroundTruth, Header, LASER_MAX_BEAMS, Landmark, LandmarkMap,
-    LaserScan, MAP_MAX_LANDMARKS, NavPose, OccupancyGrid, PATH_MAX_POINTS, Path, PathPoint,
-    PoseEstimate, SafetyField, WalkerTruth, WheelCommand, WheelOdometry,
+    DriveStatus, GRID_MAX_CELLS, Goal, Header, LASER_MAX_BEAMS, Landmark, LandmarkMap, LaserScan,
+    MAP_MAX_LANDMARKS, NavPose, OccupancyGrid, PATH_MAX_POINTS, Path, PathPoint, PoseEstimate,
+    SafetyField, WheelCommand, WheelOdometry, rig::GroundTruth, rig::WalkerTruth,
 };
 
 /// One sample as received, with its receive time and its place in the receive order.

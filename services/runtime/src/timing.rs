@@ -38,7 +38,7 @@ impl Periodic {
 }
 
 /// Sleeps up to `d`, looking at `stop` every 20 ms; true if `stop` said so (then at once).
-/// The processes pass `agv_ipc_types::ipc::shutdown_requested`.
+/// The processes pass `agv_ipc::shutdown_requested`.
 pub fn sleep_unless(d: Duration, stop: impl Fn() -> bool) -> bool {
     let end = Instant::now() + d;
     loop {

@@ -1,7 +1,7 @@
 //! What an IPC domain has in shared memory.
 //!
 //! iceoryx2 names the files of a domain `iox2_<domain>_...` in `/dev/shm`
-//! ([`agv_ipc_types::ipc::domain_prefix`]). When every process of a domain has ended
+//! ([`agv_ipc::domain_prefix`]). When every process of a domain has ended
 //! cleanly, only its per-domain node counter is left: a persistent 4-byte segment ending in
 //! `.global_mgmt`, by design.
 
@@ -23,7 +23,7 @@ pub fn files(domain: &str) -> Vec<String> {
 /// not known) or `dir` cannot be read: no answer is not "nothing left".
 pub fn files_in(dir: &Path, domain: &str) -> Vec<String> {
     assert!(!domain.is_empty(), "the IPC domain is unknown");
-    let prefix = agv_ipc_types::ipc::domain_prefix(Some(domain));
+    let prefix = agv_ipc::domain_prefix(Some(domain));
     let mut found: Vec<String> = std::fs::read_dir(dir)
         .unwrap_or_else(|e| panic!("cannot read {}: {e}", dir.display()))
         .filter_map(Result::ok)
@@ -70,7 +70,7 @@ pub fn remove_all(domain: &str) {
     if domain.is_empty() {
         return;
     }
-    let prefix = agv_ipc_types::ipc::domain_prefix(Some(domain));
+    let prefix = agv_ipc::domain_prefix(Some(domain));
     for e in std::fs::read_dir(SHM).into_iter().flatten().flatten() {
         if e.file_name().to_string_lossy().starts_with(&prefix) {
             let _ = std::fs::remove_file(e.path());

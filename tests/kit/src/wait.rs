@@ -2,7 +2,7 @@
 
 use std::time::{Duration, Instant};
 
-use agv_ipc_types::ipc::{Subscriber, Topic};
+use agv_ipc::{Subscriber, Topic};
 
 /// How long one receive of [`recv_until`] blocks before it looks at the watchdog again.
 const RECV_SLICE: Duration = Duration::from_millis(100);

@@ -36,10 +36,10 @@ use agv_canopen::{Frame, NodeId};
 use agv_cola::{Deframer, Dialect, Telegram};
 use agv_devices::cia402::{Drive as DriveDevice, DriveDeviceConfig};
 use agv_devices::lms151::{Lms151, Lms151Config};
-use agv_ipc_types::ipc::{Bus, shutdown_requested};
+use agv_ipc::{Bus, shutdown_requested};
 use agv_ipc_types::{
-    Goal, GroundTruth, RigFault, RigFaultKind, RigFaultPhase, TRUTH_MAX_WALKERS, WalkerState,
-    WalkerTruth,
+    Goal, rig::GroundTruth, rig::RigFault, rig::RigFaultKind, rig::RigFaultPhase,
+    rig::TRUTH_MAX_WALKERS, rig::WalkerState, rig::WalkerTruth,
 };
 use agv_model::Pose2;
 use agv_sim::fault::{self, EventKind, Origin, Schedule};
@@ -680,8 +680,8 @@ impl Physics {
 
 /// The two truth topics: the vehicle's, and the walkers' (a world with walkers only).
 type Truth<'a> = (
-    &'a agv_ipc_types::ipc::Publisher<GroundTruth>,
-    Option<&'a agv_ipc_types::ipc::Publisher<WalkerTruth>>,
+    &'a agv_ipc::Publisher<GroundTruth>,
+    Option<&'a agv_ipc::Publisher<WalkerTruth>>,
 );
 
 // The world's limit fits the sample.
@@ -714,7 +714,7 @@ fn fill_walkers(s: &mut WalkerTruth, world: &World, t: f64) {
 fn report_faults(
     physics: &mut Physics,
     rig: &RigFaults,
-    publisher: &agv_ipc_types::ipc::Publisher<RigFault>,
+    publisher: &agv_ipc::Publisher<RigFault>,
     clock: Instant,
 ) {
     if physics.fault_events.is_empty() {
@@ -722,7 +722,7 @@ fn report_faults(
     }
     rig.nav200_garbage
         .store(physics.faults.effects().nav200_garbage, Ordering::Relaxed);
-    let now_ns = agv_ipc_types::clock::monotonic_ns();
+    let now_ns = agv_ipc::clock::monotonic_ns();
     let now_s = clock.elapsed().as_secs_f64();
     for e in physics.fault_events.drain(..) {
         let (kind, drives) = match e.fault.kind {

@@ -11,9 +11,9 @@ use std::path::PathBuf;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use agv_ipc_types::ipc::{Bus, DOMAIN_ENV};
+use agv_ipc::{Bus, DOMAIN_ENV};
 use agv_ipc_types::{
-    Cia402State, CommandMode, GroundTruth, LEFT, LaserScan, RIGHT, WheelCommand, WheelOdometry,
+    Cia402State, CommandMode, LEFT, LaserScan, RIGHT, WheelCommand, WheelOdometry, rig::GroundTruth,
 };
 use agv_model::{DiffDrive, Pose2, Wheels, wrap_angle};
 use agv_sim::World;

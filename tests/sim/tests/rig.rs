@@ -9,8 +9,8 @@ use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use agv_ipc_types::ipc::{Bus, DOMAIN_ENV};
-use agv_ipc_types::{RigFault, RigFaultKind, RigFaultPhase};
+use agv_ipc::{Bus, DOMAIN_ENV};
+use agv_ipc_types::{rig::RigFault, rig::RigFaultKind, rig::RigFaultPhase};
 use agv_testkit::{Lines, Proc, recv_until};
 
 const WATCHDOG: Duration = Duration::from_secs(30);
@@ -109,7 +109,7 @@ fn agv_sim_alone_runs_on_the_simulators_configuration_and_removes_its_link() {
         std::fs::symlink_metadata(&link).is_err(),
         "{link} left behind after agv-sim ended"
     );
-    let _ = agv_ipc_types::ipc::cleanup_domain(Some(&domain));
+    let _ = agv_ipc::cleanup_domain(Some(&domain));
 }
 
 /// A minimal LMS1xx client sends only `sEN LMDscandata 1` and gets scans (the device
@@ -209,7 +209,7 @@ fn a_subscription_alone_streams_and_a_scanner_drop_closes_the_connection() {
 /// replies before and after it.
 #[test]
 fn the_nav200_answers_garbage_while_the_fault_lasts() {
-    use agv_ipc_types::clock::monotonic_ns;
+    use agv_ipc::clock::monotonic_ns;
     use agv_nav200::{ByteOrder, Deframer, Reply, Request};
 
     let domain = format!("rig-nav{}", std::process::id());

@@ -1,6 +1,8 @@
 //! No panic on an empty or a nonsensical recording; missing figures are null with a note.
 
 use agv_ipc_types::*;
+
+use agv_ipc_types::rig::GroundTruth;
 use agv_report::mcap::{McapOptions, write_recording};
 use agv_report::report::LatencySource;
 use agv_report::{Recording, Report, ReportParams, TopicSample, write_plots};

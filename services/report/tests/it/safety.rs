@@ -11,6 +11,8 @@
 use std::process::Command;
 
 use agv_ipc_types::*;
+
+use agv_ipc_types::rig::{WalkerState, WalkerTruth};
 use agv_report::mcap::{McapOptions, write_recording, write_recording_file};
 use agv_report::{Recording, Report, ReportParams};
 use agv_sim::geometry::{Circle, Shape, Vec2};

@@ -7,6 +7,8 @@
 use std::f64::consts::PI;
 
 use agv_ipc_types::*;
+
+use agv_ipc_types::rig::GroundTruth;
 use agv_model::{Pose2, Twist, wrap_angle};
 use agv_report::mcap::{McapOptions, write_recording_file};
 use agv_report::report::DetectionSource;

@@ -24,6 +24,8 @@ use std::f64::consts::FRAC_PI_2;
 use std::path::Path as FsPath;
 
 use agv_ipc_types::*;
+
+use agv_ipc_types::rig::GroundTruth;
 use agv_model::Pose2;
 use agv_report::{Recording, TopicSample};
 use agv_sim::World;

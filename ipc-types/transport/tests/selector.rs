@@ -3,8 +3,8 @@
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use agv_ipc_types::ipc::{Bus, DOMAIN_ENV, WaitOutcome, WaitSet, WaitStrategy, Wake};
-use agv_ipc_types::{GroundTruth, PoseEstimate, WheelOdometry};
+use agv_ipc::{Bus, DOMAIN_ENV, WaitOutcome, WaitSet, WaitStrategy, Wake};
+use agv_ipc_types::{PoseEstimate, WheelOdometry, rig::GroundTruth};
 use agv_testkit::{Lines, Proc, child_roles, role_command, shm};
 
 fn domain(tag: &str) -> String {
@@ -69,7 +69,7 @@ fn routes_data_and_deadlines(strategy: WaitStrategy, tag: &str) {
     assert!(matches!(outcome, WaitOutcome::TimedOut | WaitOutcome::Woke));
     drop(sel);
     drop((odom, pose, truth, odom_pub, pose_pub, bus));
-    let _ = agv_ipc_types::ipc::cleanup_domain(Some(&d));
+    let _ = agv_ipc::cleanup_domain(Some(&d));
 }
 
 #[test]
@@ -145,7 +145,7 @@ fn spin_window_selector_takes_every_sample_of_a_paced_topic() {
     assert_eq!(outcome, WaitOutcome::TimedOut);
     drop(sel);
     drop((odom, bus));
-    let _ = agv_ipc_types::ipc::cleanup_domain(Some(&d));
+    let _ = agv_ipc::cleanup_domain(Some(&d));
 }
 
 /// `send_with` queues without waking; `notify` wakes once for everything queued.
@@ -184,7 +184,7 @@ fn send_with_queues_without_waking_and_notify_wakes_once() {
     assert_eq!((wakes, got), (1, vec![0, 1, 2]));
     drop(sel);
     drop((odom, p, bus));
-    let _ = agv_ipc_types::ipc::cleanup_domain(Some(&d));
+    let _ = agv_ipc::cleanup_domain(Some(&d));
 }
 
 // The child process: this test binary re-executed as `waiter` (`AGV_TEST_ROLE`).
@@ -231,12 +231,12 @@ fn sigterm_ends_a_blocking_wait_with_shutdown() {
     assert!(status.success(), "{status}");
     // The stopped process left nothing in shared memory.
     shm::assert_clean(&d);
-    let _ = agv_ipc_types::ipc::cleanup_domain(Some(&d));
+    let _ = agv_ipc::cleanup_domain(Some(&d));
 }
 
 #[test]
 fn file_descriptors_and_ticks_wake_the_selector() {
-    use agv_ipc_types::ipc::FdSource;
+    use agv_ipc::FdSource;
     use std::io::{Read, Write};
     use std::os::unix::net::UnixStream;
 
@@ -319,14 +319,14 @@ fn a_late_subscriber_is_woken_with_the_history_when_the_publisher_updates_its_co
     assert_eq!(got, vec![42], "the replacement subscriber was not woken");
     drop(sel2);
     drop((again, path_pub, bus));
-    let _ = agv_ipc_types::ipc::cleanup_domain(Some(&d));
+    let _ = agv_ipc::cleanup_domain(Some(&d));
 }
 
 /// The plan ids `sub` holds once `sel` wakes for it (watchdog 30 s: empty if never woken).
 fn plans_woken_for(
-    sel: &agv_ipc_types::ipc::Selector<'_, '_>,
-    id: agv_ipc_types::ipc::TopicId,
-    sub: &agv_ipc_types::ipc::Subscriber<agv_ipc_types::Path>,
+    sel: &agv_ipc::Selector<'_, '_>,
+    id: agv_ipc::TopicId,
+    sub: &agv_ipc::Subscriber<agv_ipc_types::Path>,
 ) -> Vec<u32> {
     let mut got = Vec::new();
     let deadline = Instant::now() + Duration::from_secs(30);

@@ -7,7 +7,7 @@
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use agv_ipc_types::ipc::{Bus, DOMAIN_ENV, WaitOutcome, WaitSet, WaitStrategy, Wake};
+use agv_ipc::{Bus, DOMAIN_ENV, WaitOutcome, WaitSet, WaitStrategy, Wake};
 use agv_ipc_types::{Goal, LASER_MAX_BEAMS, LaserScan};
 use agv_testkit::{Lines, Proc, child_roles, role_command, shm};
 
@@ -167,7 +167,7 @@ fn run_forever_publisher() -> i32 {
     let deadline = Instant::now() + WATCHDOG;
     let mut i = 0;
     while Instant::now() < deadline {
-        if agv_ipc_types::ipc::shutdown_requested() {
+        if agv_ipc::shutdown_requested() {
             println!("STOPPED sent={i}");
             return 0;
         }
