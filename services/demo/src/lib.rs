@@ -165,6 +165,31 @@ impl Recorder {
         })
     }
 
+    /// Samples lost so far (queue overflow) on each subscribed topic, by service name: every
+    /// subscriber, so no topic's loss goes unreported.
+    fn lost_counts(&self) -> [(&'static str, u64); 15] {
+        fn of<T: Topic>(s: &Subscriber<T>) -> (&'static str, u64) {
+            (T::SERVICE, s.lost())
+        }
+        [
+            of(&self.truth),
+            of(&self.odom),
+            of(&self.pose),
+            of(&self.nav),
+            of(&self.scan),
+            of(&self.map),
+            of(&self.path),
+            of(&self.goal),
+            of(&self.cmd),
+            of(&self.status),
+            of(&self.grid),
+            of(&self.receipt),
+            of(&self.field),
+            of(&self.walkers),
+            of(&self.rig),
+        ]
+    }
+
     fn poll(&mut self, rec: &mut Recording) {
         let now = monotonic_ns;
         drain(&self.truth, |s| {
@@ -199,16 +224,7 @@ impl Recorder {
         });
         drain(&self.walkers, |s| rec.push_walker_truth(now(), s));
         drain(&self.rig, |s| self.rig_events.push(*s));
-        for (name, lost) in [
-            (GroundTruth::SERVICE, self.truth.lost()),
-            (WheelOdometry::SERVICE, self.odom.lost()),
-            (PoseEstimate::SERVICE, self.pose.lost()),
-            (LaserScan::SERVICE, self.scan.lost()),
-            (WheelCommand::SERVICE, self.cmd.lost()),
-            (CommandReceipt::SERVICE, self.receipt.lost()),
-            (SafetyField::SERVICE, self.field.lost()),
-            (WalkerTruth::SERVICE, self.walkers.lost()),
-        ] {
+        for (name, lost) in self.lost_counts() {
             if lost > 0 {
                 self.lost.insert(name, lost);
             }
@@ -657,6 +673,35 @@ fn drive(
 #[cfg(test)]
 mod test {
     use super::*;
+
+    #[test]
+    fn the_recorder_subscribes_to_every_topic_of_the_contract() {
+        let domain = format!("demo-recorder-{}", std::process::id());
+        let bus = Bus::open_in("demo-recorder-test", Some(&domain)).expect("bus");
+        let recorder = Recorder::new(&bus).expect("recorder");
+        let subscribed: std::collections::BTreeSet<&str> = recorder
+            .lost_counts()
+            .iter()
+            .map(|(name, _)| *name)
+            .collect();
+        // Not recorded: an operator's initial pose (not yet in the recording's channels)
+        // and the user-space CAN bus (one instance per bus name; candump-like tools read it).
+        let expected: std::collections::BTreeSet<&str> = agv_ipc_types::service::ALL
+            .iter()
+            .copied()
+            .filter(|t| {
+                ![
+                    agv_ipc_types::service::INITIAL_POSE,
+                    agv_ipc_types::service::CAN_BUS,
+                ]
+                .contains(t)
+            })
+            .collect();
+        assert_eq!(subscribed, expected);
+        drop(recorder);
+        drop(bus);
+        let _ = agv_ipc::cleanup_domain(Some(&domain));
+    }
 
     fn event(index: u32, phase: RigFaultPhase, origin_ns: u64, after_s: f64) -> RigFault {
         RigFault {

@@ -381,3 +381,30 @@ pub fn json_bytes(v: &Value) -> Vec<u8> {
     // Serialising a Value cannot fail (its map keys are strings).
     serde_json::to_vec(v).unwrap_or_default()
 }
+
+#[cfg(test)]
+mod test {
+    use agv_ipc_types::service;
+
+    #[test]
+    fn the_plain_channels_are_the_contracts_topics() {
+        let mut plain: Vec<&str> = super::PLAIN.iter().map(|(t, _)| *t).collect();
+        // Not a plain channel: the command receipts (their own latency channel), the rig's
+        // fault events (the demo's report carries them), an operator's initial pose (not yet
+        // recorded), the user-space CAN bus (one instance per bus name).
+        let not_plain = [
+            service::COMMAND_RECEIPT,
+            service::RIG_FAULT,
+            service::INITIAL_POSE,
+            service::CAN_BUS,
+        ];
+        let mut expected: Vec<&str> = service::ALL
+            .iter()
+            .copied()
+            .filter(|t| !not_plain.contains(t))
+            .collect();
+        plain.sort_unstable();
+        expected.sort_unstable();
+        assert_eq!(plain, expected);
+    }
+}

@@ -665,3 +665,21 @@ impl Recording {
         ]
     }
 }
+
+#[cfg(test)]
+mod test {
+    use agv_ipc_types::service;
+
+    #[test]
+    fn a_recording_counts_every_plain_channel_and_the_receipts() {
+        let counts = super::Recording::new().counts();
+        let mut names: Vec<&str> = counts.iter().map(|(n, _)| *n).collect();
+        let mut expected: Vec<&str> = crate::foxglove::PLAIN.iter().map(|(t, _)| *t).collect();
+        expected.push("command_receipts");
+        names.sort_unstable();
+        expected.sort_unstable();
+        assert_eq!(names, expected);
+        assert!(counts.iter().all(|(_, n)| *n == 0));
+        assert!(!names.contains(&service::CAN_BUS));
+    }
+}
