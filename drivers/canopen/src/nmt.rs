@@ -178,53 +178,7 @@ impl NmtCommand {
     }
 }
 
-/// NMT state of a node as reported in its heartbeat (CiA 301).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-#[repr(u8)]
-pub enum NmtState {
-    /// 0x00: boot-up message (the node just (re)started; it is now pre-operational).
-    BootUp = 0x00,
-    /// 0x04: stopped.
-    Stopped = 0x04,
-    /// 0x05: operational (PDOs flow).
-    Operational = 0x05,
-    /// 0x7F: pre-operational (SDO, no PDO).
-    PreOperational = 0x7F,
-}
-
-impl NmtState {
-    /// The state for a heartbeat byte, `None` for an unknown byte.
-    pub const fn from_byte(b: u8) -> Option<Self> {
-        match b {
-            0x00 => Some(Self::BootUp),
-            0x04 => Some(Self::Stopped),
-            0x05 => Some(Self::Operational),
-            0x7F => Some(Self::PreOperational),
-            _ => None,
-        }
-    }
-
-    /// The heartbeat byte (also the code used in `agv-ipc-types`' `NmtState`).
-    pub const fn byte(self) -> u8 {
-        self as u8
-    }
-
-    /// Human-readable name.
-    pub const fn name(self) -> &'static str {
-        match self {
-            Self::BootUp => "boot-up",
-            Self::Stopped => "stopped",
-            Self::Operational => "operational",
-            Self::PreOperational => "pre-operational",
-        }
-    }
-}
-
-impl fmt::Display for NmtState {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
+pub use agv_ipc_types::NmtState;
 
 /// A heartbeat (or boot-up) message, COB-ID 0x700 + node, DLC 1.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

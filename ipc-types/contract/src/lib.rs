@@ -31,11 +31,13 @@
 #[macro_use]
 mod sample;
 pub mod bench;
+mod drive;
 mod layout;
 pub mod rig;
 pub mod samples;
 pub mod service;
 
+pub use drive::*;
 pub use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 pub use samples::*;
 pub use service::Topic;

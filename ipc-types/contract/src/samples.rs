@@ -10,6 +10,7 @@
 //! - Right wheel first: index [`RIGHT`] = 0, [`LEFT`] = 1, as in eq. (3) of the paper.
 
 use crate::assert_layout;
+use crate::{Cia402State, NmtState};
 
 /// Index of the right wheel / right drive in every per-wheel array.
 pub const RIGHT: usize = 0;
@@ -39,46 +40,6 @@ sample! {
     }
 }
 assert_layout!(Header, size = 24, align = 8, { seq: 0, stamp_ns: 8, origin_ns: 16 });
-
-code_enum! {
-    /// State of a CiA 402 drive's power state machine, as decoded from its statusword.
-    Cia402State {
-        /// Not ready to switch on (drive initialising).
-        NotReadyToSwitchOn = 0,
-        /// Switch on disabled.
-        SwitchOnDisabled = 1,
-        /// Ready to switch on.
-        ReadyToSwitchOn = 2,
-        /// Switched on.
-        SwitchedOn = 3,
-        /// Operation enabled: the drive follows its target.
-        OperationEnabled = 4,
-        /// Quick stop active.
-        QuickStopActive = 5,
-        /// Fault reaction active.
-        FaultReactionActive = 6,
-        /// Fault.
-        Fault = 7,
-        /// The statusword matches no state (or none was received yet).
-        Unknown = 255,
-    }
-}
-
-code_enum! {
-    /// NMT state of a CANopen node; the codes are those of its heartbeat (CiA 301).
-    NmtState {
-        /// Boot-up (initialising).
-        BootUp = 0x00,
-        /// Stopped.
-        Stopped = 0x04,
-        /// Operational: PDOs are exchanged.
-        Operational = 0x05,
-        /// Pre-operational: SDO only.
-        PreOperational = 0x7F,
-        /// No heartbeat received yet.
-        Unknown = 0xFF,
-    }
-}
 
 sample! {
     /// One wheel's encoder and drive state at one SYNC.
@@ -934,13 +895,14 @@ mod test {
     #[test]
     fn code_enums_round_trip_and_reject_unknown_codes() {
         for s in Cia402State::ALL {
-            assert_eq!(Cia402State::from_code(s.code()), Some(*s));
+            assert_eq!(Cia402State::from_code(s.code()), Some(s));
         }
         for s in NmtState::ALL {
-            assert_eq!(NmtState::from_code(s.code()), Some(*s));
+            assert_eq!(NmtState::from_code(s.code()), Some(s));
         }
         assert_eq!(Cia402State::from_code(42), None);
         assert_eq!(NmtState::from_code(0x06), None);
+        assert_eq!(NmtState::from_code(crate::NMT_NO_HEARTBEAT), None);
         assert_eq!(CommandMode::from_code(3), None);
     }
 

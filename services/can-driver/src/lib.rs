@@ -65,7 +65,7 @@ use agv_canopen::encoder::{Unwrapper, VelocityUnit, WheelScale};
 use agv_canopen::nmt::{Heartbeat, HeartbeatEvent, HeartbeatMonitor, Liveness, NmtCommand};
 use agv_canopen::sdo::{AbortCode, SdoRequestKind, SdoSequence, SdoTransferError, SequenceAction};
 use agv_canopen::sync::SyncProducer;
-use agv_canopen::{Cia402State as CoState, Frame, Message, NmtState as CoNmt, NodeId};
+use agv_canopen::{Frame, Message, NodeId};
 use agv_ipc_types::{
     BusState, Cia402State, CommandMode, DriveInfo, DriveStatus, LEFT, LaserScan, NmtState, RIGHT,
     SafetyField, WheelCommand, WheelOdometry, WheelState,
@@ -331,7 +331,7 @@ pub enum StopCause {
     /// The drive left Operation Enabled without being told to (its statusword).
     LeftOperationEnabled {
         /// The state it is in now.
-        state: CoState,
+        state: Cia402State,
         /// Its statusword.
         statusword: u16,
     },
@@ -538,14 +538,14 @@ impl DriveCtx {
     fn healthy(&self) -> bool {
         self.phase == Phase::Running
             && !self.emcy_fault
-            && self.master.state() == CoState::OperationEnabled
+            && self.master.state() == Cia402State::OperationEnabled
     }
 
     /// The state the drive's latest statusword reports.
-    fn observed_state(&self) -> CoState {
+    fn observed_state(&self) -> Cia402State {
         self.feedback
             .statusword
-            .map_or(CoState::Unknown, CoState::from_statusword)
+            .map_or(Cia402State::Unknown, Cia402State::from_statusword)
     }
 
     /// The wheel's speed from the latest TPDO, rad/s (at the wheel, unsigned).
@@ -734,7 +734,7 @@ impl Core {
                 info: DriveInfo {
                     heartbeat_age_s: -1.0,
                     node_id: d.node.get(),
-                    nmt_state: NmtState::Unknown.code(),
+                    nmt_state: agv_ipc_types::NMT_NO_HEARTBEAT,
                     cia402_state: Cia402State::Unknown.code(),
                     ..DriveInfo::default()
                 },
@@ -862,20 +862,20 @@ impl Core {
         None
     }
 
-    fn on_heartbeat(&mut self, i: usize, now_s: f64, state: CoNmt, out: &mut Vec<Frame>) {
+    fn on_heartbeat(&mut self, i: usize, now_s: f64, state: NmtState, out: &mut Vec<Frame>) {
         let d = &mut self.drives[i];
         let event = d.heartbeat.on_heartbeat(now_s, state);
-        d.info.nmt_state = nmt_code(state);
+        d.info.nmt_state = state.code();
         let node = d.params.node;
         let lost = d.phase == Phase::Lost;
         if matches!(event, HeartbeatEvent::Changed { .. }) {
             self.status_dirty = true;
         }
-        let rebooted = state == CoNmt::BootUp;
+        let rebooted = state == NmtState::BootUp;
         if rebooted || lost {
             self.drives[i].restart(&mut self.events);
             self.advance_startup(i, now_s, out);
-        } else if self.drives[i].phase == Phase::Running && state != CoNmt::Operational {
+        } else if self.drives[i].phase == Phase::Running && state != NmtState::Operational {
             // Someone else changed its NMT state: start it again.
             out.push(NmtCommand::start(node).emit());
         }
@@ -1165,10 +1165,10 @@ impl Core {
         let turning = speed.is_none_or(|w| w > at_rest);
         let powered = matches!(
             state,
-            CoState::OperationEnabled | CoState::QuickStopActive | CoState::Unknown
+            Cia402State::OperationEnabled | Cia402State::QuickStopActive | Cia402State::Unknown
         );
         let allowed = match state {
-            CoState::QuickStopActive => (cw & 0x0086) == controlword::QUICK_STOP,
+            Cia402State::QuickStopActive => (cw & 0x0086) == controlword::QUICK_STOP,
             _ => keeps_control(cw),
         };
         if !(powered && turning) || allowed {
@@ -1218,7 +1218,7 @@ impl Core {
             out.push(
                 Heartbeat {
                     node: self.params.master_node,
-                    state: CoNmt::Operational,
+                    state: NmtState::Operational,
                 }
                 .emit(),
             );
@@ -1272,7 +1272,7 @@ impl Core {
                     cycles: 0,
                     nmt_stop_s: None,
                 });
-                d.info.nmt_state = NmtState::Unknown.code();
+                d.info.nmt_state = agv_ipc_types::NMT_NO_HEARTBEAT;
                 self.status_dirty = true;
                 let silent_s = d
                     .heartbeat
@@ -1313,7 +1313,7 @@ impl Core {
             let d = &mut self.drives[i];
             let target = if quick_stop {
                 DriveTarget::QuickStop
-            } else if stopping && d.observed_state() != CoState::OperationEnabled {
+            } else if stopping && d.observed_state() != Cia402State::OperationEnabled {
                 // A stop never climbs the state machine: no drive is enabled while stopping.
                 DriveTarget::Stopped
             } else {
@@ -1325,13 +1325,13 @@ impl Core {
             let state = d.master.state();
             let node = d.params.node;
             let was = d.info.cia402_state;
-            d.info.cia402_state = cia402_code(state);
+            d.info.cia402_state = state.code();
             d.info.statusword = sw;
             if was != d.info.cia402_state {
                 self.status_dirty = true;
             }
             if d.was_enabled
-                && state != CoState::OperationEnabled
+                && state != Cia402State::OperationEnabled
                 && target == DriveTarget::Operational
             {
                 causes[i] = Some(StopCause::LeftOperationEnabled {
@@ -1341,8 +1341,8 @@ impl Core {
             } else if d.emcy_fault && self.were_healthy[i] {
                 causes[i] = Some(StopCause::Emergency(d.info.last_emcy_code));
             }
-            d.was_enabled = state == CoState::OperationEnabled;
-            let enabled_now = state == CoState::OperationEnabled && !d.enabled_reported;
+            d.was_enabled = state == Cia402State::OperationEnabled;
+            let enabled_now = state == Cia402State::OperationEnabled && !d.enabled_reported;
             if enabled_now {
                 d.enabled_reported = true;
             }
@@ -1442,12 +1442,12 @@ impl Core {
                     {
                         cw = last;
                     } else if self.stop.is_some()
-                        && self.drives[i].observed_state() == CoState::OperationEnabled
+                        && self.drives[i].observed_state() == Cia402State::OperationEnabled
                     {
                         cw = controlword::ENABLE_OPERATION;
                     }
                     let cw = self.guard(i, cw);
-                    let v = if self.drives[i].master.state() == CoState::OperationEnabled {
+                    let v = if self.drives[i].master.state() == Cia402State::OperationEnabled {
                         self.target_units(i, now_s)
                     } else {
                         0
@@ -1539,7 +1539,7 @@ impl Core {
                     || d.emcy_fault
                     || matches!(
                         d.master.state(),
-                        CoState::Fault | CoState::FaultReactionActive
+                        Cia402State::Fault | Cia402State::FaultReactionActive
                     ),
             );
             d.got_tpdo = [false; 2];
@@ -1589,36 +1589,11 @@ impl Core {
                 position_rad: sign * d.scale.wheel_rad(count),
                 velocity_rad_s: sign * d.feedback.velocity.map_or(0.0, |v| d.scale.wheel_rad_s(v)),
                 statusword: d.feedback.statusword.unwrap_or(0),
-                state: cia402_code(d.master.state()),
+                state: d.master.state().code(),
                 fault: u8::from(!complete || d.info.fault != 0 || d.phase != Phase::Running),
                 _reserved: [0; 4],
             };
         }
         Some(odom)
     }
-}
-
-fn nmt_code(s: CoNmt) -> u8 {
-    match s {
-        CoNmt::BootUp => NmtState::BootUp.code(),
-        CoNmt::Stopped => NmtState::Stopped.code(),
-        CoNmt::Operational => NmtState::Operational.code(),
-        CoNmt::PreOperational => NmtState::PreOperational.code(),
-    }
-}
-
-fn cia402_code(s: CoState) -> u8 {
-    // The two enumerations list the states in the same order with the same codes.
-    let c = match s {
-        CoState::NotReadyToSwitchOn => Cia402State::NotReadyToSwitchOn,
-        CoState::SwitchOnDisabled => Cia402State::SwitchOnDisabled,
-        CoState::ReadyToSwitchOn => Cia402State::ReadyToSwitchOn,
-        CoState::SwitchedOn => Cia402State::SwitchedOn,
-        CoState::OperationEnabled => Cia402State::OperationEnabled,
-        CoState::QuickStopActive => Cia402State::QuickStopActive,
-        CoState::FaultReactionActive => Cia402State::FaultReactionActive,
-        CoState::Fault => Cia402State::Fault,
-        CoState::Unknown => Cia402State::Unknown,
-    };
-    c.code()
 }
