@@ -4,6 +4,7 @@
 use core::fmt;
 use core::ops::Deref;
 use core::time::Duration;
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use iceoryx2::identifiers::UniquePublisherId;
@@ -51,13 +52,13 @@ fn check_domain(domain: &str) -> Result<(), IpcError> {
     if ok {
         Ok(())
     } else {
-        Err(IpcError {
-            kind: IpcErrorKind::Node,
-            topic: "",
-            detail: format!(
+        Err(IpcError::ours(
+            IpcErrorKind::Node,
+            "",
+            format!(
                 "invalid domain {domain:?} (from {DOMAIN_ENV}): use 1 to 32 characters of A-Z a-z 0-9 _ -"
             ),
-        })
+        ))
     }
 }
 
@@ -169,20 +170,40 @@ pub enum IpcErrorKind {
     WaitSet,
 }
 
-/// An error of the IPC layer: what failed, on which topic, and iceoryx2's reason.
+/// An error of the IPC layer: what failed, on which topic, and iceoryx2's reason (kept as
+/// the error's [`source`](std::error::Error::source)).
 #[derive(Debug, Clone)]
 pub struct IpcError {
     pub(crate) kind: IpcErrorKind,
     pub(crate) topic: &'static str,
     pub(crate) detail: String,
+    pub(crate) source: Option<Arc<dyn std::error::Error + Send + Sync>>,
 }
 
 impl IpcError {
-    pub(crate) fn new(kind: IpcErrorKind, topic: &'static str, detail: impl fmt::Debug) -> Self {
+    /// The error `kind` on `topic` caused by iceoryx2's (or the OS's) `source`.
+    pub(crate) fn new(
+        kind: IpcErrorKind,
+        topic: &'static str,
+        source: impl std::error::Error + Send + Sync + 'static,
+    ) -> Self {
         Self {
             kind,
             topic,
-            detail: format!("{detail:?}"),
+            // iceoryx2's errors are enums whose Debug form is their name (`IncompatibleTypes`),
+            // the most telling text a field engineer gets from it.
+            detail: format!("{source:?}"),
+            source: Some(Arc::new(source)),
+        }
+    }
+
+    /// The error `kind` on `topic` found by this layer itself (no underlying error).
+    pub(crate) fn ours(kind: IpcErrorKind, topic: &'static str, detail: String) -> Self {
+        Self {
+            kind,
+            topic,
+            detail,
+            source: None,
         }
     }
 
@@ -219,7 +240,13 @@ impl fmt::Display for IpcError {
     }
 }
 
-impl std::error::Error for IpcError {}
+impl std::error::Error for IpcError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        self.source
+            .as_deref()
+            .map(|e| e as &(dyn std::error::Error + 'static))
+    }
+}
 
 /// What [`Bus::open`] found and removed of processes that died without cleaning up.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -650,5 +677,28 @@ impl<T: Topic> Subscriber<T> {
     /// Consumes the topic's pending event notifications.
     pub fn drain_events(&self) {
         let _ = self.listener.try_wait(|_| {});
+    }
+}
+
+#[cfg(test)]
+mod test {
+    use super::*;
+    use std::error::Error as _;
+
+    #[test]
+    fn an_error_keeps_its_source_and_names_the_topic() {
+        let cause = std::io::Error::new(std::io::ErrorKind::PermissionDenied, "shm");
+        let e = IpcError::new(IpcErrorKind::OpenService, "agv/v1/goal", cause);
+        assert_eq!(e.kind(), IpcErrorKind::OpenService);
+        assert!(
+            e.to_string()
+                .starts_with("agv/v1/goal: cannot open the publish-subscribe service: ")
+        );
+        let source = e.source().expect("the cause is kept");
+        assert_eq!(source.to_string(), "shm");
+        let ours = Bus::open_in("ipc-error-test", Some("bad domain /")).expect_err("bad domain");
+        assert_eq!(ours.kind(), IpcErrorKind::Node);
+        assert!(ours.source().is_none());
+        assert!(ours.to_string().contains("invalid domain"), "{ours}");
     }
 }

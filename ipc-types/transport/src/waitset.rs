@@ -71,10 +71,12 @@ impl FdSource {
     /// Wraps the open descriptor `fd` of `source` (named `name` in logs).
     pub fn new(source: &impl std::os::fd::AsRawFd, name: &str) -> Result<Self, IpcError> {
         let raw = source.as_raw_fd();
-        let fd = FileDescriptor::non_owning_new(raw).ok_or_else(|| IpcError {
-            kind: IpcErrorKind::WaitSet,
-            topic: "",
-            detail: format!("{name}: file descriptor {raw} is not open"),
+        let fd = FileDescriptor::non_owning_new(raw).ok_or_else(|| {
+            IpcError::ours(
+                IpcErrorKind::WaitSet,
+                "",
+                format!("{name}: file descriptor {raw} is not open"),
+            )
         })?;
         Ok(Self {
             fd: FdHandle(fd),
@@ -257,12 +259,11 @@ impl<'w, 'a> Selector<'w, 'a> {
             Some(d) => ws.attach_deadline(source.attachment(), d),
             None => ws.attach_notification(source.attachment()),
         }
-        .map_err(|e| {
-            IpcError::new(
-                IpcErrorKind::WaitSet,
-                "",
-                format!("{}: {e:?}", source.topic()),
-            )
+        .map_err(|e| IpcError {
+            kind: IpcErrorKind::WaitSet,
+            topic: "",
+            detail: format!("{}: {e:?}", source.topic()),
+            source: Some(std::sync::Arc::new(e)),
         })?;
         self.entries.push(Entry::Source(guard, source));
         Ok(TopicId(self.entries.len() - 1))

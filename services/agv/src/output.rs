@@ -24,7 +24,7 @@ impl Failure {
     pub(crate) fn bad_input(message: impl fmt::Display) -> Failure {
         Failure {
             code: EXIT_BAD_INPUT,
-            message: one_line(&message.to_string()),
+            message: agv_config::diag::one_line(&message.to_string()),
         }
     }
 
@@ -32,17 +32,9 @@ impl Failure {
     pub(crate) fn other(message: impl fmt::Display) -> Failure {
         Failure {
             code: EXIT_FAILURE,
-            message: one_line(&message.to_string()),
+            message: agv_config::diag::one_line(&message.to_string()),
         }
     }
-}
-
-fn one_line(s: &str) -> String {
-    s.split(['\n', '\r'])
-        .map(str::trim)
-        .filter(|l| !l.is_empty())
-        .collect::<Vec<_>>()
-        .join(" ")
 }
 
 /// Prints the failure (prefixed with the command, e.g. `agv decode lms`) and gives its exit
