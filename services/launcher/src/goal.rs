@@ -16,7 +16,7 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use agv_ipc::{Bus, shutdown_requested};
 use agv_ipc_types::{Goal, Path, PathStatus, PoseEstimate, TrackingState, WheelCommand};
 
-use crate::LaunchError;
+use crate::{GoalProblem, LaunchError};
 
 /// A goal's sample is readable only while its publisher lives: this long after the planner
 /// answered, so that slower readers (the launcher's status) see it too.
@@ -150,8 +150,8 @@ pub enum GoalOutcome {
     },
 }
 
-fn err(e: impl std::fmt::Display) -> LaunchError {
-    LaunchError(e.to_string())
+fn err(e: agv_ipc::IpcError) -> LaunchError {
+    LaunchError::Ipc(e)
 }
 
 /// Publishes the goal (x, y, theta) in `domain` and waits for the planner's answer; with
@@ -243,32 +243,36 @@ pub fn send_goal(
                     });
                 }
                 Progress::Failed => {
-                    return Err(LaunchError(format!(
-                        "goal {}: the planner gave up on it (no path within planner.give_up_s)",
-                        g.goal_id
-                    )));
+                    return Err(LaunchError::Goal {
+                        goal_id: g.goal_id,
+                        problem: GoalProblem::GaveUp,
+                    });
                 }
                 Progress::Cancelled => {
-                    return Err(LaunchError(format!("goal {}: cancelled", g.goal_id)));
+                    return Err(LaunchError::Goal {
+                        goal_id: g.goal_id,
+                        problem: GoalProblem::Cancelled,
+                    });
                 }
             }
         }
         let elapsed = start.elapsed().as_secs_f64();
         if !planned && elapsed > 3.0 {
-            return Err(LaunchError(format!(
-                "goal {}: no planner answered within 3 s: is a process set running in domain {}?",
-                g.goal_id,
-                domain.unwrap_or("default")
-            )));
+            return Err(LaunchError::Goal {
+                goal_id: g.goal_id,
+                problem: GoalProblem::NoPlanner {
+                    domain: domain.unwrap_or("default").to_string(),
+                },
+            });
         }
         if elapsed > timeout_s {
-            return Err(LaunchError(format!(
-                "goal {}: not reached within {timeout_s:.0} s",
-                g.goal_id
-            )));
+            return Err(LaunchError::Goal {
+                goal_id: g.goal_id,
+                problem: GoalProblem::NotReached { timeout_s },
+            });
         }
         if shutdown_requested() {
-            return Err(LaunchError("interrupted (the goal stays in force)".into()));
+            return Err(LaunchError::Interrupted);
         }
         if wait && last_line.elapsed() >= Duration::from_secs(1) {
             last_line = Instant::now();
@@ -322,10 +326,9 @@ pub fn cancel(domain: Option<&str>, out: &mut dyn Write) -> Result<(), LaunchErr
         }
         std::thread::sleep(Duration::from_millis(10));
     }
-    Err(LaunchError(format!(
-        "no planner answered within 3 s: is a process set running in domain {}?",
-        domain.unwrap_or("default")
-    )))
+    Err(LaunchError::NoPlannerForCancel {
+        domain: domain.unwrap_or("default").to_string(),
+    })
 }
 
 #[cfg(test)]

@@ -35,8 +35,11 @@
     warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
 )]
 
+mod error;
 pub mod goal;
 pub mod supervise;
+
+pub use error::{GoalProblem, LaunchError};
 
 use std::collections::BTreeMap;
 use std::fmt;
@@ -141,51 +144,47 @@ pub struct Profile {
     pub process: Vec<ProcessSpec>,
 }
 
-/// A launcher error: which profile / process, what happened.
-#[derive(Debug, Clone, PartialEq)]
-pub struct LaunchError(pub String);
-
-impl fmt::Display for LaunchError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for LaunchError {}
-
 impl Profile {
     /// Reads and checks a profile file.
     pub fn load(path: &Path) -> Result<Self, LaunchError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| LaunchError(format!("{}: cannot read: {e}", path.display())))?;
+        let text = std::fs::read_to_string(path).map_err(|source| LaunchError::ReadProfile {
+            path: path.to_path_buf(),
+            source,
+        })?;
         let p: Profile = toml::from_str(&text).map_err(|e| {
             let line = e
                 .span()
                 .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
             let msg = e.message().split_whitespace().collect::<Vec<_>>().join(" ");
-            match line {
-                Some(l) => LaunchError(format!("{}:{l}: {msg}", path.display())),
-                None => LaunchError(format!("{}: {msg}", path.display())),
+            LaunchError::Profile {
+                path: path.to_path_buf(),
+                line,
+                message: msg,
             }
         })?;
         let mut seen = std::collections::HashSet::new();
         for (i, proc) in p.process.iter().enumerate() {
             if proc.name.is_empty() || !seen.insert(proc.name.clone()) {
-                return Err(LaunchError(format!(
-                    "{}: process[{i}].name: empty or duplicate ({:?})",
-                    path.display(),
-                    proc.name
-                )));
+                return Err(LaunchError::Profile {
+                    path: path.to_path_buf(),
+                    line: None,
+                    message: format!("process[{i}].name: empty or duplicate ({:?})", proc.name),
+                });
             }
             if !(proc.ready_timeout_s.is_finite() && proc.ready_timeout_s > 0.0) {
-                return Err(LaunchError(format!(
-                    "{}: process[{i}].ready_timeout_s: must be > 0",
-                    path.display()
-                )));
+                return Err(LaunchError::Profile {
+                    path: path.to_path_buf(),
+                    line: None,
+                    message: format!("process[{i}].ready_timeout_s: must be > 0"),
+                });
             }
         }
         if p.process.is_empty() {
-            return Err(LaunchError(format!("{}: no [[process]]", path.display())));
+            return Err(LaunchError::Profile {
+                path: path.to_path_buf(),
+                line: None,
+                message: "no [[process]]".into(),
+            });
         }
         Ok(p)
     }
@@ -421,12 +420,10 @@ impl Launcher {
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped());
-        let mut child = cmd.spawn().map_err(|e| {
-            LaunchError(format!(
-                "{}: cannot start {}: {e}",
-                spec.name,
-                program.display()
-            ))
+        let mut child = cmd.spawn().map_err(|source| LaunchError::Spawn {
+            process: spec.name.clone(),
+            program: program.clone(),
+            source,
         })?;
         for pipe in [
             child
@@ -481,22 +478,20 @@ impl Launcher {
                 && let Ok(Some(status)) = child.try_wait()
             {
                 self.pump_lines();
-                return Err(LaunchError(format!(
-                    "{} exited before it was ready ({})",
-                    self.procs[i].spec.name,
-                    describe(status)
-                )));
+                return Err(LaunchError::ExitedBeforeReady {
+                    process: self.procs[i].spec.name.clone(),
+                    status: describe(status),
+                });
             }
             if r.started.elapsed() > timeout {
-                return Err(LaunchError(format!(
-                    "{} was not ready within {:.1} s (waited for a line containing {:?})",
-                    r.spec.name,
-                    timeout.as_secs_f64(),
-                    r.spec.ready_log
-                )));
+                return Err(LaunchError::NotReady {
+                    process: r.spec.name.clone(),
+                    timeout_s: timeout.as_secs_f64(),
+                    ready_log: r.spec.ready_log.clone(),
+                });
             }
             if shutdown() {
-                return Err(LaunchError("stop requested during start-up".into()));
+                return Err(LaunchError::StopDuringStartUp);
             }
             std::thread::sleep(Duration::from_millis(10));
         }
@@ -593,7 +588,7 @@ impl Launcher {
                     Err(e) => {
                         let r = &mut self.procs[i];
                         r.state = State::Failed;
-                        r.last_exit = Some(e.0.clone());
+                        r.last_exit = Some(e.to_string());
                     }
                 }
             }
@@ -798,13 +793,18 @@ stable_after_s = {stable}
             "name = \"x\"\nconfig = \"c\"\n[[process]]\nname = \"a\"\ncommand = \"true\"\nrestart = \"sometimes\"\n",
         );
         let e = Profile::load(&p).unwrap_err();
-        assert!(e.0.contains("bad.toml:6"), "{e}");
+        assert!(e.to_string().contains("bad.toml:6"), "{e}");
         let p = write(
             &d,
             "dup.toml",
             "name = \"x\"\nconfig = \"c\"\n[[process]]\nname = \"a\"\ncommand = \"true\"\n[[process]]\nname = \"a\"\ncommand = \"true\"\n",
         );
-        assert!(Profile::load(&p).unwrap_err().0.contains("duplicate"));
+        assert!(
+            Profile::load(&p)
+                .unwrap_err()
+                .to_string()
+                .contains("duplicate")
+        );
     }
 
     #[test]
@@ -931,7 +931,7 @@ max_restarts = 2
             &|| false,
         )
         .unwrap_err();
-        assert!(e.0.contains("b was not ready"), "{e}");
+        assert!(e.to_string().contains("b was not ready"), "{e}");
         let e = Launcher::start(
             &Profile {
                 process: vec![ProcessSpec {
@@ -946,6 +946,15 @@ max_restarts = 2
             &|| false,
         )
         .unwrap_err();
-        assert!(e.0.contains("cannot start /nonexistent/binary"), "{e}");
+        assert!(
+            e.to_string().contains("cannot start /nonexistent/binary"),
+            "{e}"
+        );
+        assert!(
+            matches!(&e, LaunchError::Spawn { process, .. } if process == "a"),
+            "{e:?}"
+        );
+        let source = std::error::Error::source(&e).expect("the OS error is kept");
+        assert!(source.downcast_ref::<std::io::Error>().is_some());
     }
 }

@@ -77,7 +77,7 @@ struct GoalTracker {
 
 impl GoalTracker {
     fn new(bus: &Bus) -> Result<Self, LaunchError> {
-        let e = |e: agv_ipc::IpcError| LaunchError(e.to_string());
+        let e = LaunchError::Ipc;
         Ok(Self {
             goals: bus.subscriber().map_err(e)?,
             keeper: bus.publisher().map_err(e)?,
@@ -193,7 +193,7 @@ impl TopicAges {
                 }
                 match self.bus.subscriber::<T>() {
                     Ok(s) => self.watchers.push(Box::new(Watcher(s))),
-                    Err(e) => self.error = Some(LaunchError(e.to_string())),
+                    Err(e) => self.error = Some(LaunchError::Ipc(e)),
                 }
             }
         }
@@ -260,13 +260,11 @@ pub fn write_status(dir: &Path, status: &StatusFile) -> std::io::Result<()> {
 /// Reads the status file of `domain`.
 pub fn read_status(domain: Option<&str>) -> Result<StatusFile, LaunchError> {
     let path = runtime_dir(domain).join("status.json");
-    let text = std::fs::read_to_string(&path).map_err(|e| {
-        LaunchError(format!(
-            "no process set is running here ({}: {e}); start one with `agv run --profile NAME`",
-            path.display()
-        ))
-    })?;
-    serde_json::from_str(&text).map_err(|e| LaunchError(format!("{}: {e}", path.display())))
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(source) => return Err(LaunchError::NotRunning { path, source }),
+    };
+    serde_json::from_str(&text).map_err(|source| LaunchError::Status { path, source })
 }
 
 /// `agv run`: starts the profile, supervises it until SIGINT/SIGTERM, stops it in reverse
@@ -304,7 +302,7 @@ pub fn run(
     }
     let profile = &*profile;
     // Our own node: watches the topics and installs the SIGINT/SIGTERM handling.
-    let bus = Bus::open_in("agv-launcher", domain).map_err(|e| LaunchError(e.to_string()))?;
+    let bus = Bus::open_in("agv-launcher", domain)?;
     let mut ages = TopicAges::new(&bus)?;
     let mut goal = GoalTracker::new(&bus)?;
     let sink = Box::new(|l: &LogLine| eprintln!("[{}] {}", l.process, l.line));
