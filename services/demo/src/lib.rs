@@ -19,10 +19,10 @@
     warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
 )]
 
+mod error;
 pub mod fault;
 
 use std::collections::BTreeMap;
-use std::fmt;
 use std::io::Write;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -35,6 +35,7 @@ use agv_ipc_types::*;
 use agv_launcher::{Launcher, LogLine, Profile};
 use agv_report::Recording;
 use agv_world::World;
+pub use error::DemoError;
 pub use fault::{AppliedFault, Fault, FaultKind};
 
 /// What to run.
@@ -88,22 +89,6 @@ pub struct Run {
     pub faults: Vec<AppliedFault>,
 }
 
-/// A demo that could not run.
-#[derive(Debug)]
-pub struct DemoError(pub String);
-
-impl fmt::Display for DemoError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for DemoError {}
-
-fn err(e: impl fmt::Display) -> DemoError {
-    DemoError(e.to_string())
-}
-
 /// Subscribers of every topic, draining into the recording.
 struct Recorder {
     truth: Subscriber<GroundTruth>,
@@ -140,21 +125,21 @@ fn drain<T: Topic>(sub: &Subscriber<T>, mut f: impl FnMut(&T)) {
 impl Recorder {
     fn new(bus: &Bus) -> Result<Self, DemoError> {
         Ok(Self {
-            truth: bus.subscriber().map_err(err)?,
-            odom: bus.subscriber().map_err(err)?,
-            pose: bus.subscriber().map_err(err)?,
-            nav: bus.subscriber().map_err(err)?,
-            scan: bus.subscriber().map_err(err)?,
-            map: bus.subscriber().map_err(err)?,
-            path: bus.subscriber().map_err(err)?,
-            goal: bus.subscriber().map_err(err)?,
-            cmd: bus.subscriber().map_err(err)?,
-            status: bus.subscriber().map_err(err)?,
-            grid: bus.subscriber().map_err(err)?,
-            receipt: bus.subscriber().map_err(err)?,
-            field: bus.subscriber().map_err(err)?,
-            walkers: bus.subscriber().map_err(err)?,
-            rig: bus.subscriber().map_err(err)?,
+            truth: bus.subscriber()?,
+            odom: bus.subscriber()?,
+            pose: bus.subscriber()?,
+            nav: bus.subscriber()?,
+            scan: bus.subscriber()?,
+            map: bus.subscriber()?,
+            path: bus.subscriber()?,
+            goal: bus.subscriber()?,
+            cmd: bus.subscriber()?,
+            status: bus.subscriber()?,
+            grid: bus.subscriber()?,
+            receipt: bus.subscriber()?,
+            field: bus.subscriber()?,
+            walkers: bus.subscriber()?,
+            rig: bus.subscriber()?,
             rig_events: Vec::new(),
             last_truth: None,
             last_field: None,
@@ -240,18 +225,17 @@ fn free_port() -> Result<u16, DemoError> {
     std::net::TcpListener::bind("127.0.0.1:0")
         .and_then(|l| l.local_addr())
         .map(|a| a.port())
-        .map_err(|e| {
-            DemoError(format!(
-                "no free loopback port for the simulated LMS151: {e}"
-            ))
-        })
+        .map_err(DemoError::NoFreePort)
 }
 
 fn prepare(opts: &Options, world: &World) -> Result<(agv_config::Config, PathBuf), DemoError> {
-    std::fs::create_dir_all(&opts.out)
-        .map_err(|e| DemoError(format!("cannot create {}: {e}", opts.out.display())))?;
-    let (yaml, _pgm) = agv_world::export_map(world, 0.1, &opts.out, "map").map_err(err)?;
-    let mut config = agv_config::load(&opts.config).map_err(err)?;
+    std::fs::create_dir_all(&opts.out).map_err(|source| DemoError::Write {
+        path: opts.out.clone(),
+        source,
+    })?;
+    let (yaml, _pgm) =
+        agv_world::export_map(world, 0.1, &opts.out, "map").map_err(DemoError::Map)?;
+    let mut config = agv_config::load(&opts.config)?;
     config.planner.map = yaml.display().to_string();
     privatise(&mut config, &opts.out)?;
     if let Some(can) = &opts.can {
@@ -266,11 +250,14 @@ fn prepare(opts: &Options, world: &World) -> Result<(agv_config::Config, PathBuf
     let absolute = |p: &std::path::Path| {
         std::path::absolute(p)
             .map(|a| a.display().to_string())
-            .map_err(|e| DemoError(format!("{}: {e}", p.display())))
+            .map_err(|source| DemoError::Path {
+                path: p.to_path_buf(),
+                source,
+            })
     };
     if let Some(m) = &opts.map {
         if !m.is_file() {
-            return Err(DemoError(format!("--map {}: no such file", m.display())));
+            return Err(DemoError::NoMapFile(m.clone()));
         }
         config.estimator.mode = agv_config::EstimatorMode::Localize;
         config.estimator.map_file = absolute(m)?;
@@ -302,10 +289,14 @@ fn write_config(
     by: &str,
 ) -> Result<PathBuf, DemoError> {
     let path = dir.join("vehicle.toml");
-    let text = toml::to_string(c).map_err(err)?;
-    std::fs::write(&path, format!("# Written by {by}.\n{text}"))
-        .map_err(|e| DemoError(format!("cannot write {}: {e}", path.display())))?;
-    agv_config::load(&path).map_err(err)?;
+    let text = toml::to_string(c).map_err(DemoError::ConfigText)?;
+    std::fs::write(&path, format!("# Written by {by}.\n{text}")).map_err(|source| {
+        DemoError::Write {
+            path: path.clone(),
+            source,
+        }
+    })?;
+    agv_config::load(&path)?;
     Ok(path)
 }
 
@@ -318,9 +309,11 @@ pub fn private_sim_config(
     config: &std::path::Path,
     dir: &std::path::Path,
 ) -> Result<PathBuf, DemoError> {
-    std::fs::create_dir_all(dir)
-        .map_err(|e| DemoError(format!("cannot create {}: {e}", dir.display())))?;
-    let mut c = agv_config::load(config).map_err(err)?;
+    std::fs::create_dir_all(dir).map_err(|source| DemoError::Write {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let mut c = agv_config::load(config)?;
     privatise(&mut c, dir)?;
     write_config(&c, dir, "agv for a private process set")
 }
@@ -363,12 +356,12 @@ pub fn run(opts: &Options) -> Result<Run, DemoError> {
         sorted.world = p;
     }
     let opts = &sorted;
-    let mut world = World::load(&opts.world).map_err(err)?;
+    let mut world = World::load(&opts.world).map_err(DemoError::World)?;
     if let Some(seed) = opts.seed {
         world.seed = seed;
     }
     let (config, config_path) = prepare(opts, &world)?;
-    let profile = Profile::load(&opts.profile).map_err(err)?;
+    let profile = Profile::load(&opts.profile).map_err(DemoError::Profile)?;
     // A domain of its own for every run, also for several runs of one process (`agv faults
     // table`): what a run leaves for its domain (the estimator's checkpoint) is never the
     // next run's.
@@ -378,14 +371,16 @@ pub fn run(opts: &Options) -> Result<Run, DemoError> {
         0 => format!("demo{}", std::process::id()),
         n => format!("demo{}r{n}", std::process::id()),
     };
-    let bus = Bus::open_in("agv-demo", Some(&domain)).map_err(err)?;
+    let bus = Bus::open_in("agv-demo", Some(&domain))?;
     let mut recorder = Recorder::new(&bus)?;
-    let goal_pub = bus.publisher::<Goal>().map_err(err)?;
+    let goal_pub = bus.publisher::<Goal>()?;
     let mut rec = Recording::new();
 
     let log_path = opts.out.join("processes.log");
-    let mut log = std::fs::File::create(&log_path)
-        .map_err(|e| DemoError(format!("cannot write {}: {e}", log_path.display())))?;
+    let mut log = std::fs::File::create(&log_path).map_err(|source| DemoError::Write {
+        path: log_path.clone(),
+        source,
+    })?;
     let mut vars = BTreeMap::new();
     vars.insert("config".to_string(), config_path.display().to_string());
     vars.insert("world".to_string(), opts.world.display().to_string());
@@ -405,7 +400,7 @@ pub fn run(opts: &Options) -> Result<Run, DemoError> {
         let list: Vec<String> = sim_faults.iter().map(Fault::to_string).collect();
         env.insert(fault::SIM_FAULTS_ENV.to_string(), list.join(","));
     }
-    let log_clone = log.try_clone().map_err(err)?;
+    let log_clone = log.try_clone().map_err(DemoError::Log)?;
     let sink = {
         let mut log = log_clone;
         Box::new(move |l: &LogLine| {
@@ -418,8 +413,13 @@ pub fn run(opts: &Options) -> Result<Run, DemoError> {
             log_path.display()
         );
     }
-    let mut launcher = Launcher::start(&profile, vars, env, sink, &shutdown_requested)
-        .map_err(|e| DemoError(format!("{e} (see {})", log_path.display())))?;
+    let mut launcher =
+        Launcher::start(&profile, vars, env, sink, &shutdown_requested).map_err(|source| {
+            DemoError::Launch {
+                source,
+                log: log_path.clone(),
+            }
+        })?;
     let mut faults = Vec::new();
     let goal = Goal {
         x: world.goal.x,
@@ -556,13 +556,12 @@ fn drive(
         launcher.poll();
         recorder.poll(rec);
         if !launcher.healthy() {
-            return Err(DemoError(format!(
-                "a process failed during start-up: {:?}",
-                launcher.status()
-            )));
+            return Err(DemoError::StartUpFailed {
+                status: format!("{:?}", launcher.status()),
+            });
         }
         if Instant::now() > deadline {
-            return Err(DemoError("no PoseEstimate within 60 s of the start".into()));
+            return Err(DemoError::NoPose);
         }
         if shutdown_requested() {
             return Ok((false, "interrupted".into(), 0.0));
@@ -587,10 +586,10 @@ fn drive(
         if recorder.last_path.is_none_or(|(_, g, _)| g != goal.goal_id)
             && last_goal.elapsed() > Duration::from_secs(1)
         {
-            goal_pub.publish(&goal).map_err(err)?;
+            goal_pub.publish(&goal)?;
             last_goal = Instant::now();
         }
-        goal_pub.update_connections().map_err(err)?;
+        goal_pub.update_connections()?;
         let tracking = recorder.last_cmd.and_then(|c| c.tracking());
         if tracking == Some(TrackingState::GoalReached) && reached_at.is_none() {
             reached_at = Some(Instant::now());
