@@ -738,12 +738,7 @@ pub fn truth_at(truth: &[(f64, Pose2)], t: f64, max_gap: f64) -> Option<Pose2> {
     if t1 - t0 > max_gap {
         return None;
     }
-    let f = (t - t0) / (t1 - t0);
-    Some(Pose2 {
-        x: p0.x + f * (p1.x - p0.x),
-        y: p0.y + f * (p1.y - p0.y),
-        theta: wrap_angle(p0.theta + f * wrap_angle(p1.theta - p0.theta)),
-    })
+    Some(p0.lerp(p1, (t - t0) / (t1 - t0)))
 }
 
 /// Position and heading error of `poses` against `truth` (see [`truth_at`]). Allocates (a

@@ -52,6 +52,19 @@ pub struct Pose2 {
     pub theta: f64,
 }
 
+impl Pose2 {
+    /// The pose a fraction `f` of the way from `self` (0) to `to` (1): position linearly,
+    /// heading along the shorter arc, wrapped to (-pi, pi]. The one interpolation of poses
+    /// (truth at an estimate's time in the replay's and the report's error figures).
+    pub fn lerp(self, to: Pose2, f: f64) -> Pose2 {
+        Pose2 {
+            x: self.x + f * (to.x - self.x),
+            y: self.y + f * (to.y - self.y),
+            theta: wrap_angle(self.theta + f * wrap_angle(to.theta - self.theta)),
+        }
+    }
+}
+
 /// Wheel quantities, right and left (angles in rad, or angular velocities in rad/s).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Wheels {
@@ -171,6 +184,30 @@ impl Footprint {
 
 #[cfg(test)]
 mod test {
+    #[test]
+    fn lerp_takes_the_shorter_arc() {
+        let a = Pose2 {
+            x: 0.0,
+            y: 0.0,
+            theta: 3.0,
+        };
+        let b = Pose2 {
+            x: 2.0,
+            y: -4.0,
+            theta: -3.0,
+        };
+        let m = a.lerp(b, 0.5);
+        assert!((m.x - 1.0).abs() < 1e-12 && (m.y + 2.0).abs() < 1e-12);
+        // 3.0 and -3.0 are 0.28 rad apart across pi, not 6 rad across 0.
+        assert!(
+            (m.theta.abs() - core::f64::consts::PI).abs() < 1e-9,
+            "{}",
+            m.theta
+        );
+        assert_eq!(a.lerp(b, 0.0), a);
+        assert!((a.lerp(b, 1.0).theta - b.theta).abs() < 1e-12);
+    }
+
     use super::*;
     use proptest::prelude::*;
 

@@ -73,12 +73,7 @@ impl Truth {
             return None;
         }
         let f = (t_ns - ta) as f64 / (tb - ta) as f64;
-        let (a, b) = (self.pose[i - 1], self.pose[i]);
-        Some(Pose2 {
-            x: a.x + (b.x - a.x) * f,
-            y: a.y + (b.y - a.y) * f,
-            theta: wrap_angle(a.theta + wrap_angle(b.theta - a.theta) * f),
-        })
+        Some(self.pose[i - 1].lerp(self.pose[i], f))
     }
 
     /// The last true pose.
