@@ -57,7 +57,8 @@
 //!
 //! [`params_from_config`]: the vehicle configuration to [`Params`]; [`Node`] ([`mod@node`]):
 //! the process's policy on its inputs (untrusted and stale poses, paths without a route),
-//! driven by time and samples; `src/main.rs` is the process, a thin loop around [`Node`].
+//! driven by time and samples; [`mod@process`]: the process's loop around it (ports,
+//! WaitSet dispatch, counters); `src/main.rs` reads the arguments and calls it.
 
 #![deny(missing_docs)]
 #![forbid(unsafe_code)]
@@ -70,6 +71,7 @@ mod controller;
 pub mod law;
 pub mod node;
 mod params;
+pub mod process;
 pub mod reference;
 
 pub use controller::{Command, Controller, GOAL_SIGMAS, State, StepFault};

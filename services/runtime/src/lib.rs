@@ -6,7 +6,13 @@
 //!   a file, journald or the launcher's combined log never holds ANSI escapes. The launcher
 //!   prefixes each line it forwards with `[name]`; JSON lines carry `"process"` themselves.
 //! - [`load_config`]: the one configuration schema ([`agv_config`]), validated the same way
-//!   as `agv config check`; on error one line naming the file, line and key, exit code 2.
+//!   as `agv config check`; on error one line naming the file, line and key, exit code 2
+//!   ([`config_error`] for a value the process itself rejects).
+//! - The loop's wiring every process shares: [`open_bus`], [`subscribe`] and [`advertise`]
+//!   (a failure names the topic, [`PortError::exit`] gives exit code 1); [`drain`] and
+//!   [`newest`] to take what a subscriber queued, [`count_publish`]; the latency options
+//!   [`SpinArgs`] and their [`agv_ipc_types::ipc::WaitStrategy`]; the summary timer
+//!   [`SummaryTimer`]; the sleep a stop request cuts short, [`sleep_unless`].
 //!
 //! Processes log at info only outside their control cycle (connections, state changes,
 //! periodic summaries); the cycle itself logs at debug or below. Summary and stop lines give
@@ -33,10 +39,16 @@ use tracing_subscriber::registry::LookupSpan;
 
 pub use agv_config::{Config, EXIT_BAD_CONFIG};
 
+mod drain;
+mod ports;
 mod realtime;
 mod timing;
+mod wait;
+pub use drain::{count_publish, drain, newest};
+pub use ports::{PortError, advertise, config_error, open_bus, subscribe};
 pub use realtime::{Scheduling, set_fifo_priority};
 pub use timing::{Periodic, sleep_unless};
+pub use wait::{SUMMARY_PERIOD, SpinArgs, SummaryTimer};
 
 /// The environment variable that selects the log format of every process: `text` (the
 /// default when unset or empty) or `json`. The launcher passes its environment on, so

@@ -1,0 +1,93 @@
+//! Opening the bus and its topics at start: each failure is one line naming the process and
+//! the topic, and the exit code 1 for `main` to return.
+
+use std::fmt;
+use std::process::ExitCode;
+
+use agv_ipc_types::ipc::{Bus, IpcError, Publisher, Subscriber, Topic};
+
+/// Why a process could not set up its side of the bus: what it tried and iceoryx2's error
+/// (which names the topic when there is one).
+#[derive(Debug, Clone)]
+pub struct PortError {
+    what: &'static str,
+    topic: &'static str,
+    source: IpcError,
+}
+
+impl PortError {
+    /// `what` failed (`"cannot subscribe to"`, `"cannot open the bus"`) on `topic` (empty for
+    /// the bus itself or the WaitSet).
+    pub fn new(what: &'static str, topic: &'static str, source: IpcError) -> Self {
+        Self {
+            what,
+            topic,
+            source,
+        }
+    }
+
+    /// The service name concerned (empty for the bus or the WaitSet).
+    pub fn topic(&self) -> &'static str {
+        self.topic
+    }
+
+    /// Prints `PROCESS: ERROR` to stderr and returns the exit code 1, for `main` to return.
+    pub fn exit(&self, process: &str) -> ExitCode {
+        eprintln!("{process}: {self}");
+        ExitCode::from(1)
+    }
+}
+
+impl fmt::Display for PortError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.topic {
+            "" => write!(f, "{}: {}", self.what, self.source),
+            topic => write!(f, "{} {topic}: {}", self.what, self.source),
+        }
+    }
+}
+
+impl std::error::Error for PortError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        Some(&self.source)
+    }
+}
+
+impl From<PortError> for IpcError {
+    fn from(e: PortError) -> Self {
+        e.source
+    }
+}
+
+/// Opens the process's bus ([`Bus::open`]).
+pub fn open_bus(process: &str) -> Result<Bus, PortError> {
+    Bus::open(process).map_err(|e| PortError::new("cannot open the bus", "", e))
+}
+
+/// A subscriber of `T`; the error names the topic.
+pub fn subscribe<T: Topic>(bus: &Bus) -> Result<Subscriber<T>, PortError> {
+    bus.subscriber::<T>()
+        .map_err(|e| PortError::new("cannot subscribe to", T::SERVICE, e))
+}
+
+/// A publisher of `T`; the error names the topic.
+pub fn advertise<T: Topic>(bus: &Bus) -> Result<Publisher<T>, PortError> {
+    bus.publisher::<T>()
+        .map_err(|e| PortError::new("cannot publish", T::SERVICE, e))
+}
+
+/// The one line of a configuration value the process rejects
+/// (`PROCESS: configuration error: FILE: KEY: ERROR` on stderr) and the exit code
+/// [`agv_config::EXIT_BAD_CONFIG`], as [`crate::load_config`] does for the schema's errors.
+pub fn config_error(
+    process: &str,
+    file: &std::path::Path,
+    key: &str,
+    e: impl fmt::Display,
+) -> ExitCode {
+    eprintln!(
+        "{process}: configuration error: {}: {key}: {e}",
+        file.display()
+    );
+    ExitCode::from(agv_config::EXIT_BAD_CONFIG as u8)
+}
