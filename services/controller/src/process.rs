@@ -9,54 +9,19 @@
 //! the node's last Stop command is published. State changes and paths are logged at info
 //! (rare), the cycle at debug; nothing allocates per cycle.
 
-use std::fmt;
 use std::time::Duration;
 
 use agv_ipc_types::clock::monotonic_ns;
 use agv_ipc_types::ipc::{
-    IpcError, Publisher, Subscriber, WaitOutcome, WaitSet, WaitStrategy, Wake, shutdown_requested,
+    Publisher, Subscriber, WaitOutcome, WaitSet, WaitStrategy, Wake, shutdown_requested,
 };
 use agv_ipc_types::{Path, PoseEstimate, SafetyField, WheelCommand};
-use agv_runtime::{PortError, SummaryTimer, advertise, drain, newest, open_bus, subscribe};
+use agv_runtime::{
+    LoopError, PortError, SummaryTimer, advertise, drain, newest, open_bus, subscribe,
+};
 use tracing::{debug, info};
 
 use crate::{Node, NodeStats, Reply};
-
-/// Why the loop stopped on an error.
-#[derive(Debug)]
-pub enum RunError {
-    /// The bus or a topic could not be opened.
-    Port(PortError),
-    /// The WaitSet could not be created or attached to.
-    Setup(IpcError),
-    /// Waiting failed.
-    Wait(IpcError),
-}
-
-impl fmt::Display for RunError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::Port(e) => e.fmt(f),
-            Self::Setup(e) => e.fmt(f),
-            Self::Wait(e) => write!(f, "WaitSet failed: {e}"),
-        }
-    }
-}
-
-impl std::error::Error for RunError {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        match self {
-            Self::Port(e) => Some(e),
-            Self::Setup(e) | Self::Wait(e) => Some(e),
-        }
-    }
-}
-
-impl From<PortError> for RunError {
-    fn from(e: PortError) -> Self {
-        Self::Port(e)
-    }
-}
 
 /// The loop's own counters (I/O), beside the node's ([`NodeStats`]).
 #[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
@@ -109,7 +74,7 @@ impl Ports {
     }
 
     fn take_fields(&self, io: &mut LoopCounters, node: &mut Node) {
-        drain(&self.fields, &mut io.receive_errors, |f| {
+        io.receive_errors += drain(&self.fields, |f| {
             if let Some(change) = node.on_field(monotonic_ns(), f) {
                 change.log(f);
             }
@@ -148,15 +113,15 @@ pub fn log_stats(s: &NodeStats, io: &LoopCounters, lost_poses: u64, what: &str) 
 
 /// Runs `node` on the bus until SIGTERM/SIGINT (then publishes its last Stop) or an IPC
 /// error; `deadline` is the pose deadline, `strategy` how the WaitSet waits.
-pub fn run(mut node: Node, deadline: Duration, strategy: WaitStrategy) -> Result<(), RunError> {
+pub fn run(mut node: Node, deadline: Duration, strategy: WaitStrategy) -> Result<(), LoopError> {
     let p = Ports::open()?;
-    let ws = WaitSet::new().map_err(RunError::Setup)?;
+    let ws = WaitSet::new().map_err(LoopError::Setup)?;
     let mut sel = ws.selector(strategy);
     let pose_id = sel
         .attach(&p.poses, Some(deadline))
-        .map_err(RunError::Setup)?;
-    let path_id = sel.attach(&p.paths, None).map_err(RunError::Setup)?;
-    let field_id = sel.attach(&p.fields, None).map_err(RunError::Setup)?;
+        .map_err(LoopError::Setup)?;
+    let path_id = sel.attach(&p.paths, None).map_err(LoopError::Setup)?;
+    let field_id = sel.attach(&p.fields, None).map_err(LoopError::Setup)?;
     info!(
         pose_deadline_ms = deadline.as_secs_f64() * 1e3,
         "controller started"
@@ -183,7 +148,7 @@ pub fn run(mut node: Node, deadline: Duration, strategy: WaitStrategy) -> Result
             }
             _ => {}
         });
-        match outcome.map_err(RunError::Wait)? {
+        match outcome.map_err(LoopError::Wait)? {
             WaitOutcome::Shutdown => break,
             _ if summary.due() => log_stats(node.stats(), &io, p.poses.lost(), "summary"),
             _ => {}

@@ -19,7 +19,8 @@
 //! - [`map_server`]: ROS map_server YAML + PGM, read and written.
 //! - [`movingai`]: MovingAI `.map` / `.scen` benchmarks and [`movingai::run_movingai`].
 //! - [`Node`] ([`mod@node`]): the `planner` process's policy (when to replan, what to
-//!   publish), driven by time and inputs; `src/main.rs` is the thin loop around it. Its
+//!   publish), driven by time and inputs; [`mod@process`] is the process's loop around it
+//!   (ports, WaitSet dispatch, counters), which `src/main.rs` calls. Its
 //!   helpers: [`grid_from_config`] (the given map, or an all-unknown grid around the start),
 //!   [`sensor_pose`], [`path_points`], [`near_any`] and [`export_grid`] (the grid for
 //!   viewers, bounded in size).
@@ -64,6 +65,7 @@ pub mod node;
 pub mod occupancy;
 pub mod path;
 pub mod planner;
+pub mod process;
 
 #[cfg(test)]
 mod paper_scenario;

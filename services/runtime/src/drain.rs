@@ -5,21 +5,18 @@
 use agv_ipc_types::ipc::{IpcError, Received, Subscriber, Topic};
 use tracing::debug;
 
-/// Hands every queued sample of `sub` to `on`, oldest first; a receive error is counted in
-/// `receive_errors` and ends the drain (the next wake tries again).
-pub fn drain<T: Topic>(
-    sub: &Subscriber<T>,
-    receive_errors: &mut u64,
-    mut on: impl FnMut(&Received<T>),
-) {
+/// Hands every queued sample of `sub` to `on`, oldest first. A receive error ends the drain
+/// (logged at debug; the next wake tries again): the return value, 1 then and 0 otherwise,
+/// is for the caller's receive-error counter (`on` may hold the caller's other counters).
+#[must_use = "add it to the loop's receive-error counter"]
+pub fn drain<T: Topic>(sub: &Subscriber<T>, mut on: impl FnMut(&Received<T>)) -> u64 {
     loop {
         match sub.try_recv() {
             Ok(Some(s)) => on(&s),
-            Ok(None) => return,
+            Ok(None) => return 0,
             Err(e) => {
                 debug!(%e, "receive failed");
-                *receive_errors += 1;
-                return;
+                return 1;
             }
         }
     }

@@ -9,7 +9,7 @@
 //!   as `agv config check`; on error one line naming the file, line and key, exit code 2
 //!   ([`config_error`] for a value the process itself rejects).
 //! - The loop's wiring every process shares: [`open_bus`], [`subscribe`] and [`advertise`]
-//!   (a failure names the topic, [`PortError::exit`] gives exit code 1); [`drain`] and
+//!   (a failure names the topic, [`PortError::exit`] gives exit code 1), [`LoopError`]; [`drain`] and
 //!   [`newest`] to take what a subscriber queued, [`count_publish`]; the latency options
 //!   [`SpinArgs`] and their [`agv_ipc_types::ipc::WaitStrategy`]; the summary timer
 //!   [`SummaryTimer`]; the sleep a stop request cuts short, [`sleep_unless`].
@@ -45,7 +45,7 @@ mod realtime;
 mod timing;
 mod wait;
 pub use drain::{count_publish, drain, newest};
-pub use ports::{PortError, advertise, config_error, open_bus, subscribe};
+pub use ports::{LoopError, PortError, advertise, config_error, open_bus, subscribe};
 pub use realtime::{Scheduling, set_fifo_priority};
 pub use timing::{Periodic, sleep_unless};
 pub use wait::{SUMMARY_PERIOD, SpinArgs, SummaryTimer};

@@ -16,7 +16,7 @@ pub struct PortError {
 }
 
 impl PortError {
-    /// `what` failed (`"cannot subscribe to"`, `"cannot open the bus"`) on `topic` (empty for
+    /// `what` failed (`"cannot subscribe"`, `"cannot open the bus"`) on `topic` (empty for
     /// the bus itself or the WaitSet).
     pub fn new(what: &'static str, topic: &'static str, source: IpcError) -> Self {
         Self {
@@ -40,9 +40,11 @@ impl PortError {
 
 impl fmt::Display for PortError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self.topic {
-            "" => write!(f, "{}: {}", self.what, self.source),
-            topic => write!(f, "{} {topic}: {}", self.what, self.source),
+        // iceoryx2's error names the topic itself when it knows it.
+        if self.topic.is_empty() || !self.source.topic().is_empty() {
+            write!(f, "{}: {}", self.what, self.source)
+        } else {
+            write!(f, "{} {}: {}", self.what, self.topic, self.source)
         }
     }
 }
@@ -67,7 +69,7 @@ pub fn open_bus(process: &str) -> Result<Bus, PortError> {
 /// A subscriber of `T`; the error names the topic.
 pub fn subscribe<T: Topic>(bus: &Bus) -> Result<Subscriber<T>, PortError> {
     bus.subscriber::<T>()
-        .map_err(|e| PortError::new("cannot subscribe to", T::SERVICE, e))
+        .map_err(|e| PortError::new("cannot subscribe", T::SERVICE, e))
 }
 
 /// A publisher of `T`; the error names the topic.
@@ -90,4 +92,40 @@ pub fn config_error(
         file.display()
     );
     ExitCode::from(agv_config::EXIT_BAD_CONFIG as u8)
+}
+
+/// Why a process's loop stopped on an error.
+#[derive(Debug)]
+pub enum LoopError {
+    /// The bus or a topic could not be opened.
+    Port(PortError),
+    /// The WaitSet could not be created or attached to.
+    Setup(IpcError),
+    /// Waiting failed.
+    Wait(IpcError),
+}
+
+impl fmt::Display for LoopError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Port(e) => e.fmt(f),
+            Self::Setup(e) => e.fmt(f),
+            Self::Wait(e) => write!(f, "WaitSet failed: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for LoopError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Port(e) => Some(e),
+            Self::Setup(e) | Self::Wait(e) => Some(e),
+        }
+    }
+}
+
+impl From<PortError> for LoopError {
+    fn from(e: PortError) -> Self {
+        Self::Port(e)
+    }
 }
