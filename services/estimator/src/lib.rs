@@ -25,7 +25,8 @@
 //! - [`node`]: the `estimator` process's policy, [`Node`] (odometry to a pose per sample,
 //!   the laser update and its map, NAV200 fusion, the missed odometry deadline, the start
 //!   from a checkpoint, a NAV200 fix or a given pose), driven by time and inputs;
-//!   `src/main.rs` only wires the bus, the WaitSet, the clock and the checkpoint file.
+//!   [`startup`] reads its checkpoint and map file and starts it, [`mod@process`] is the
+//!   loop around it (ports, WaitSet dispatch, checkpoint writer); `src/main.rs` calls both.
 //! - [`checkpoint`]: the checkpoint's byte format (the filter's whole state, the wheel
 //!   positions it was integrated up to, who wrote it) and its atomic file write.
 //! - [`integrity`]: the estimator's judgement of its own estimate (Tracking, Degraded,
@@ -77,8 +78,10 @@ pub mod integrity;
 pub mod map;
 pub mod mrclam;
 pub mod node;
+pub mod process;
 pub mod replay;
 pub mod spike;
+pub mod startup;
 pub mod writer;
 
 pub use ekf::{

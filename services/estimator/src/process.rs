@@ -1,0 +1,174 @@
+//! The `estimator` process's loop around [`Node`]: its ports on the bus, the WaitSet's
+//! dispatch, the checkpoint writer's turns, the summary and stop lines and the landmark map
+//! saved on a clean stop. `src/main.rs` reads the arguments and the configuration, starts
+//! the node ([`crate::startup`]) and calls [`run`].
+//!
+//! One WaitSet waits on WheelOdometry (with the node's odometry deadline), LaserScan,
+//! InitialPose and, only when `estimator.fuse_nav200` or `estimator.initialise_from_nav200`
+//! is set, NavPose. Before a scan, a fix or a given pose is handled the queued odometry is,
+//! so that the filter is as recent as it can be. The node's outputs are published as they
+//! come, its events logged after each wake; a summary every 30 s.
+//!
+//! After a wake, when the node gives a checkpoint ([`Node::checkpoint`], at most every
+//! `estimator.checkpoint_period_s`), it goes to the writer thread ([`CheckpointWriter`]): a
+//! slow disk never delays a pose. On a clean stop the confirmed landmarks are written to
+//! `estimator.save_map_file` (atomically: a temporary file renamed). Each `on_scan` call is
+//! timed (monotonic clock) for the summary lines.
+
+use std::path::Path;
+use std::time::Duration;
+
+use agv_ipc_types::clock::monotonic_ns;
+use agv_ipc_types::ipc::{
+    Publisher, Subscriber, WaitOutcome, WaitSet, WaitStrategy, Wake, shutdown_requested,
+};
+use agv_ipc_types::{InitialPose, LandmarkMap, LaserScan, NavPose, PoseEstimate, WheelOdometry};
+use agv_runtime::{
+    LoopError, PortError, SummaryTimer, advertise, count_publish, drain, open_bus, subscribe,
+};
+use tracing::{error, info};
+
+use crate::checkpoint;
+use crate::{CheckpointWriter, LoopCounters, Node};
+
+/// The process's side of the bus.
+struct Ports {
+    poses: Publisher<PoseEstimate>,
+    maps: Publisher<LandmarkMap>,
+    odometry: Subscriber<WheelOdometry>,
+    scans: Subscriber<LaserScan>,
+    given: Subscriber<InitialPose>,
+    /// Only when the node reads the NAV200 ([`crate::NodeParams::reads_nav200`]): NavPose
+    /// is otherwise only a reference and not even read.
+    nav: Option<Subscriber<NavPose>>,
+}
+
+impl Ports {
+    fn open(reads_nav200: bool) -> Result<Self, PortError> {
+        let bus = open_bus("estimator")?;
+        Ok(Self {
+            poses: advertise(&bus)?,
+            maps: advertise(&bus)?,
+            odometry: subscribe(&bus)?,
+            scans: subscribe(&bus)?,
+            given: subscribe(&bus)?,
+            nav: reads_nav200.then(|| subscribe(&bus)).transpose()?,
+        })
+    }
+
+    /// Every queued odometry sample to the node, each pose it returns published.
+    fn odometry(&self, node: &mut Node, io: &mut LoopCounters) {
+        let failed = drain(&self.odometry, |o| {
+            let p = node.on_odometry(monotonic_ns(), o);
+            count_publish(
+                self.poses.publish(&p),
+                &mut io.poses,
+                &mut io.publish_errors,
+            );
+        });
+        io.receive_errors += failed;
+    }
+
+    /// Every queued scan to the node (timed), each map update published.
+    fn scans(&self, node: &mut Node, io: &mut LoopCounters) {
+        let failed = drain(&self.scans, |s| {
+            let t0 = monotonic_ns();
+            let update = node.on_scan(s);
+            io.time_scan(monotonic_ns().saturating_sub(t0));
+            if let Some(u) = update {
+                let r = self.maps.publish_with(|m| node.write_map(&u, m));
+                count_publish(r, &mut io.maps, &mut io.publish_errors);
+            }
+        });
+        io.receive_errors += failed;
+    }
+}
+
+/// Runs `node` on the bus until SIGTERM/SIGINT or an IPC error; checkpoints go to
+/// `checkpoint_path`, the confirmed landmarks to `save_map` on a clean stop (empty: not
+/// saved); `strategy` is how the WaitSet waits.
+pub fn run(
+    mut node: Node,
+    checkpoint_path: &Path,
+    save_map: &Path,
+    strategy: WaitStrategy,
+) -> Result<(), LoopError> {
+    let params = *node.params();
+    let p = Ports::open(params.reads_nav200())?;
+    let mut writer = CheckpointWriter::start(checkpoint_path);
+    let deadline = Duration::from_secs_f64(params.odometry_deadline_s);
+    let ws = WaitSet::new().map_err(LoopError::Setup)?;
+    let mut sel = ws.selector(strategy);
+    let setup = LoopError::Setup;
+    let odom_id = sel.attach(&p.odometry, Some(deadline)).map_err(setup)?;
+    let scan_id = sel.attach(&p.scans, None).map_err(setup)?;
+    let given_id = sel.attach(&p.given, None).map_err(setup)?;
+    let nav_id = p.nav.as_ref().map(|n| sel.attach(n, None));
+    let nav_id = nav_id.transpose().map_err(setup)?;
+    info!(
+        has_pose = node.has_pose(),
+        fuse_nav200 = params.fuse_nav200,
+        initialise_from_nav200 = params.initialise_from_nav200,
+        odometry_deadline_ms = params.odometry_deadline_s * 1e3,
+        checkpoint = %checkpoint_path.display(),
+        checkpoint_period_s = params.checkpoint_period_s,
+        "estimator started"
+    );
+    let mut io = LoopCounters::default();
+    let mut summary = SummaryTimer::start();
+    while !shutdown_requested() {
+        let outcome = sel.wait(Duration::from_millis(500), |wake| match wake {
+            Wake::Data(id) if id == odom_id => p.odometry(&mut node, &mut io),
+            Wake::Data(id) if id == scan_id => {
+                p.odometry(&mut node, &mut io);
+                p.scans(&mut node, &mut io);
+            }
+            Wake::Data(id) if Some(id) == nav_id => {
+                p.odometry(&mut node, &mut io);
+                if let Some(nav) = &p.nav {
+                    io.receive_errors += drain(nav, |n| _ = node.on_nav_pose(n));
+                }
+            }
+            Wake::Data(id) if id == given_id => {
+                p.odometry(&mut node, &mut io);
+                io.receive_errors += drain(&p.given, |g| _ = node.on_initial_pose(g));
+            }
+            Wake::Missed(id) if id == odom_id => {
+                let pose = node.on_missed_odometry(monotonic_ns());
+                let r = p.poses.publish(&pose);
+                count_publish(r, &mut io.poses, &mut io.publish_errors);
+            }
+            _ => {}
+        });
+        writer.collect(&mut node, &mut io);
+        writer.offer(&mut node, monotonic_ns());
+        node.drain_events().for_each(|e| e.log());
+        (io.lost_odometry, io.lost_scans) = (p.odometry.lost(), p.scans.lost());
+        if matches!(outcome.map_err(LoopError::Wait)?, WaitOutcome::Shutdown) {
+            break;
+        }
+        if summary.due() {
+            node.log_summary(&io);
+        }
+    }
+    writer.finish(&mut node, &mut io);
+    if !save_map.as_os_str().is_empty() {
+        save(&node, save_map);
+    }
+    node.log_stopped(&io);
+    Ok(())
+}
+
+/// Writes the node's confirmed landmarks to `path` (a temporary file renamed over it).
+fn save(node: &Node, path: &Path) {
+    let map = node.map();
+    let text = crate::write_map(
+        &map,
+        "landmark map of the estimator (EKF-SLAM), written on a clean stop",
+    );
+    let tmp = checkpoint::temporary_path(path);
+    match checkpoint::store(path, &tmp, text.as_bytes()) {
+        Ok(()) => info!(path = %path.display(), landmarks = map.len(), "landmark map saved"),
+        Err(e) => error!(path = %path.display(), %e, "landmark map not saved"),
+    }
+}
