@@ -3,13 +3,15 @@
 //! its names, `foxglove.websocket.v1` and `foxglove.sdk.v1`: [`subprotocol`]), with the same channels
 //! and schemas as the recording (`agv_report::foxglove`, `agv_report::mcap`).
 //!
-//! This crate is the process's core, without sockets: [`channels`] lists the channels it
+//! The process's core, without sockets: [`channels`] lists the channels it
 //! advertises (13 plain `agv/v1/...` channels of each sample's JSON, then the 9 Foxglove
 //! ones: `/tf`, `/scan`, `/pose/truth`, `/pose/slam`, `/pose/nav200`, `/path`, `/grid`,
 //! `/safety/field`, `/walkers`) and [`Converter::convert`] turns one sample into the messages
 //! of those channels, asking its [`Sink`] first whether anyone is subscribed to a channel so
-//! that nothing is serialised for nobody. The `live-view` binary is the thin loop around it:
-//! shared-memory subscribers in one WaitSet, the server, SIGTERM/SIGINT.
+//! that nothing is serialised for nobody. Around it, the process's pieces: [`server`] (the
+//! `foxglove` WebSocket server, its tokio runtime, the [`front`] and the advertised channels)
+//! and [`process`] (the shared-memory subscribers in one WaitSet, the counters, the summary,
+//! SIGTERM/SIGINT); the `live-view` binary reads its arguments and calls them.
 //!
 //! It only subscribes: a subscriber's queue overwrites its oldest sample when the live view
 //! falls behind (the publisher never waits), and the server drops a client's oldest queued
@@ -46,6 +48,8 @@
 )]
 
 pub mod front;
+pub mod process;
+pub mod server;
 pub mod subprotocol;
 
 use agv_report::TopicSample;

@@ -46,7 +46,7 @@ mod timing;
 mod wait;
 pub use drain::{count_publish, drain, newest};
 pub use ports::{LoopError, PortError, advertise, config_error, open_bus, subscribe};
-pub use realtime::{Scheduling, set_fifo_priority};
+pub use realtime::{Scheduling, set_fifo_priority, set_niceness};
 pub use timing::{Periodic, sleep_unless};
 pub use wait::{SUMMARY_PERIOD, SpinArgs, SummaryTimer};
 

@@ -1,4 +1,5 @@
-//! Real-time scheduling of a latency-critical thread, where the machine permits it.
+//! Real-time scheduling of a latency-critical thread, where the machine permits it, and the
+//! niceness of a process that must yield to the control chain.
 
 /// What [`set_fifo_priority`] did.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -31,6 +32,19 @@ pub fn set_fifo_priority(priority: u8) -> Scheduling {
         Scheduling::Fifo(priority)
     } else {
         Scheduling::Refused(std::io::Error::last_os_error().to_string())
+    }
+}
+
+/// Sets the niceness of the whole process to `niceness` (0-19: a process that yields the
+/// CPU to the control chain's, at 0, when it is short). Call it before any thread is
+/// started: each thread inherits it. The OS's refusal is returned, for the caller to log.
+pub fn set_niceness(niceness: i32) -> Result<(), std::io::Error> {
+    // SAFETY: setpriority(2) takes plain integers and touches no memory of ours.
+    let r = unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, niceness) };
+    if r == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
     }
 }
 
