@@ -1,4 +1,4 @@
-//! What every process of the AGV set does the same way at start.
+//! What every process of the AGV set does the same way, at its start and in its loop.
 //!
 //! - [`init_logging`]: `tracing` to stderr, level from `RUST_LOG` (default `info`), format
 //!   from `AGV_LOG_FORMAT` ([`LogFormat`]: `text`, the default, or `json`, one object per
@@ -9,7 +9,7 @@
 //!   as `agv config check`; on error one line naming the file, line and key, exit code 2
 //!   ([`config_error`] for a value the process itself rejects).
 //! - The loop's wiring every process shares: [`open_bus`], [`subscribe`] and [`advertise`]
-//!   (a failure names the topic, [`PortError::exit`] gives exit code 1), [`LoopError`]; [`drain`] and
+//!   (a failure names the topic) and [`LoopError`]; [`drain`] and
 //!   [`newest`] to take what a subscriber queued, [`count_publish`]; the latency options
 //!   [`SpinArgs`] and their [`agv_ipc_types::ipc::WaitStrategy`]; the summary timer
 //!   [`SummaryTimer`]; the sleep a stop request cuts short, [`sleep_unless`].

@@ -1,5 +1,6 @@
-//! Opening the bus and its topics at start: each failure is one line naming the process and
-//! the topic, and the exit code 1 for `main` to return.
+//! Opening the bus and its topics at start, each failure naming the topic ([`PortError`]);
+//! the loop's errors ([`LoopError`]); the one line of a configuration value a process
+//! rejects ([`config_error`]).
 
 use std::fmt;
 use std::process::ExitCode;
@@ -29,12 +30,6 @@ impl PortError {
     /// The service name concerned (empty for the bus or the WaitSet).
     pub fn topic(&self) -> &'static str {
         self.topic
-    }
-
-    /// Prints `PROCESS: ERROR` to stderr and returns the exit code 1, for `main` to return.
-    pub fn exit(&self, process: &str) -> ExitCode {
-        eprintln!("{process}: {self}");
-        ExitCode::from(1)
     }
 }
 
