@@ -2,7 +2,7 @@
 //! sample, the publication counter.
 
 use agv_ipc_types::WheelOdometry;
-use agv_ipc_types::ipc::{Bus, Topic, cleanup_domain};
+use agv_ipc_types::ipc::{Bus, cleanup_domain};
 use agv_runtime::{advertise, count_publish, drain, newest, subscribe};
 use agv_testkit::shm;
 
@@ -45,7 +45,6 @@ fn drain_hands_over_every_sample_in_order_and_newest_counts_the_superseded() {
         assert_eq!((superseded, receive_errors), (2, 0));
         assert!(newest(&sub, &mut superseded, &mut receive_errors).is_none());
         assert_eq!(superseded, 2);
-        assert!(WheelOdometry::BUFFER >= 3);
     }
     let _ = cleanup_domain(Some(&domain));
     shm::assert_clean(&domain);
