@@ -1,7 +1,7 @@
 //! The Foxglove side of the `live-view` process: the `foxglove` crate's WebSocket server on
 //! a loopback port of its own, its tasks on one tokio worker thread (the vehicle's cores
-//! stay the control loop's), the [`front`](crate::front) on the configured address that
-//! clients reach it through, and the advertised [`channels`](crate::channels) as the
+//! stay the control loop's), the [`front`] on the configured address that
+//! clients reach it through, and the advertised [`channels`] as the
 //! [`Sink`] the [`Converter`](crate::Converter) writes to.
 
 use std::net::SocketAddr;
