@@ -1,8 +1,11 @@
 //! can-driver: the CANopen master of the two wheel drives, as pure logic.
 //!
 //! [`Core`] takes frames, wheel commands and ticks with their times and returns the frames to
-//! send and the samples to publish; the binary (`src/main.rs`) is the thin loop that owns the
-//! CAN transport, the iceoryx2 ports and the clock.
+//! send and the samples to publish. Around it: [`event_loop`] (the WaitSet over the CAN
+//! interface and the topics, the SYNC ticks, the controlled stop), [`sync_clock`] (the SYNC
+//! grid and how the loop waits for it), [`ports`] (the topics, the CAN interface opened with
+//! retries) and [`logging`] (every log line). The binary (`src/main.rs`) only parses the
+//! options and wires these together.
 //!
 //! Per drive: start-up SDOs while pre-operational (heartbeat producer, PDO mapping, target
 //! velocity 0, profile velocity mode, the ramps: profile acceleration 0x6083, profile
@@ -51,7 +54,10 @@
     warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
 )]
 
+pub mod event_loop;
 pub mod logging;
+pub mod ports;
+pub mod sync_clock;
 
 use core::fmt;
 
@@ -72,6 +78,10 @@ use agv_ipc_types::{
 };
 use agv_model::{DiffDrive, Twist, Wheels};
 use agv_safety::{Decision, Monitor, Motion};
+
+pub use crate::event_loop::{EventLoop, LoopError};
+pub use crate::ports::{Ports, PortsError, open_transport};
+pub use crate::sync_clock::{SyncClock, Timing};
 
 /// One drive's settings.
 #[derive(Debug, Clone, Copy, PartialEq)]

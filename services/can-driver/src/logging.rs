@@ -1,10 +1,61 @@
-//! The log line of each [`Event`]: what was sent, never what was meant (the loop in
-//! `main.rs` calls [`Event::log`] for every event the core drained).
+//! The log line of each [`Event`]: what was sent, never what was meant (the loop,
+//! [`crate::event_loop`], calls [`Event::log`] for every event the core drained); and the
+//! process's own lines outside the cycle: its start ([`log_started`], [`log_scheduling`])
+//! and its stop ([`log_stopped`]).
 
 use agv_ipc_types::{FieldReason, FieldState, SafetyField};
 use tracing::{error, info, warn};
 
-use crate::{Event, LossReaction, Nodes};
+use agv_can::TransportStats;
+use agv_runtime::Scheduling;
+
+use crate::{Event, LossReaction, Nodes, Params};
+
+/// The start line (the interface and the period), then whether the protective field is on
+/// and how it is sized.
+pub fn log_started(interface: &str, params: &Params) {
+    info!(%interface, period_s = params.period_s, "can-driver started");
+    match params.safety {
+        Some(s) => info!(
+            standstill_m = s.safety.protective_length_m(0.0),
+            at_0_3_m_s_m = s.safety.protective_length_m(0.3),
+            warning_extra_m = s.safety.warning_extra_m,
+            warning_speed_m_s = s.safety.warning_speed_m_s,
+            max_scan_age_s = s.safety.max_scan_age_s,
+            "protective field on: every LaserScan judged; a beam in the protective field \
+             sends target 0 to both drives, one in the warning field limits the forward \
+             speed, no scan while moving stops"
+        ),
+        None => warn!(
+            "protective field OFF ([safety] enabled = false): nothing stops the wheels for \
+             what stands in front of them"
+        ),
+    }
+}
+
+/// How the SYNC loop is scheduled, after `--sync-priority requested` was applied.
+pub fn log_scheduling(requested: u8, scheduling: &Scheduling) {
+    match scheduling {
+        Scheduling::Normal => {}
+        Scheduling::Fifo(p) => info!(priority = p, "SYNC loop runs SCHED_FIFO"),
+        Scheduling::Refused(e) => info!(
+            priority = requested,
+            error = %e,
+            "SCHED_FIFO not permitted here: the SYNC loop runs at normal scheduling"
+        ),
+    }
+}
+
+/// The stop line: the transport's counters, one field each.
+pub fn log_stopped(stats: &TransportStats) {
+    info!(
+        tx_frames = stats.tx_frames,
+        rx_frames = stats.rx_frames,
+        rx_errors = stats.rx_errors,
+        rx_lost = stats.rx_lost,
+        "can-driver stopped"
+    );
+}
 
 impl Event {
     /// Logs the event: errors for what stops a drive, warnings for what it refused or a
