@@ -222,7 +222,7 @@ fn bench_loop(args: &BenchLoopArgs) -> ExitCode {
             let capacity = (2.0 * args.duration / config.control.period_s) as usize + 1024;
             match agv_bench::loop_bench::SyncProbe::start(domain.as_deref(), name, capacity) {
                 Ok(p) => agv_bench::loop_bench::SyncSource::Probe(p),
-                Err(e) => agv_bench::loop_bench::SyncSource::NotMeasured(e),
+                Err(e) => agv_bench::loop_bench::SyncSource::NotMeasured(e.to_string()),
             }
         }
         None => agv_bench::loop_bench::SyncSource::NotMeasured(format!(

@@ -21,6 +21,7 @@ use iceoryx2_bb_posix::shared_memory::{SharedMemory, SharedMemoryBuilder};
 use iceoryx2_bb_posix::thread::{ThreadHandle, ThreadProperties};
 use serde::Serialize;
 
+pub use crate::error::{BenchError, Implausible};
 use crate::stats::{Percentiles, percentiles};
 
 /// What a receiver does with a message before it reads its clock.
@@ -233,22 +234,17 @@ pub struct Figure<'a> {
 /// byte, that pass dominates both iceoryx2 and the socket and their order is the machine's
 /// noise (32 KiB Path on 2 shared cores: 238 vs 199 us once), so it is not judged. The three
 /// must be present for each payload and mode. Returns the first violation.
-pub fn check_plausible(figures: &[Figure<'_>]) -> Result<(), String> {
+pub fn check_plausible(figures: &[Figure<'_>]) -> Result<(), Implausible> {
     if figures.is_empty() {
-        return Err("no results".into());
+        return Err(Implausible::NoResults);
     }
+    let line = |f: &Figure<'_>| format!("{} {} {}", f.transport, f.payload, f.touch);
     for f in figures {
         if f.samples == 0 {
-            return Err(format!(
-                "{} {} {}: no samples",
-                f.transport, f.payload, f.touch
-            ));
+            return Err(Implausible::NoSamples { line: line(f) });
         }
         if f.p50_ns == 0 {
-            return Err(format!(
-                "{} {} {}: p50 is 0 ns (no latency was measured)",
-                f.transport, f.payload, f.touch
-            ));
+            return Err(Implausible::ZeroMedian { line: line(f) });
         }
     }
     let mut groups: Vec<(&str, &str)> = figures.iter().map(|f| (f.payload, f.touch)).collect();
@@ -260,7 +256,10 @@ pub fn check_plausible(figures: &[Figure<'_>]) -> Result<(), String> {
                 .iter()
                 .find(|f| f.transport == t && f.payload == payload && f.touch == touch)
                 .map(|f| f.p50_ns)
-                .ok_or_else(|| format!("{payload} {touch}: no {t} result"))
+                .ok_or_else(|| Implausible::Missing {
+                    group: format!("{payload} {touch}"),
+                    transport: t.to_string(),
+                })
         };
         let (floor, poll, uds) = (
             Transport::Floor.name(),
@@ -278,10 +277,11 @@ pub fn check_plausible(figures: &[Figure<'_>]) -> Result<(), String> {
         for w in pairs {
             let (lo, hi) = (p50(w[0])?, p50(w[1])?);
             if lo >= hi {
-                return Err(format!(
-                    "{payload} {touch}: {} p50 {lo} ns is not below {} p50 {hi} ns",
-                    w[0], w[1]
-                ));
+                return Err(Implausible::NotBelow {
+                    group: format!("{payload} {touch}"),
+                    lo: (w[0].to_string(), lo),
+                    hi: (w[1].to_string(), hi),
+                });
             }
         }
     }
@@ -356,28 +356,12 @@ pub struct Options {
     pub cpu_b: Option<usize>,
 }
 
-/// A benchmark failure.
-#[derive(Debug)]
-pub struct BenchError(pub String);
-
-impl std::fmt::Display for BenchError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for BenchError {}
-
-fn err(what: impl std::fmt::Display) -> BenchError {
-    BenchError(what.to_string())
-}
-
 /// Pins the calling thread to `cpu`.
 pub fn pin(cpu: Option<usize>) -> Result<(), BenchError> {
     if let Some(c) = cpu {
         ThreadHandle::from_self()
             .set_affinity(&[c])
-            .map_err(|e| err(format!("cannot pin to CPU {c}: {e:?}")))?;
+            .map_err(|e| BenchError::platform(format!("cannot pin to CPU {c}"), e))?;
     }
     Ok(())
 }
@@ -438,7 +422,10 @@ fn ping_pong(
         }
         let (seq, latency) = link.recv()?;
         if seq != i {
-            return Err(err(format!("message {seq} arrived where {i} was expected")));
+            return Err(BenchError::OutOfSequence {
+                got: seq,
+                expected: i,
+            });
         }
         if i >= warmup {
             samples.push(latency);
@@ -471,7 +458,7 @@ struct Floor {
 impl Floor {
     fn new(shm: SharedMemory, initiator: bool) -> Result<Self, BenchError> {
         if shm.size() < FLOOR_SIZE {
-            return Err(err("floor shared memory too small"));
+            return Err(BenchError::Failed("floor shared memory too small"));
         }
         let base = shm.base_address().as_ptr();
         // SAFETY: the mapping is FLOOR_SIZE bytes, page-aligned, and stays mapped while
@@ -515,7 +502,7 @@ impl Link for Floor {
             }
             spins = spins.wrapping_add(1);
             if spins.is_multiple_of(4096) && start.elapsed() > WATCHDOG {
-                return Err(err("floor: no message within the watchdog"));
+                return Err(BenchError::Timeout("floor"));
             }
             core::hint::spin_loop();
         }
@@ -527,7 +514,8 @@ fn floor_shm(name: &str, create: bool) -> Result<SharedMemory, BenchError> {
     use iceoryx2_bb_posix::access_mode::AccessMode;
     use iceoryx2_bb_posix::creation_mode::CreationMode;
     use iceoryx2_bb_posix::permission::Permission;
-    let name = FileName::new(name.as_bytes()).map_err(|e| err(format!("{e:?}")))?;
+    let name = FileName::new(name.as_bytes())
+        .map_err(|e| BenchError::platform(format!("shared-memory name {name:?}"), e))?;
     let b = SharedMemoryBuilder::new(&name);
     if create {
         b.creation_mode(CreationMode::PurgeAndCreate)
@@ -535,10 +523,10 @@ fn floor_shm(name: &str, create: bool) -> Result<SharedMemory, BenchError> {
             .permission(Permission::OWNER_READ_WRITE)
             .zero_memory(true)
             .create()
-            .map_err(|e| err(format!("cannot create the floor's shared memory: {e:?}")))
+            .map_err(|e| BenchError::platform("cannot create the floor's shared memory", e))
     } else {
         b.open_existing(AccessMode::ReadWrite)
-            .map_err(|e| err(format!("cannot open the floor's shared memory: {e:?}")))
+            .map_err(|e| BenchError::platform("cannot open the floor's shared memory", e))
     }
 }
 
@@ -558,8 +546,8 @@ impl<T: Topic> Iox2<T> {
             ("pong", "ping")
         };
         Ok(Self {
-            publisher: bus.publisher_at::<T>(tx).map_err(err)?,
-            subscriber: bus.subscriber_at::<T>(rx).map_err(err)?,
+            publisher: bus.publisher_at::<T>(tx).map_err(BenchError::from)?,
+            subscriber: bus.subscriber_at::<T>(rx).map_err(BenchError::from)?,
             touch,
         })
     }
@@ -568,16 +556,20 @@ impl<T: Topic> Iox2<T> {
         // The layer stamps header.stamp_ns at the send; origin_ns carries the sequence.
         self.publisher
             .publish_with(|s| s.header_mut().origin_ns = seq + 1)
-            .map_err(err)?;
+            .map_err(BenchError::from)?;
         Ok(())
     }
 
     fn try_recv(&self) -> Result<Option<(u64, u64)>, BenchError> {
-        Ok(self.subscriber.try_recv().map_err(err)?.map(|s| {
-            touch_bytes(self.touch, sample_bytes::<T>(&s));
-            let h = s.header();
-            (h.origin_ns.saturating_sub(1), latency_since(h.stamp_ns))
-        }))
+        Ok(self
+            .subscriber
+            .try_recv()
+            .map_err(BenchError::from)?
+            .map(|s| {
+                touch_bytes(self.touch, sample_bytes::<T>(&s));
+                let h = s.header();
+                (h.origin_ns.saturating_sub(1), latency_since(h.stamp_ns))
+            }))
     }
 }
 
@@ -596,7 +588,7 @@ impl<T: Topic> Link for Iox2<T> {
             }
             spins = spins.wrapping_add(1);
             if spins.is_multiple_of(1024) && start.elapsed() > WATCHDOG {
-                return Err(err("iceoryx2: no message within the watchdog"));
+                return Err(BenchError::Timeout("iceoryx2"));
             }
             core::hint::spin_loop();
         }
@@ -614,9 +606,11 @@ fn iox2_event_ping_pong<T: Topic>(
     ready: &dyn Fn(),
 ) -> Result<Vec<u64>, BenchError> {
     let link = Iox2::<T>::new(bus, initiator, touch)?;
-    let ws = WaitSet::new().map_err(err)?;
+    let ws = WaitSet::new().map_err(BenchError::from)?;
     let mut sel = ws.selector(WaitStrategy::Block);
-    let id = sel.attach(&link.subscriber, None).map_err(err)?;
+    let id = sel
+        .attach(&link.subscriber, None)
+        .map_err(BenchError::from)?;
     ready();
     let (warmup, iterations) = counts;
     let mut samples = Vec::with_capacity(iterations as usize);
@@ -630,14 +624,17 @@ fn iox2_event_ping_pong<T: Topic>(
                 break m;
             }
             if start.elapsed() > WATCHDOG {
-                return Err(err("iceoryx2: no message within the watchdog"));
+                return Err(BenchError::Timeout("iceoryx2"));
             }
             let mut woke = false;
             sel.wait(Duration::from_secs(1), |w| woke |= w == Wake::Data(id))
-                .map_err(err)?;
+                .map_err(BenchError::from)?;
         };
         if seq != i {
-            return Err(err(format!("message {seq} arrived where {i} was expected")));
+            return Err(BenchError::OutOfSequence {
+                got: seq,
+                expected: i,
+            });
         }
         if i >= warmup {
             samples.push(latency);
@@ -661,11 +658,13 @@ impl<S: Read + Write> Link for Stream<S> {
     fn send(&mut self, seq: u64) -> Result<(), BenchError> {
         self.buf[0..8].copy_from_slice(&monotonic_ns().to_le_bytes());
         self.buf[8..16].copy_from_slice(&seq.to_le_bytes());
-        self.stream.write_all(&self.buf).map_err(err)
+        self.stream.write_all(&self.buf).map_err(BenchError::from)
     }
 
     fn recv(&mut self) -> Result<(u64, u64), BenchError> {
-        self.stream.read_exact(&mut self.buf).map_err(err)?;
+        self.stream
+            .read_exact(&mut self.buf)
+            .map_err(BenchError::from)?;
         touch_bytes(self.touch, &self.buf);
         let word = |r: core::ops::Range<usize>| {
             let mut b = [0; 8];
@@ -709,21 +708,18 @@ fn start_peer(
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit())
         .spawn()
-        .map_err(|e| err(format!("cannot start the peer process: {e}")))?;
+        .map_err(BenchError::PeerSpawn)?;
     let stdout = child
         .stdout
         .take()
-        .ok_or_else(|| err("peer has no stdout"))?;
+        .ok_or_else(|| BenchError::Failed("peer has no stdout"))?;
     let mut line = String::new();
     let mut reader = BufReader::new(stdout);
     let _ = reader.read_line(&mut line);
     if line.trim() != "READY" {
         let _ = child.kill();
         let _ = child.wait();
-        return Err(err(format!(
-            "the peer process did not get ready ({:?})",
-            line.trim()
-        )));
+        return Err(BenchError::PeerNotReady(line.trim().to_string()));
     }
     Ok(PeerProcess { child })
 }
@@ -731,18 +727,18 @@ fn start_peer(
 fn finish_peer(mut peer: PeerProcess, spec: &PeerSpec) -> Result<Vec<u64>, BenchError> {
     let deadline = Instant::now() + WATCHDOG;
     let status = loop {
-        if let Some(s) = peer.child.try_wait().map_err(err)? {
+        if let Some(s) = peer.child.try_wait().map_err(BenchError::from)? {
             break s;
         }
         if Instant::now() > deadline {
-            return Err(err("the peer process did not finish"));
+            return Err(BenchError::Failed("the peer process did not finish"));
         }
         std::thread::sleep(Duration::from_millis(5));
     };
     if !status.success() {
-        return Err(err(format!("the peer process failed: {status}")));
+        return Err(BenchError::PeerFailed(status));
     }
-    let bytes = std::fs::read(&spec.samples_out).map_err(err)?;
+    let bytes = std::fs::read(&spec.samples_out).map_err(BenchError::from)?;
     let _ = std::fs::remove_file(&spec.samples_out);
     Ok(bytes
         .chunks_exact(8)
@@ -785,7 +781,7 @@ fn two_process(
             (mine?, theirs?)
         }
         Transport::Iox2Poll => {
-            let bus = Bus::open_in("bench-a", Some(&tag)).map_err(err)?;
+            let bus = Bus::open_in("bench-a", Some(&tag)).map_err(BenchError::from)?;
             let mut link: Box<dyn Link> = match payload {
                 Payload::WheelOdometry => Box::new(Iox2::<WheelOdometry>::new(&bus, true, touch)?),
                 Payload::LaserScan => Box::new(Iox2::<LaserScan>::new(&bus, true, touch)?),
@@ -799,7 +795,7 @@ fn two_process(
             (mine?, theirs?)
         }
         Transport::Iox2Event => {
-            let bus = Bus::open_in("bench-a", Some(&tag)).map_err(err)?;
+            let bus = Bus::open_in("bench-a", Some(&tag)).map_err(BenchError::from)?;
             // The peer starts once this side's ports exist (inside the loop function).
             let peer = std::cell::RefCell::new(None);
             let start = || *peer.borrow_mut() = Some(start_peer(&spec, spawn_peer));
@@ -817,7 +813,7 @@ fn two_process(
             let mine = mine?;
             let peer = peer
                 .into_inner()
-                .ok_or_else(|| err("the peer process was not started"))??;
+                .ok_or_else(|| BenchError::Failed("the peer process was not started"))??;
             let theirs = finish_peer(peer, &spec);
             drop(bus);
             let _ = agv_ipc_types::ipc::cleanup_domain(Some(&tag));
@@ -826,27 +822,29 @@ fn two_process(
         Transport::Uds => {
             let path = std::env::temp_dir().join(format!("{tag}.sock"));
             let _ = std::fs::remove_file(&path);
-            let listener = UnixListener::bind(&path).map_err(err)?;
+            let listener = UnixListener::bind(&path).map_err(BenchError::from)?;
             spec.rendezvous = path.display().to_string();
             let peer = start_peer(&spec, spawn_peer)?;
-            let (s, _) = listener.accept().map_err(err)?;
-            s.set_read_timeout(Some(WATCHDOG)).map_err(err)?;
+            let (s, _) = listener.accept().map_err(BenchError::from)?;
+            s.set_read_timeout(Some(WATCHDOG))
+                .map_err(BenchError::from)?;
             let mine = ping_pong(&mut stream(s, payload, touch), counts, true);
             let theirs = finish_peer(peer, &spec);
             let _ = std::fs::remove_file(&path);
             (mine?, theirs?)
         }
         Transport::Tcp => {
-            let listener = TcpListener::bind("127.0.0.1:0").map_err(err)?;
-            spec.rendezvous = listener.local_addr().map_err(err)?.to_string();
+            let listener = TcpListener::bind("127.0.0.1:0").map_err(BenchError::from)?;
+            spec.rendezvous = listener.local_addr().map_err(BenchError::from)?.to_string();
             let peer = start_peer(&spec, spawn_peer)?;
-            let (s, _) = listener.accept().map_err(err)?;
-            s.set_nodelay(true).map_err(err)?;
-            s.set_read_timeout(Some(WATCHDOG)).map_err(err)?;
+            let (s, _) = listener.accept().map_err(BenchError::from)?;
+            s.set_nodelay(true).map_err(BenchError::from)?;
+            s.set_read_timeout(Some(WATCHDOG))
+                .map_err(BenchError::from)?;
             let mine = ping_pong(&mut stream(s, payload, touch), counts, true);
             (mine?, finish_peer(peer, &spec)?)
         }
-        Transport::Crossbeam => return Err(err("crossbeam runs in one process")),
+        Transport::Crossbeam => return Err(BenchError::Failed("crossbeam runs in one process")),
     };
     Ok([mine, theirs].concat())
 }
@@ -871,7 +869,7 @@ pub fn run_peer(spec: &PeerSpec) -> Result<(), BenchError> {
             ping_pong(&mut link, counts, false)?
         }
         Transport::Iox2Poll => {
-            let bus = Bus::open_in("bench-b", Some(&spec.rendezvous)).map_err(err)?;
+            let bus = Bus::open_in("bench-b", Some(&spec.rendezvous)).map_err(BenchError::from)?;
             let mut link: Box<dyn Link> = match spec.payload {
                 Payload::WheelOdometry => {
                     Box::new(Iox2::<WheelOdometry>::new(&bus, false, spec.touch)?)
@@ -883,7 +881,7 @@ pub fn run_peer(spec: &PeerSpec) -> Result<(), BenchError> {
             ping_pong(link.as_mut(), counts, false)?
         }
         Transport::Iox2Event => {
-            let bus = Bus::open_in("bench-b", Some(&spec.rendezvous)).map_err(err)?;
+            let bus = Bus::open_in("bench-b", Some(&spec.rendezvous)).map_err(BenchError::from)?;
             let t = spec.touch;
             match spec.payload {
                 Payload::WheelOdometry => {
@@ -898,22 +896,24 @@ pub fn run_peer(spec: &PeerSpec) -> Result<(), BenchError> {
             }
         }
         Transport::Uds => {
-            let s = UnixStream::connect(&spec.rendezvous).map_err(err)?;
-            s.set_read_timeout(Some(WATCHDOG)).map_err(err)?;
+            let s = UnixStream::connect(&spec.rendezvous).map_err(BenchError::from)?;
+            s.set_read_timeout(Some(WATCHDOG))
+                .map_err(BenchError::from)?;
             ready();
             ping_pong(&mut stream(s, spec.payload, spec.touch), counts, false)?
         }
         Transport::Tcp => {
-            let s = TcpStream::connect(&spec.rendezvous).map_err(err)?;
-            s.set_nodelay(true).map_err(err)?;
-            s.set_read_timeout(Some(WATCHDOG)).map_err(err)?;
+            let s = TcpStream::connect(&spec.rendezvous).map_err(BenchError::from)?;
+            s.set_nodelay(true).map_err(BenchError::from)?;
+            s.set_read_timeout(Some(WATCHDOG))
+                .map_err(BenchError::from)?;
             ready();
             ping_pong(&mut stream(s, spec.payload, spec.touch), counts, false)?
         }
-        Transport::Crossbeam => return Err(err("crossbeam runs in one process")),
+        Transport::Crossbeam => return Err(BenchError::Failed("crossbeam runs in one process")),
     };
     let bytes: Vec<u8> = samples.iter().flat_map(|v| v.to_le_bytes()).collect();
-    std::fs::write(&spec.samples_out, bytes).map_err(err)
+    std::fs::write(&spec.samples_out, bytes).map_err(BenchError::from)
 }
 
 // ---- crossbeam: two threads of one process ----
@@ -944,13 +944,13 @@ fn crossbeam_typed<T: Topic + Send>(touch: Touch, opts: &Options) -> Result<Vec<
             h.stamp_ns = monotonic_ns();
             self.tx
                 .send(m)
-                .map_err(|_| err("crossbeam: peer thread gone"))
+                .map_err(|_| BenchError::Failed("crossbeam: peer thread gone"))
         }
         fn recv(&mut self) -> Result<(u64, u64), BenchError> {
             let m = self
                 .rx
                 .recv_timeout(WATCHDOG)
-                .map_err(|_| err("crossbeam: no message within the watchdog"))?;
+                .map_err(|_| BenchError::Failed("crossbeam: no message within the watchdog"))?;
             touch_bytes(self.touch, sample_bytes::<T>(&m));
             let latency = latency_since(m.header().stamp_ns);
             let seq = m.header().origin_ns - 1;
@@ -982,7 +982,7 @@ fn crossbeam_typed<T: Topic + Send>(touch: Touch, opts: &Options) -> Result<Vec<
     drop(link);
     let theirs = peer
         .join()
-        .map_err(|_| err("crossbeam: peer thread panicked"))??;
+        .map_err(|_| BenchError::Failed("crossbeam: peer thread panicked"))??;
     Ok([mine?, theirs].concat())
 }
 
@@ -1031,7 +1031,7 @@ mod test {
             .map(|f| Figure { p50_ns: 0, ..f })
             .collect();
         assert_eq!(
-            check_plausible(&zero),
+            check_plausible(&zero).map_err(|e| e.to_string()),
             Err("floor Path checksum: p50 is 0 ns (no latency was measured)".into())
         );
         let empty: Vec<_> = good()
@@ -1039,10 +1039,10 @@ mod test {
             .map(|f| Figure { samples: 0, ..f })
             .collect();
         assert_eq!(
-            check_plausible(&empty),
+            check_plausible(&empty).map_err(|e| e.to_string()),
             Err("floor Path checksum: no samples".into())
         );
-        assert_eq!(check_plausible(&[]), Err("no results".into()));
+        assert_eq!(check_plausible(&[]), Err(Implausible::NoResults));
     }
 
     #[test]
@@ -1050,13 +1050,13 @@ mod test {
         let mut v = good();
         v[0].p50_ns = 300; // the floor as slow as iceoryx2
         assert_eq!(
-            check_plausible(&v),
+            check_plausible(&v).map_err(|e| e.to_string()),
             Err("Path checksum: floor p50 300 ns is not below iceoryx2-poll p50 300 ns".into())
         );
         let mut v = good();
         v[8].p50_ns = 40_000; // iceoryx2 slower than the socket, reading the header only
         assert_eq!(
-            check_plausible(&v),
+            check_plausible(&v).map_err(|e| e.to_string()),
             Err("LaserScan header: iceoryx2-poll p50 40000 ns is not below uds p50 9000 ns".into())
         );
         // Checksumming every byte, the pass dominates both: their order is not judged.
@@ -1066,7 +1066,7 @@ mod test {
         let mut v = good();
         v.remove(3);
         assert_eq!(
-            check_plausible(&v),
+            check_plausible(&v).map_err(|e| e.to_string()),
             Err("Path checksum: no uds result".into())
         );
     }

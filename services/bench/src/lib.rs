@@ -22,6 +22,7 @@
     warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
 )]
 
+pub mod error;
 pub mod ipc;
 pub mod loop_bench;
 pub mod stats;

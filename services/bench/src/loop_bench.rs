@@ -39,13 +39,16 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use agv_ipc_types::clock::monotonic_ns;
-use agv_ipc_types::ipc::{Bus, Subscriber, WaitSet, WaitStrategy, Wake, shutdown_requested};
+use agv_ipc_types::ipc::{
+    Bus, IpcError, Subscriber, WaitSet, WaitStrategy, Wake, shutdown_requested,
+};
 use agv_ipc_types::{
     CanBusFrame, CommandReceipt, LandmarkMap, LaserScan, Path, PoseEstimate, WheelCommand,
     WheelOdometry,
 };
 use serde::Serialize;
 
+pub use crate::error::SyncProbeError;
 use crate::stats::{Percentiles, percentiles};
 
 /// One line of the report.
@@ -122,16 +125,15 @@ pub struct Probes {
 
 impl Probes {
     /// Subscribes on `bus`.
-    pub fn new(bus: &Bus) -> Result<Self, String> {
-        let e = |e: agv_ipc_types::ipc::IpcError| e.to_string();
+    pub fn new(bus: &Bus) -> Result<Self, IpcError> {
         Ok(Self {
-            odom: bus.subscriber().map_err(e)?,
-            pose: bus.subscriber().map_err(e)?,
-            cmd: bus.subscriber().map_err(e)?,
-            receipt: bus.subscriber().map_err(e)?,
-            scan: bus.subscriber().map_err(e)?,
-            map: bus.subscriber().map_err(e)?,
-            path: bus.subscriber().map_err(e)?,
+            odom: bus.subscriber()?,
+            pose: bus.subscriber()?,
+            cmd: bus.subscriber()?,
+            receipt: bus.subscriber()?,
+            scan: bus.subscriber()?,
+            map: bus.subscriber()?,
+            path: bus.subscriber()?,
         })
     }
 
@@ -218,27 +220,28 @@ struct SyncRecord {
 /// notification per frame to the publisher's work.
 pub struct SyncProbe {
     stop: Arc<AtomicBool>,
-    thread: Option<std::thread::JoinHandle<Result<SyncRecord, String>>>,
+    thread: Option<std::thread::JoinHandle<Result<SyncRecord, IpcError>>>,
 }
 
 impl SyncProbe {
     /// Joins bus `name` in `domain` and starts recording, room for `capacity` SYNCs.
-    pub fn start(domain: Option<&str>, name: &str, capacity: usize) -> Result<Self, String> {
+    pub fn start(
+        domain: Option<&str>,
+        name: &str,
+        capacity: usize,
+    ) -> Result<Self, SyncProbeError> {
         let stop = Arc::new(AtomicBool::new(false));
-        let (ready_tx, ready_rx) = std::sync::mpsc::channel::<Result<(), String>>();
+        let (ready_tx, ready_rx) = std::sync::mpsc::channel::<Result<(), IpcError>>();
         let (domain, bus_name) = (domain.map(str::to_string), name.to_string());
         let stop_t = stop.clone();
         let thread = std::thread::Builder::new()
             .name("sync-probe".into())
-            .spawn(move || -> Result<SyncRecord, String> {
+            .spawn(move || -> Result<SyncRecord, IpcError> {
                 let opened = (|| {
-                    let bus = Bus::open_in("agv-bench-sync", domain.as_deref())
-                        .map_err(|e| e.to_string())?;
-                    let sub = bus
-                        .subscriber_at::<CanBusFrame>(&bus_name)
-                        .map_err(|e| e.to_string())?;
-                    let ws = WaitSet::new().map_err(|e| e.to_string())?;
-                    Ok::<_, String>((bus, sub, ws))
+                    let bus = Bus::open_in("agv-bench-sync", domain.as_deref())?;
+                    let sub = bus.subscriber_at::<CanBusFrame>(&bus_name)?;
+                    let ws = WaitSet::new()?;
+                    Ok::<_, IpcError>((bus, sub, ws))
                 })();
                 let (_bus, sub, ws) = match opened {
                     Ok(o) => o,
@@ -248,7 +251,7 @@ impl SyncProbe {
                     }
                 };
                 let mut sel = ws.selector(WaitStrategy::Block);
-                let id = sel.attach(&sub, None).map_err(|e| e.to_string())?;
+                let id = sel.attach(&sub, None)?;
                 let mut frames = Vec::with_capacity(capacity);
                 let _ = ready_tx.send(Ok(()));
                 while !stop_t.load(Ordering::Relaxed) {
@@ -262,34 +265,36 @@ impl SyncProbe {
                                 frames.push((f.header.stamp_ns, arrival));
                             }
                         }
-                    })
-                    .map_err(|e| e.to_string())?;
+                    })?;
                 }
                 Ok(SyncRecord {
                     frames,
                     lost: sub.lost(),
                 })
             })
-            .map_err(|e| e.to_string())?;
+            .map_err(SyncProbeError::Spawn)?;
         match ready_rx.recv_timeout(Duration::from_secs(10)) {
             Ok(Ok(())) => Ok(Self {
                 stop,
                 thread: Some(thread),
             }),
-            Ok(Err(e)) => Err(format!("cannot join the CAN bus {name:?}: {e}")),
+            Ok(Err(source)) => Err(SyncProbeError::Join {
+                bus: name.to_string(),
+                source,
+            }),
             Err(_) => {
                 stop.store(true, Ordering::Relaxed);
-                Err("the SYNC probe did not start".into())
+                Err(SyncProbeError::NotStarted)
             }
         }
     }
 
-    fn finish(mut self) -> Result<SyncRecord, String> {
+    fn finish(mut self) -> Result<SyncRecord, SyncProbeError> {
         self.stop.store(true, Ordering::Relaxed);
         match self.thread.take().map(|t| t.join()) {
-            Some(Ok(r)) => r,
-            Some(Err(_)) => Err("the SYNC probe panicked".into()),
-            None => Err("the SYNC probe was already finished".into()),
+            Some(Ok(r)) => r.map_err(SyncProbeError::Wait),
+            Some(Err(_)) => Err(SyncProbeError::Panicked),
+            None => Err(SyncProbeError::Finished),
         }
     }
 }
@@ -396,7 +401,7 @@ pub fn measure(
                     note,
                 )
             }
-            Err(e) => (None, e),
+            Err(e) => (None, e.to_string()),
         },
         SyncSource::NotMeasured(why) => (None, why),
     };
