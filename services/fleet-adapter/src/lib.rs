@@ -1,9 +1,10 @@
 //! The VDA 5050 2.1 fleet adapter: the vehicle's interface to a master control over MQTT.
 //!
 //! [`core::Core`] is the whole protocol logic without I/O (orders, instant actions, state,
-//! visualization, connection, factsheet), driven by the time and inputs; `main.rs` wires it to
-//! the broker (rumqttc) and to the shared-memory topics (iceoryx2): `PoseEstimate`, `Path`
-//! and `WheelCommand` in, `Goal` out. `docs/VDA5050.md` says which parts of the standard are
+//! visualization, connection, factsheet), driven by the time and inputs; [`adapter`] is the
+//! loop that wires it to the broker (rumqttc, [`session`]) and to the shared-memory topics
+//! (iceoryx2): `PoseEstimate`, `Path`, `SafetyField` and `WheelCommand` in, `Goal` and
+//! `InitialPose` out ([`handover`]). `main.rs` only reads the options and the configuration. `docs/VDA5050.md` says which parts of the standard are
 //! implemented.
 //!
 //! Topics: `{interface_name}/v2/{manufacturer}/{serial_number}/{subtopic}` ([`topic`]).
@@ -14,7 +15,9 @@
     warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
 )]
 
+pub mod adapter;
 pub mod core;
+pub mod handover;
 pub mod messages;
 pub mod session;
 
