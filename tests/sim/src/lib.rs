@@ -3,7 +3,8 @@
 //!
 //! The simulator is the hardware (DESIGN.md): a separate process owns a world and emulates
 //! the LMS151, the NAV200 and the two CiA 402 drives over their real protocols. This crate is
-//! what that process computes, with no clock, thread or socket: time and inputs are
+//! what that process computes, with no clock, thread or socket (but [`rig`], the process's
+//! loop): time and inputs are
 //! arguments, and every noise comes from a seeded deterministic generator, one independent
 //! stream per noise source, so a world's seed fixes a run bit for bit.
 //!
@@ -19,6 +20,8 @@
 //! - [`rng`]: the generator.
 //! - [`fault`]: the simulator's faults of its hardware (a silent drive, a dropped scanner
 //!   connection, NAV200 garbage) and their schedule.
+//! - [`rig`]: the one part with threads, sockets and a clock: the simulator process's loop
+//!   around the rest ([`rig::run`]), which `src/main.rs` calls.
 //!
 //! The vehicle model itself (eqs. 1-6 and their inverse, the footprint) is agv-model's; this
 //! crate only calls it.
@@ -49,6 +52,7 @@
 pub mod fault;
 pub mod nav200;
 pub mod raycast;
+pub mod rig;
 pub mod rng;
 pub mod vehicle;
 
