@@ -4,8 +4,8 @@
 //! send and the samples to publish. Around it: [`event_loop`] (the WaitSet over the CAN
 //! interface and the topics, the SYNC ticks, the controlled stop), [`sync_clock`] (the SYNC
 //! grid and how the loop waits for it), [`ports`] (the topics, the CAN interface opened with
-//! retries) and [`logging`] (every log line). The binary (`src/main.rs`) only parses the
-//! options and wires these together.
+//! retries) and [`logging`] (the line of each [`Event`], the start and stop lines). The binary
+//! (`src/main.rs`) only parses the options and wires these together.
 //!
 //! Per drive: start-up SDOs while pre-operational (heartbeat producer, PDO mapping, target
 //! velocity 0, profile velocity mode, the ramps: profile acceleration 0x6083, profile

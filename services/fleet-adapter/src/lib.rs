@@ -4,8 +4,8 @@
 //! visualization, connection, factsheet), driven by the time and inputs; [`adapter`] is the
 //! loop that wires it to the broker (rumqttc, [`session`]) and to the shared-memory topics
 //! (iceoryx2): `PoseEstimate`, `Path`, `SafetyField` and `WheelCommand` in, `Goal` and
-//! `InitialPose` out ([`handover`]). `main.rs` only reads the options and the configuration. `docs/VDA5050.md` says which parts of the standard are
-//! implemented.
+//! `InitialPose` out ([`handover`]). `main.rs` only reads the options and the configuration.
+//! `docs/VDA5050.md` says which parts of the standard are implemented.
 //!
 //! Topics: `{interface_name}/v2/{manufacturer}/{serial_number}/{subtopic}` ([`topic`]).
 

@@ -1,5 +1,5 @@
-//! The adapter's MQTT session and its shared-memory hand-over, apart from the loop in
-//! `main.rs`: the client's options from `[fleet]` ([`mqtt_options`]), the thread that drives
+//! The adapter's MQTT session and its shared-memory hand-over, apart from the loop
+//! ([`crate::adapter`]): the client's options from `[fleet]` ([`mqtt_options`]), the thread that drives
 //! the connection and reconnects with back-off ([`drive_connection`]), and the rule for a Goal
 //! or InitialPose that reached no subscriber yet ([`Pending`]: sent again until it reaches
 //! one, for [`BUS_RETRY_S`]).

@@ -1,7 +1,7 @@
 //! The simulator process's side of the rig: threads, sockets, the clock. [`run`] owns the
-//! world in real time: the physics loop ([`physics`]) on the CAN interface, an LMS151 per
-//! configured TCP port ([`laser`]), the NAV200 on a pseudo-terminal ([`nav200`]), the ground
-//! truth and the rig's fault events on their topics ([`faults`]). The rest of this crate is
+//! world in real time: the physics loop (`physics.rs`) on the CAN interface, an LMS151 per
+//! configured TCP port (`laser.rs`), the NAV200 on a pseudo-terminal (`nav200.rs`), the ground
+//! truth and the rig's fault events on their topics (`faults.rs`). The rest of this crate is
 //! the pure core it drives; `src/main.rs` only parses the options and loads the files.
 
 use std::io::Write;
@@ -23,15 +23,16 @@ use tracing::{info, warn};
 use crate::fault::Schedule;
 use crate::{Sim, World};
 
-pub mod faults;
-pub mod laser;
-pub mod nav200;
+mod faults;
+mod laser;
+mod nav200;
 pub mod options;
-pub mod physics;
+mod physics;
 
 use faults::{RigFaults, report_faults};
 use laser::laser_server;
-use nav200::{PtyError, nav200_pty, nav200_server, remove_link};
+pub use nav200::PtyError;
+use nav200::{nav200_pty, nav200_server, remove_link};
 pub use options::{DEFAULT_CONFIG, FaultOrigin, RunOptions};
 use physics::{Physics, Snapshot};
 
