@@ -16,30 +16,12 @@
 use std::fmt;
 use std::str::FromStr;
 
-/// The environment variable in which the demo gives agv-sim its faults.
-pub const SIM_FAULTS_ENV: &str = "AGV_SIM_FAULTS";
+use agv_world::rig_fault;
 
-/// Which drives a silent-drive fault cuts off.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Drives {
-    /// The right drive.
-    Right,
-    /// The left drive.
-    Left,
-    /// Both.
-    Both,
-}
+pub use agv_world::rig_fault::SIM_FAULTS_ENV;
 
-impl Drives {
-    /// The name in a fault description.
-    pub fn name(self) -> &'static str {
-        match self {
-            Drives::Right => "right",
-            Drives::Left => "left",
-            Drives::Both => "both",
-        }
-    }
-}
+/// Which drives a silent-drive fault cuts off (the simulator's grammar's).
+pub use agv_world::rig_fault::DriveSet as Drives;
 
 /// What is done to the running process set.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -65,6 +47,26 @@ impl FaultKind {
     /// True for the faults the simulator does (the demo forwards them to agv-sim).
     pub fn is_simulators(&self) -> bool {
         !matches!(self, FaultKind::Kill { .. })
+    }
+
+    /// The simulator's fault kind, `None` for a kill (the demo's own).
+    fn simulators(&self) -> Option<rig_fault::FaultKind> {
+        match self {
+            FaultKind::Kill { .. } => None,
+            FaultKind::DriveSilent { drives } => Some(rig_fault::FaultKind::DriveSilent(*drives)),
+            FaultKind::ScannerDrop => Some(rig_fault::FaultKind::ScannerDrop),
+            FaultKind::Nav200Garbage => Some(rig_fault::FaultKind::Nav200Garbage),
+        }
+    }
+}
+
+impl From<rig_fault::FaultKind> for FaultKind {
+    fn from(k: rig_fault::FaultKind) -> Self {
+        match k {
+            rig_fault::FaultKind::DriveSilent(drives) => FaultKind::DriveSilent { drives },
+            rig_fault::FaultKind::ScannerDrop => FaultKind::ScannerDrop,
+            rig_fault::FaultKind::Nav200Garbage => FaultKind::Nav200Garbage,
+        }
     }
 }
 
@@ -92,14 +94,16 @@ impl Fault {
 
 impl fmt::Display for Fault {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let (t, d) = (self.at_s, self.duration_s);
-        match &self.kind {
-            FaultKind::Kill { process } => write!(f, "kill:{process}@{t}"),
-            FaultKind::DriveSilent { drives } => {
-                write!(f, "drive-silent:{}@{t}+{d}", drives.name())
+        match (&self.kind, self.kind.simulators()) {
+            (FaultKind::Kill { process }, _) => write!(f, "kill:{process}@{}", self.at_s),
+            // The simulator's faults in the simulator's own grammar: what agv-sim is given.
+            (_, Some(kind)) => rig_fault::Fault {
+                kind,
+                at_s: self.at_s,
+                duration_s: self.duration_s,
             }
-            FaultKind::ScannerDrop => write!(f, "scanner-drop@{t}"),
-            FaultKind::Nav200Garbage => write!(f, "nav200-garbage@{t}+{d}"),
+            .fmt(f),
+            (_, None) => Ok(()),
         }
     }
 }
@@ -116,86 +120,44 @@ impl fmt::Display for FaultParseError {
 
 impl std::error::Error for FaultParseError {}
 
-fn seconds(what: &str, text: &str) -> Result<f64, String> {
-    match text.parse::<f64>() {
-        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
-        Ok(_) => Err(format!(
-            "the {what} {text:?} must be a finite number >= 0 s"
-        )),
-        Err(_) => Err(format!("the {what} {text:?} is not a number of seconds")),
-    }
-}
-
 impl FromStr for Fault {
     type Err = FaultParseError;
 
-    /// `KIND[:ARG]@T[+D]`: `kill:estimator@8` kills the estimator 8 s after the goal,
-    /// `drive-silent:left@8+2` cuts the left drive off for 2 s, `scanner-drop@8`,
-    /// `nav200-garbage@8+3`.
+    /// `KIND[:ARG]@T[+D]`: `kill:estimator@8` kills the estimator 8 s after the goal; the
+    /// simulator's faults (`drive-silent:left@8+2` cuts the left drive off for 2 s,
+    /// `scanner-drop@8`, `nav200-garbage@8+3`) in agv-world's grammar of them.
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let bad = |why: &str| {
-            FaultParseError(format!(
-                "fault {s:?}: {why} (expected KIND[:ARG]@T[+D]: kill:PROCESS@T, \
-                 drive-silent:right|left|both@T+D, scanner-drop@T, nav200-garbage@T+D)"
-            ))
+        let expected = "expected KIND[:ARG]@T[+D]: kill:PROCESS@T, \
+                        drive-silent:right|left|both@T+D, scanner-drop@T, nav200-garbage@T+D";
+        let bad = |why: &str| FaultParseError(format!("fault {s:?}: {why} ({expected})"));
+        let Some(kill) = s.strip_prefix("kill") else {
+            return match s.parse::<rig_fault::Fault>() {
+                Ok(f) => Ok(Fault {
+                    kind: f.kind.into(),
+                    at_s: f.at_s,
+                    duration_s: f.duration_s,
+                }),
+                Err(e) if s.contains(['@', ':']) => Err(FaultParseError(format!(
+                    "{e}; or kill:PROCESS@T, a process of the profile killed"
+                ))),
+                Err(_) => Err(bad("no @T")),
+            };
         };
-        let (what, when) = s.rsplit_once('@').ok_or_else(|| bad("no @T"))?;
-        let (at, duration) = match when.split_once('+') {
-            Some((a, d)) => (a, Some(d)),
-            None => (when, None),
-        };
-        let at_s = seconds("time", at).map_err(|e| bad(&e))?;
-        let duration_s = duration
-            .map(|d| seconds("duration", d))
-            .transpose()
-            .map_err(|e| bad(&e))?;
-        let (kind, arg) = match what.split_once(':') {
-            Some((k, a)) => (k, Some(a)),
-            None => (what, None),
-        };
-        let kind = match (kind, arg) {
-            ("kill", Some(a)) if !a.is_empty() => FaultKind::Kill {
-                process: a.to_string(),
+        let (process, at) = kill
+            .strip_prefix(':')
+            .and_then(|k| k.rsplit_once('@'))
+            .filter(|(p, _)| !p.is_empty())
+            .ok_or_else(|| bad("kill needs a process name (kill:PROCESS@T)"))?;
+        if at.contains('+') {
+            return Err(bad("a kill is one event: no +D"));
+        }
+        let at_s = rig_fault::seconds("time", at).map_err(|e| bad(&e))?;
+        Ok(Fault::at(
+            FaultKind::Kill {
+                process: process.to_string(),
             },
-            ("kill", _) => return Err(bad("kill needs a process name (kill:PROCESS@T)")),
-            ("drive-silent", Some(a)) => FaultKind::DriveSilent {
-                drives: match a {
-                    "right" => Drives::Right,
-                    "left" => Drives::Left,
-                    "both" => Drives::Both,
-                    other => {
-                        return Err(bad(&format!("drive {other:?} is not right, left or both")));
-                    }
-                },
-            },
-            ("drive-silent", None) => return Err(bad("drive-silent needs :right|left|both")),
-            ("scanner-drop", None) => FaultKind::ScannerDrop,
-            ("nav200-garbage", None) => FaultKind::Nav200Garbage,
-            ("scanner-drop" | "nav200-garbage", Some(a)) => {
-                return Err(bad(&format!("{kind} takes no argument (got {a:?})")));
-            }
-            (other, _) => {
-                return Err(bad(&format!(
-                    "unknown kind {other:?} (known: kill, drive-silent, scanner-drop, \
-                     nav200-garbage)"
-                )));
-            }
-        };
-        let lasts = matches!(
-            kind,
-            FaultKind::DriveSilent { .. } | FaultKind::Nav200Garbage
-        );
-        let duration_s = match (lasts, duration_s) {
-            (false, None) => 0.0,
-            (false, Some(_)) => return Err(bad("this kind is one event: no +D")),
-            (true, Some(d)) if d > 0.0 => d,
-            (true, _) => return Err(bad("this kind needs a duration +D > 0 s")),
-        };
-        Ok(Fault {
-            kind,
             at_s,
-            duration_s,
-        })
+        ))
     }
 }
 

@@ -48,6 +48,7 @@
 pub mod clearance;
 pub mod export;
 pub mod geometry;
+pub mod rig_fault;
 pub mod walker;
 pub mod world;
 
