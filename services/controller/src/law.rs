@@ -20,17 +20,21 @@ pub struct Gains {
 }
 
 impl Gains {
-    /// The gains of Table 1: k1 = 0.7, k2 = 6, k3 = 0.5.
-    pub const PAPER: Gains = Gains {
-        k1: 0.7,
-        k2: 6.0,
-        k3: 0.5,
-    };
+    /// The gains of Table 1 (k1 = 0.7, k2 = 6, k3 = 0.5), as the configuration's defaults
+    /// hold them (`[controller]`; the one home of Table 1's values).
+    pub fn paper() -> Gains {
+        let k = agv_config::Controller::default();
+        Gains {
+            k1: k.k1,
+            k2: k.k2,
+            k3: k.k3,
+        }
+    }
 }
 
 impl Default for Gains {
     fn default() -> Self {
-        Self::PAPER
+        Self::paper()
     }
 }
 
@@ -194,7 +198,7 @@ mod test {
             e2: -0.2,
             e3: 0.3,
         };
-        let u = control_law(e, 0.3, 0.5, Gains::PAPER);
+        let u = control_law(e, 0.3, 0.5, Gains::paper());
         assert!((u.v - (0.3 * 0.3f64.cos() + 0.7 * 0.1)).abs() < 1e-12);
         assert!((u.omega - (0.5 + 6.0 * 0.3 * -0.2 + 0.5 * 0.3f64.sin())).abs() < 1e-12);
     }

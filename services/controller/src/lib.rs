@@ -92,7 +92,9 @@ pub use reference::{
 /// largest position standard deviation moved on (`max_position_sigma_m`) from
 /// `[controller]`; the pose deadline (`control.pose_timeout_s`) and the nominal period
 /// (`control.period_s`) from `[control]`. What the configuration does not hold (the
-/// reference's ramps and corner blends, the path deadline: none) keeps [`Params::paper`].
+/// reference's ramps and corner blends, the path deadline: none) is this crate's choice,
+/// here. With the configuration's defaults this is [`Params::paper`]: Table 1 lives in the
+/// configuration crate only.
 pub fn params_from_config(c: &agv_config::Config) -> Params {
     let (v, k) = (&c.vehicle, &c.controller);
     Params {
@@ -114,7 +116,15 @@ pub fn params_from_config(c: &agv_config::Config) -> Params {
         degraded_speed_m_s: k.degraded_speed_m_s,
         pose_timeout_s: c.control.pose_timeout_s,
         nominal_period_s: c.control.period_s,
-        ..Params::paper()
+        reference_accel_m_s2: 0.3,
+        max_reference_omega_rad_s: 1.0,
+        corner_blend_m: 0.2,
+        corner_steps: 8,
+        corner_omega_step_rad_s: 0.125,
+        max_blend_angle_rad: 2.0 * core::f64::consts::PI / 3.0,
+        initial_turn_angle_rad: core::f64::consts::PI / 2.0,
+        reanchor_distance_m: 1.0,
+        path_timeout_s: None,
     }
 }
 
@@ -125,7 +135,18 @@ mod adapter_test {
     #[test]
     fn the_shipped_defaults_are_the_paper_and_values_reach_the_parameters() {
         let c = agv_config::Config::default();
-        assert_eq!(params_from_config(&c), Params::paper());
+        let paper = Params::paper();
+        // Table 1 of the paper, through the configuration's defaults.
+        assert_eq!(
+            (paper.gains.k1, paper.gains.k2, paper.gains.k3),
+            (0.7, 6.0, 0.5)
+        );
+        assert_eq!(
+            (paper.drive.wheel_radius, paper.drive.half_track),
+            (0.09, 0.3)
+        );
+        assert_eq!(paper.reference_speed_m_s, 0.3);
+        assert_eq!(paper.validate(), Ok(()));
         let mut c = c;
         c.controller.k2 = 4.0;
         c.controller.reference_speed_m_s = 0.2;

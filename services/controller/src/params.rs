@@ -79,32 +79,8 @@ impl Params {
     /// and 8 rad/s^2, goal within 3 cm and 0.05 rad, stop above 10 cm of position standard
     /// deviation, pose deadline 50 ms, 10 ms period) and
     /// this crate's choices for what the paper leaves open (corners, ramps).
-    pub const fn paper() -> Self {
-        Self {
-            drive: DiffDrive {
-                wheel_radius: 0.09,
-                half_track: 0.3,
-            },
-            gains: Gains::PAPER,
-            reference_speed_m_s: 0.3,
-            reference_accel_m_s2: 0.3,
-            max_reference_omega_rad_s: 1.0,
-            corner_blend_m: 0.2,
-            corner_steps: 8,
-            corner_omega_step_rad_s: 0.125,
-            max_blend_angle_rad: 2.0 * PI / 3.0,
-            initial_turn_angle_rad: PI / 2.0,
-            reanchor_distance_m: 1.0,
-            max_wheel_speed_rad_s: 8.0,
-            max_wheel_accel_rad_s2: 8.0,
-            goal_position_tolerance_m: 0.03,
-            goal_heading_tolerance_rad: 0.05,
-            max_position_sigma_m: 0.1,
-            degraded_speed_m_s: 0.15,
-            pose_timeout_s: 0.05,
-            path_timeout_s: None,
-            nominal_period_s: 0.01,
-        }
+    pub fn paper() -> Self {
+        crate::params_from_config(&agv_config::Config::default())
     }
 
     /// Checks every parameter; the first violation is returned.
