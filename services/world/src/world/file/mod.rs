@@ -4,7 +4,7 @@
 //! - here: [`parse`] (TOML, then serde into the file's tables, then conversion and the
 //!   checks) and the key paths ([`KeyPath`]) errors are named and located by;
 //! - [`raw`]: the file's tables as serde structures, as they are written;
-//! - [`convert`]: those tables to the model (shapes, defaults, walkers);
+//! - [`convert`](mod@convert): those tables to the model (shapes, defaults, walkers);
 //! - [`validate`](mod@validate): the range and consistency checks of every value.
 
 use std::fmt;

@@ -1,6 +1,6 @@
 //! The world file's tables as serde reads them: one structure per table, each field as it
 //! is written (shapes as their loose keys, optional values as `Option`); unknown keys are
-//! refused. [`convert`](super::convert) turns them into the model.
+//! refused. [`convert`](mod@super::convert) turns them into the model.
 
 use serde::Deserialize;
 
