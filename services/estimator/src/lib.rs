@@ -104,10 +104,11 @@ use agv_model::Wheels;
 /// The filter's parameters from the vehicle configuration: r and b from `[vehicle]`, R, Q,
 /// the association gates and the landmark management from `[estimator]`, absolute pose
 /// fusion from `estimator.fuse_nav200`, localisation on a fixed map
-/// ([`EkfParams::localize`]) from `estimator.mode`. What the configuration does not hold
-/// ([`EkfParams::max_observations_per_scan`], [`EkfParams::outlier_chi2`],
-/// [`EkfParams::pose_gate_chi2`], [`EkfParams::dead_reckoning_after_s`],
-/// [`EkfParams::initial_pose_variance`] = Table 1's P0 = 0) keeps the [`EkfParams`] default.
+/// ([`EkfParams::localize`]) from `estimator.mode`. What the configuration does not hold is
+/// set here: [`EkfParams::max_observations_per_scan`] 64, no [`EkfParams::outlier_chi2`] nor
+/// [`EkfParams::pose_gate_chi2`], [`EkfParams::dead_reckoning_after_s`] 1 s and
+/// [`EkfParams::initial_pose_variance`] 0 (Table 1's P0 = 0). With the configuration's
+/// defaults this is `EkfParams::default()`.
 pub fn params_from_config(c: &agv_config::Config) -> EkfParams {
     let e = &c.estimator;
     EkfParams {
@@ -127,7 +128,11 @@ pub fn params_from_config(c: &agv_config::Config) -> EkfParams {
         max_landmarks: e.max_landmarks as usize,
         fuse_absolute_pose: e.fuse_nav200,
         localize: e.mode == agv_config::EstimatorMode::Localize,
-        ..EkfParams::default()
+        outlier_chi2: None,
+        max_observations_per_scan: 64,
+        initial_pose_variance: [0.0; 3],
+        pose_gate_chi2: None,
+        dead_reckoning_after_s: 1.0,
     }
 }
 
@@ -298,6 +303,18 @@ impl WheelIncrements {
 #[cfg(test)]
 mod adapter_test {
     use super::*;
+
+    #[test]
+    fn the_default_filter_is_table_1_through_the_configuration() {
+        let p = EkfParams::default();
+        assert_eq!((p.wheel_radius, p.half_track), (0.09, 0.3));
+        assert_eq!((p.sigma_rho_rho, p.sigma_alpha_alpha), (0.002, 0.001));
+        assert_eq!(p.initial_pose_variance, [0.0; 3]);
+        assert_eq!(p.validate(), Ok(()));
+        let mut c = agv_config::Config::default();
+        c.vehicle.wheel_radius_m = 0.1;
+        assert_eq!(params_from_config(&c).wheel_radius, 0.1);
+    }
 
     #[test]
     fn configuration_reaches_the_parameters() {

@@ -220,30 +220,11 @@ impl EkfParams {
 }
 
 impl Default for EkfParams {
+    /// The configuration's defaults ([`crate::params_from_config`] of
+    /// `agv_config::Config::default()`): Table 1 of the paper lives in the configuration
+    /// crate only.
     fn default() -> Self {
-        Self {
-            wheel_radius: 0.09,
-            half_track: 0.3,
-            kr: 0.0005,
-            kl: 0.0005,
-            velocity_noise_m2_s: 0.0,
-            yaw_rate_noise_rad2_s: 0.0,
-            sigma_rho_rho: 0.002,
-            sigma_alpha_alpha: 0.001,
-            gate_chi2: 9.21,
-            new_landmark_chi2: 25.0,
-            outlier_chi2: None,
-            confirm_sightings: 3,
-            confirm_identified_at_once: false,
-            tentative_timeout_s: 2.0,
-            max_landmarks: 200,
-            max_observations_per_scan: 64,
-            initial_pose_variance: [0.0; 3],
-            fuse_absolute_pose: false,
-            pose_gate_chi2: None,
-            dead_reckoning_after_s: 1.0,
-            localize: false,
-        }
+        crate::params_from_config(&agv_config::Config::default())
     }
 }
 
