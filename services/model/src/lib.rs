@@ -184,6 +184,15 @@ impl Footprint {
 
 #[cfg(test)]
 mod test {
+
+    use super::*;
+    use proptest::prelude::*;
+
+    const PAPER: DiffDrive = DiffDrive {
+        wheel_radius: 0.09,
+        half_track: 0.3,
+    };
+
     #[test]
     fn lerp_takes_the_shorter_arc() {
         let a = Pose2 {
@@ -207,14 +216,6 @@ mod test {
         assert_eq!(a.lerp(b, 0.0), a);
         assert!((a.lerp(b, 1.0).theta - b.theta).abs() < 1e-12);
     }
-
-    use super::*;
-    use proptest::prelude::*;
-
-    const PAPER: DiffDrive = DiffDrive {
-        wheel_radius: 0.09,
-        half_track: 0.3,
-    };
 
     #[test]
     fn straight_and_turning_on_the_spot() {
