@@ -140,7 +140,11 @@ fn spin_window_selector_takes_every_sample_of_a_paced_topic() {
     publisher.join().unwrap();
     assert_eq!(got, (0..20).collect::<Vec<u32>>());
     assert_eq!(odom.lost(), 0);
-    // The publisher is gone: the next wait (its window passed) times out.
+    // The publisher is gone (joined: every notification it made has been sent). The last
+    // wake may have taken two samples, leaving one sample's notification pending (a machine
+    // under load delays the waiter): consume it, then the next wait (its window passed) has
+    // nothing due and times out.
+    odom.drain_events();
     let outcome = sel.wait(Duration::from_millis(30), |_| {}).unwrap();
     assert_eq!(outcome, WaitOutcome::TimedOut);
     drop(sel);
