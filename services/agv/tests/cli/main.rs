@@ -171,10 +171,12 @@ fn a_usage_error_is_one_line_and_exit_2() {
 }
 
 /// The benchmark machinery works end to end and measures something: every line has samples
-/// and a non-zero median, and at p50 the floor is below iceoryx2 (polling) for every payload
-/// and both touch modes, and iceoryx2 (polling) below the Unix socket where the receiver
-/// reads the header only (`check_plausible`, whose unit tests show it failing on all-zero and
-/// inverted figures). Nothing else about speed.
+/// and a non-zero median, and every transport is there for every payload and both touch
+/// modes (`check_plausible`, whose unit tests show it failing on all-zero, missing and
+/// inverted figures). The order of the transports at p50 (the floor below iceoryx2 polling,
+/// that below the Unix socket) is `check_plausible`'s too, but it is a statement about speed,
+/// which a shared machine upsets (a preempted spinning receiver: the floor's median at 4 ms
+/// under a load of 5 once): here it is printed, not asserted. Nothing else about speed.
 #[test]
 fn bench_ipc_reports_every_transport_and_payload_as_json() {
     let out = agv(&[
@@ -207,8 +209,12 @@ fn bench_ipc_reports_every_transport_and_payload_as_json() {
             p50_ns: r["p50_ns"].as_u64().expect("p50_ns"),
         })
         .collect();
-    if let Err(e) = agv_bench::ipc::check_plausible(&figures) {
-        panic!("implausible figures: {e}\n{}", stdout(&out));
+    match agv_bench::ipc::check_plausible(&figures) {
+        Ok(()) => {}
+        Err(e @ agv_bench::ipc::Implausible::NotBelow { .. }) => {
+            eprintln!("note: transports out of their usual order (a loaded machine?): {e}");
+        }
+        Err(e) => panic!("implausible figures: {e}\n{}", stdout(&out)),
     }
     let touches: std::collections::BTreeSet<_> = figures.iter().map(|f| f.touch).collect();
     assert_eq!(
