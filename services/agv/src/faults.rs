@@ -290,9 +290,12 @@ fn one_run(
     let tolerance = run.config.controller.goal_position_tolerance_m;
     let within = report.goal_error_m.is_some_and(|e| e <= a.goal_bound);
     // A silent drive: both wheels commanded 0 within 3 heartbeat periods (issue 14).
-    let silent = faults
-        .iter()
-        .any(|f| matches!(f.kind, agv_demo::FaultKind::DriveSilent { .. }));
+    let silent = faults.iter().any(|f| {
+        matches!(
+            f.kind,
+            agv_demo::FaultKind::Sim(agv_demo::rig_fault::FaultKind::DriveSilent(_))
+        )
+    });
     let wheels_zero_bound_s = silent.then_some(agv_demo::fault::drive_silent_bound_s(&run.config));
     let wheels_zero_after_s = outcome.as_ref().and_then(|o| o.wheels_zero_after_s);
     let (passed, verdict) = if !not_done.is_empty() {

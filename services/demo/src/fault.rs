@@ -31,42 +31,15 @@ pub enum FaultKind {
         /// The process's name in the profile (`estimator`, `can-driver`, ...).
         process: String,
     },
-    /// The simulator cuts the drives' CAN transceivers for the fault's duration: they send
-    /// and hear nothing, their own state machines running on.
-    DriveSilent {
-        /// Which.
-        drives: Drives,
-    },
-    /// The simulator's LMS151 closes the client's TCP connection.
-    ScannerDrop,
-    /// The simulator's NAV200 answers with random bytes for the fault's duration.
-    Nav200Garbage,
+    /// A fault the simulator does to its hardware (a silent drive, a dropped scanner
+    /// connection, a NAV200 answering garbage): the demo forwards it to agv-sim.
+    Sim(rig_fault::FaultKind),
 }
 
 impl FaultKind {
     /// True for the faults the simulator does (the demo forwards them to agv-sim).
     pub fn is_simulators(&self) -> bool {
-        !matches!(self, FaultKind::Kill { .. })
-    }
-
-    /// The simulator's fault kind, `None` for a kill (the demo's own).
-    fn simulators(&self) -> Option<rig_fault::FaultKind> {
-        match self {
-            FaultKind::Kill { .. } => None,
-            FaultKind::DriveSilent { drives } => Some(rig_fault::FaultKind::DriveSilent(*drives)),
-            FaultKind::ScannerDrop => Some(rig_fault::FaultKind::ScannerDrop),
-            FaultKind::Nav200Garbage => Some(rig_fault::FaultKind::Nav200Garbage),
-        }
-    }
-}
-
-impl From<rig_fault::FaultKind> for FaultKind {
-    fn from(k: rig_fault::FaultKind) -> Self {
-        match k {
-            rig_fault::FaultKind::DriveSilent(drives) => FaultKind::DriveSilent { drives },
-            rig_fault::FaultKind::ScannerDrop => FaultKind::ScannerDrop,
-            rig_fault::FaultKind::Nav200Garbage => FaultKind::Nav200Garbage,
-        }
+        matches!(self, FaultKind::Sim(_))
     }
 }
 
@@ -94,16 +67,15 @@ impl Fault {
 
 impl fmt::Display for Fault {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match (&self.kind, self.kind.simulators()) {
-            (FaultKind::Kill { process }, _) => write!(f, "kill:{process}@{}", self.at_s),
+        match &self.kind {
+            FaultKind::Kill { process } => write!(f, "kill:{process}@{}", self.at_s),
             // The simulator's faults in the simulator's own grammar: what agv-sim is given.
-            (_, Some(kind)) => rig_fault::Fault {
-                kind,
+            FaultKind::Sim(kind) => rig_fault::Fault {
+                kind: *kind,
                 at_s: self.at_s,
                 duration_s: self.duration_s,
             }
             .fmt(f),
-            (_, None) => Ok(()),
         }
     }
 }
@@ -131,17 +103,18 @@ impl FromStr for Fault {
                         drive-silent:right|left|both@T+D, scanner-drop@T, nav200-garbage@T+D";
         let bad = |why: &str| FaultParseError(format!("fault {s:?}: {why} ({expected})"));
         let Some(kill) = s.strip_prefix("kill") else {
-            return match s.parse::<rig_fault::Fault>() {
-                Ok(f) => Ok(Fault {
-                    kind: f.kind.into(),
+            return s
+                .parse::<rig_fault::Fault>()
+                .map(|f| Fault {
+                    kind: FaultKind::Sim(f.kind),
                     at_s: f.at_s,
                     duration_s: f.duration_s,
-                }),
-                Err(e) if s.contains(['@', ':']) => Err(FaultParseError(format!(
-                    "{e}; or kill:PROCESS@T, a process of the profile killed"
-                ))),
-                Err(_) => Err(bad("no @T")),
-            };
+                })
+                .map_err(|e| {
+                    FaultParseError(format!(
+                        "{e}; or kill:PROCESS@T, a process of the profile killed"
+                    ))
+                });
         };
         let (process, at) = kill
             .strip_prefix(':')
@@ -452,30 +425,34 @@ mod test {
         for (text, kind, at_s, duration_s) in [
             (
                 "drive-silent:left@8+2",
-                FaultKind::DriveSilent {
-                    drives: Drives::Left,
-                },
+                FaultKind::Sim(rig_fault::FaultKind::DriveSilent(Drives::Left)),
                 8.0,
                 2.0,
             ),
             (
                 "drive-silent:right@0.5+1.5",
-                FaultKind::DriveSilent {
-                    drives: Drives::Right,
-                },
+                FaultKind::Sim(rig_fault::FaultKind::DriveSilent(Drives::Right)),
                 0.5,
                 1.5,
             ),
             (
                 "drive-silent:both@3+0.25",
-                FaultKind::DriveSilent {
-                    drives: Drives::Both,
-                },
+                FaultKind::Sim(rig_fault::FaultKind::DriveSilent(Drives::Both)),
                 3.0,
                 0.25,
             ),
-            ("scanner-drop@8", FaultKind::ScannerDrop, 8.0, 0.0),
-            ("nav200-garbage@8+3", FaultKind::Nav200Garbage, 8.0, 3.0),
+            (
+                "scanner-drop@8",
+                FaultKind::Sim(rig_fault::FaultKind::ScannerDrop),
+                8.0,
+                0.0,
+            ),
+            (
+                "nav200-garbage@8+3",
+                FaultKind::Sim(rig_fault::FaultKind::Nav200Garbage),
+                8.0,
+                3.0,
+            ),
         ] {
             let f: Fault = text.parse().unwrap();
             assert_eq!(

@@ -35,6 +35,7 @@ use agv_ipc_types::*;
 use agv_launcher::{Launcher, LogLine, Profile};
 use agv_report::Recording;
 use agv_world::World;
+pub use agv_world::rig_fault;
 pub use error::DemoError;
 pub use fault::{AppliedFault, Fault, FaultKind};
 
@@ -478,17 +479,17 @@ fn sim_faults_applied(faults: &[Fault], events: &[RigFault], applied: &mut Vec<A
         let zero = of(RigFaultPhase::WheelsCommandedZero);
         let what = match (&f.kind, started) {
             (_, None) => "agv-sim did not report it (the run ended first?): not done".to_string(),
-            (FaultKind::DriveSilent { drives }, Some(s)) => format!(
+            (FaultKind::Sim(rig_fault::FaultKind::DriveSilent(drives)), Some(s)) => format!(
                 "agv-sim cut the {} drive's CAN link at sim time {:.3} s for {} s",
                 drives.name(),
                 s.sim_time_s,
                 f.duration_s
             ),
-            (FaultKind::ScannerDrop, Some(s)) => format!(
+            (FaultKind::Sim(rig_fault::FaultKind::ScannerDrop), Some(s)) => format!(
                 "agv-sim's LMS151 closed the client's connection at sim time {:.3} s",
                 s.sim_time_s
             ),
-            (FaultKind::Nav200Garbage, Some(s)) => format!(
+            (FaultKind::Sim(rig_fault::FaultKind::Nav200Garbage), Some(s)) => format!(
                 "agv-sim's NAV200 answered with random bytes from sim time {:.3} s for {} s",
                 s.sim_time_s, f.duration_s
             ),
