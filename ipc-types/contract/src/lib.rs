@@ -12,7 +12,8 @@
 //! the stamp of the sensor sample it was derived from, so any process can measure the
 //! end-to-end latency of the chain without a side channel.
 //!
-//! - the crate root: the vehicle's samples, the ones its processes exchange;
+//! - the crate root: the vehicle's samples, the ones its processes exchange (and an
+//!   operator's request to save the estimator's map, with its answer);
 //! - [`rig`](mod@rig): what the test rig publishes (the simulator's ground truth, its walkers and
 //!   faults, the frames of the user-space virtual CAN bus), never read by navigation;
 //! - [`bench`](mod@bench): what only the latency benchmark reads (can-driver's command receipts);
@@ -33,11 +34,13 @@ mod sample;
 pub mod bench;
 mod drive;
 mod layout;
+mod map_save;
 pub mod rig;
 pub mod samples;
 pub mod service;
 
 pub use drive::*;
 pub use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+pub use map_save::*;
 pub use samples::*;
 pub use service::Topic;

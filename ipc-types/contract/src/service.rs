@@ -14,6 +14,7 @@ use core::fmt::Debug;
 
 use crate::ZeroCopySend;
 use crate::bench::*;
+use crate::map_save::*;
 use crate::rig::*;
 use crate::samples::*;
 
@@ -102,6 +103,11 @@ topics! {
     INITIAL_POSE => InitialPose, "initial_pose", Vehicle, history = 0, buffer = 2;
     /// The estimator's landmark map, after each laser update.
     LANDMARK_MAP => LandmarkMap, "landmark_map", Vehicle, history = 1, buffer = 2;
+    /// A request to the estimator to save its landmark map now (`agv map save`). No
+    /// history: a restarted estimator must not act on an old one.
+    MAP_SAVE_REQUEST => MapSaveRequest, "map_save_request", Vehicle, history = 0, buffer = 4;
+    /// The estimator's answer to each MapSaveRequest.
+    MAP_SAVE_RESULT => MapSaveResult, "map_save_result", Vehicle, history = 0, buffer = 4;
     /// Navigation goals, from the operator or `agv demo`.
     GOAL => Goal, "goal", Vehicle, history = 1, buffer = 4;
     /// The planner's path, on every (re)plan.

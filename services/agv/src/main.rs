@@ -19,6 +19,7 @@ mod decode;
 mod demo;
 mod faults;
 mod goal;
+mod map;
 mod output;
 mod plan;
 mod replay;
@@ -68,6 +69,9 @@ enum Command {
     Goal(goal::GoalArgs),
     /// Cancel the goal in force: the vehicle stops where it is.
     Cancel(goal::CancelArgs),
+    /// The running estimator's landmark map: `agv map save` writes it now.
+    #[command(subcommand)]
+    Map(map::MapCommand),
 }
 
 fn main() -> ExitCode {
@@ -87,6 +91,7 @@ fn main() -> ExitCode {
         Command::Status(args) => run::status(args),
         Command::Goal(args) => goal::goal(args),
         Command::Cancel(args) => goal::cancel(args),
+        Command::Map(command) => map::run(command),
     }
 }
 

@@ -684,14 +684,17 @@ mod test {
             .iter()
             .map(|(name, _)| *name)
             .collect();
-        // Not recorded: an operator's initial pose (not yet in the recording's channels)
-        // and the user-space CAN bus (one instance per bus name; candump-like tools read it).
+        // Not recorded: an operator's initial pose and map save requests with their answers
+        // (not yet in the recording's channels; the estimator logs each save) and the
+        // user-space CAN bus (one instance per bus name; candump-like tools read it).
         let expected: std::collections::BTreeSet<&str> = agv_ipc_types::service::ALL
             .iter()
             .copied()
             .filter(|t| {
                 ![
                     agv_ipc_types::service::INITIAL_POSE,
+                    agv_ipc_types::service::MAP_SAVE_REQUEST,
+                    agv_ipc_types::service::MAP_SAVE_RESULT,
                     agv_ipc_types::service::CAN_BUS,
                 ]
                 .contains(t)

@@ -76,6 +76,7 @@ pub mod ekf;
 pub mod equations;
 pub mod integrity;
 pub mod map;
+pub mod map_saver;
 pub mod mrclam;
 pub mod node;
 pub mod process;
@@ -91,6 +92,7 @@ pub use ekf::{
 };
 pub use integrity::{Integrity, IntegrityParams, Verdict};
 pub use map::{MapError, MapLandmark, parse_map, write_map};
+pub use map_saver::{MapSaveAnswer, MapSaver};
 pub use node::{
     Event, Found, LoopCounters, MISSED_PERIODS, MapUpdate, NavOutcome, Node, NodeParams, NodeStats,
     PoseOutcome, PoseSource, Refusal, ResumeRefusal, Start,

@@ -12,8 +12,10 @@
 //! After a wake, when the node gives a checkpoint ([`Node::checkpoint`], at most every
 //! `estimator.checkpoint_period_s`), it goes to the writer thread ([`CheckpointWriter`]): a
 //! slow disk never delays a pose. On a clean stop the confirmed landmarks are written to
-//! `estimator.save_map_file` (atomically: a temporary file renamed). Each `on_scan` call is
-//! timed (monotonic clock) for the summary lines.
+//! `estimator.save_map_file` (atomically: a temporary file renamed), and on every
+//! MapSaveRequest (`agv map save`) by a thread of its own ([`MapSaver`]), answered by a
+//! MapSaveResult once written. Each `on_scan` call is timed (monotonic clock) for the
+//! summary lines.
 
 use std::path::Path;
 use std::time::Duration;
@@ -22,14 +24,16 @@ use agv_ipc::clock::monotonic_ns;
 use agv_ipc::{
     Publisher, Subscriber, WaitOutcome, WaitSet, WaitStrategy, Wake, shutdown_requested,
 };
-use agv_ipc_types::{InitialPose, LandmarkMap, LaserScan, NavPose, PoseEstimate, WheelOdometry};
+use agv_ipc_types::{
+    InitialPose, LandmarkMap, LaserScan, MapSaveRequest, MapSaveResult, NavPose, PoseEstimate,
+    WheelOdometry,
+};
 use agv_runtime::{
     LoopError, PortError, SummaryTimer, advertise, count_publish, drain, open_bus, subscribe,
 };
-use tracing::{error, info};
+use tracing::info;
 
-use crate::checkpoint;
-use crate::{CheckpointWriter, LoopCounters, Node};
+use crate::{CheckpointWriter, LoopCounters, MapSaveAnswer, MapSaver, Node};
 
 /// The process's side of the bus.
 struct Ports {
@@ -38,6 +42,8 @@ struct Ports {
     odometry: Subscriber<WheelOdometry>,
     scans: Subscriber<LaserScan>,
     given: Subscriber<InitialPose>,
+    save_requests: Subscriber<MapSaveRequest>,
+    save_results: Publisher<MapSaveResult>,
     /// Only when the node reads the NAV200 ([`crate::NodeParams::reads_nav200`]): NavPose
     /// is otherwise only a reference and not even read.
     nav: Option<Subscriber<NavPose>>,
@@ -52,6 +58,8 @@ impl Ports {
             odometry: subscribe(&bus)?,
             scans: subscribe(&bus)?,
             given: subscribe(&bus)?,
+            save_requests: subscribe(&bus)?,
+            save_results: advertise(&bus)?,
             nav: reads_nav200.then(|| subscribe(&bus)).transpose()?,
         })
     }
@@ -82,11 +90,17 @@ impl Ports {
         });
         io.receive_errors += failed;
     }
+
+    /// Publishes the answer to a map save request.
+    fn answer(&self, a: &MapSaveAnswer, saver: &MapSaver, io: &mut LoopCounters) {
+        let r = self.save_results.publish_with(|r| a.write(saver.path(), r));
+        count_publish(r, &mut io.map_saves, &mut io.publish_errors);
+    }
 }
 
 /// Runs `node` on the bus until SIGTERM/SIGINT or an IPC error; checkpoints go to
-/// `checkpoint_path`, the confirmed landmarks to `save_map` on a clean stop (empty: not
-/// saved); `strategy` is how the WaitSet waits.
+/// `checkpoint_path`, the confirmed landmarks to `save_map` on request and on a clean stop
+/// (empty: not saved); `strategy` is how the WaitSet waits.
 pub fn run(
     mut node: Node,
     checkpoint_path: &Path,
@@ -103,6 +117,8 @@ pub fn run(
     let odom_id = sel.attach(&p.odometry, Some(deadline)).map_err(setup)?;
     let scan_id = sel.attach(&p.scans, None).map_err(setup)?;
     let given_id = sel.attach(&p.given, None).map_err(setup)?;
+    let save_id = sel.attach(&p.save_requests, None).map_err(setup)?;
+    let mut saver = MapSaver::new(save_map);
     let nav_id = p.nav.as_ref().map(|n| sel.attach(n, None));
     let nav_id = nav_id.transpose().map_err(setup)?;
     info!(
@@ -133,6 +149,13 @@ pub fn run(
                 p.odometry(&mut node, &mut io);
                 io.receive_errors += drain(&p.given, |g| _ = node.on_initial_pose(g));
             }
+            Wake::Data(id) if id == save_id => {
+                io.receive_errors += drain(&p.save_requests, |r| {
+                    if let Some(a) = saver.request(r, &node) {
+                        p.answer(&a, &saver, &mut io);
+                    }
+                });
+            }
             Wake::Missed(id) if id == odom_id => {
                 let pose = node.on_missed_odometry(monotonic_ns());
                 let r = p.poses.publish(&pose);
@@ -140,6 +163,9 @@ pub fn run(
             }
             _ => {}
         });
+        if let Some(a) = saver.poll() {
+            p.answer(&a, &saver, &mut io);
+        }
         writer.collect(&mut node, &mut io);
         writer.offer(&mut node, monotonic_ns());
         node.drain_events().for_each(|e| e.log());
@@ -152,23 +178,9 @@ pub fn run(
         }
     }
     writer.finish(&mut node, &mut io);
-    if !save_map.as_os_str().is_empty() {
-        save(&node, save_map);
+    if let Some(a) = saver.finish(&node) {
+        p.answer(&a, &saver, &mut io);
     }
     node.log_stopped(&io);
     Ok(())
-}
-
-/// Writes the node's confirmed landmarks to `path` (a temporary file renamed over it).
-fn save(node: &Node, path: &Path) {
-    let map = node.map();
-    let text = crate::write_map(
-        &map,
-        "landmark map of the estimator (EKF-SLAM), written on a clean stop",
-    );
-    let tmp = checkpoint::temporary_path(path);
-    match checkpoint::store(path, &tmp, text.as_bytes()) {
-        Ok(()) => info!(path = %path.display(), landmarks = map.len(), "landmark map saved"),
-        Err(e) => error!(path = %path.display(), %e, "landmark map not saved"),
-    }
 }

@@ -9,8 +9,8 @@ use std::time::{Duration, Instant};
 
 use agv_ipc::{Bus, DOMAIN_ENV, Subscriber, Topic};
 use agv_ipc_types::{
-    LEFT, LandmarkMap, LaserScan, NavPose, PoseEstimate, PoseStatus, RIGHT, WheelOdometry,
-    WheelState,
+    LEFT, LandmarkMap, LaserScan, MapSaveOutcome, MapSaveRequest, MapSaveResult, NavPose,
+    PoseEstimate, PoseStatus, RIGHT, WheelOdometry, WheelState,
 };
 use agv_model::{DiffDrive, Pose2, Twist, Wheels, wrap_angle};
 use agv_testkit::scan::{Disc, scan_of_discs};
@@ -276,9 +276,44 @@ fn poses_follow_the_odometry_and_poles_become_landmarks() {
     assert_eq!(p.status(), Some(PoseStatus::Tracking));
     assert!(close(pose_of(&p), end, 0.01), "{p:?}");
 
+    // Asked to, it writes the map at once, and answers with the file and the count.
+    let requests = bus.publisher::<MapSaveRequest>().unwrap();
+    let results = bus.subscriber::<MapSaveResult>().unwrap();
+    let request = MapSaveRequest {
+        request_id: 77,
+        ..MapSaveRequest::default()
+    };
+    let watchdog = Instant::now() + WATCHDOG;
+    while requests.publish(&request).unwrap() == 0 {
+        assert!(
+            Instant::now() < watchdog,
+            "the estimator never subscribed to requests"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let answer = wait_for(&results, "the answer to the map save request", |r| {
+        r.request_id == 77
+    });
+    assert_eq!(
+        answer.outcome(),
+        Some(MapSaveOutcome::Saved),
+        "{}",
+        answer.error()
+    );
+    assert_eq!(answer.landmarks, 3);
+    assert_eq!(answer.path(), saved.to_string_lossy());
+    let on_request = std::fs::read_to_string(&saved).expect("the map saved on request");
+    assert!(on_request.contains("written on request"), "{on_request}");
+    assert_eq!(agv_estimator::parse_map(&on_request).unwrap().len(), 3);
+    std::fs::remove_file(&saved).unwrap();
+    // The odometry comes back after the pause of the request (the gap it left ends).
+    stamp += PERIOD_NS;
+    exchange(odometry(stamp, positions, [false; 2]), &mut heartbeats);
+
     let status = estimator.sigterm_and_wait(WATCHDOG);
     assert!(status.success(), "{status}");
     let log = log.join(WATCHDOG).join("\n");
+    assert!(log.contains("landmark map saved on request"), "{log}");
     // The clean stop wrote the map: the three poles, where the published map had them.
     let text = std::fs::read_to_string(&saved).expect("the map saved on SIGTERM");
     let _ = std::fs::remove_file(&saved);
@@ -302,7 +337,7 @@ fn poses_follow_the_odometry_and_poles_become_landmarks() {
         log.matches("WheelOdometry is back").count(),
         "{log}"
     );
-    drop((odom_pub, scan_pub, poses, maps, bus));
+    drop((odom_pub, scan_pub, poses, maps, requests, results, bus));
     shm::assert_clean(&domain);
     let _ = std::fs::remove_dir_all(cfg.parent().unwrap());
     eprintln!("held-pose estimates skipped while waiting: {heartbeats}");

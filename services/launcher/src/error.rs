@@ -1,4 +1,4 @@
-//! What can go wrong in the launcher, `agv goal` and `agv status`: each error names the
+//! What can go wrong in the launcher, `agv goal`, `agv map save` and `agv status`: each error names the
 //! file, process or goal, and keeps the underlying error as its source.
 
 use std::fmt;
@@ -81,8 +81,40 @@ pub enum LaunchError {
         /// The domain (`default` for none).
         domain: String,
     },
-    /// `agv goal` was interrupted (the goal stays in force).
+    /// `agv goal` or `agv map save` was interrupted (a goal stays in force).
     Interrupted,
+    /// `agv map save`: the estimator wrote no map.
+    MapSave(MapSaveProblem),
+}
+
+/// Why `agv map save` got no map written.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum MapSaveProblem {
+    /// No answer within the timeout.
+    NoAnswer {
+        /// The domain (`default` for none).
+        domain: String,
+        /// The timeout, s.
+        timeout_s: f64,
+        /// The request reached a subscriber (an estimator) that did not answer.
+        delivered: bool,
+    },
+    /// The estimator has no file to write (`estimator.save_map_file` empty, as when
+    /// localising).
+    NotConfigured,
+    /// The write failed.
+    Failed {
+        /// The file tried.
+        path: String,
+        /// The OS's error, as the estimator reported it.
+        error: String,
+    },
+    /// An answer this version does not know.
+    UnknownOutcome {
+        /// Its code.
+        code: u8,
+    },
 }
 
 /// How a goal followed by `agv goal --wait` ended without being reached.
@@ -163,7 +195,35 @@ impl fmt::Display for LaunchError {
                 f,
                 "no planner answered within 3 s: is a process set running in domain {domain}?"
             ),
-            Self::Interrupted => f.write_str("interrupted (the goal stays in force)"),
+            Self::Interrupted => f.write_str("interrupted (a goal stays in force)"),
+            Self::MapSave(p) => match p {
+                MapSaveProblem::NoAnswer {
+                    domain,
+                    timeout_s,
+                    delivered: true,
+                } => write!(
+                    f,
+                    "the estimator in domain {domain} took the request but did not answer within {timeout_s:.1} s (its log says what it did)"
+                ),
+                MapSaveProblem::NoAnswer {
+                    domain,
+                    timeout_s,
+                    delivered: false,
+                } => write!(
+                    f,
+                    "no estimator took the request within {timeout_s:.1} s: is a process set running in domain {domain}?"
+                ),
+                MapSaveProblem::NotConfigured => f.write_str(
+                    "the estimator wrote nothing: its estimator.save_map_file is empty (set it to a file in the configuration; when localising the map is the file it loaded)",
+                ),
+                MapSaveProblem::Failed { path, error } => {
+                    write!(f, "the estimator could not write {path}: {error}")
+                }
+                MapSaveProblem::UnknownOutcome { code } => write!(
+                    f,
+                    "the estimator answered with outcome code {code}, unknown to this agv: is it another version?"
+                ),
+            },
         }
     }
 }

@@ -37,9 +37,10 @@
 
 mod error;
 pub mod goal;
+pub mod map_save;
 pub mod supervise;
 
-pub use error::{GoalProblem, LaunchError};
+pub use error::{GoalProblem, LaunchError, MapSaveProblem};
 
 use std::collections::BTreeMap;
 use std::fmt;

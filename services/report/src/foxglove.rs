@@ -390,12 +390,15 @@ mod test {
     fn the_plain_channels_are_the_contracts_topics() {
         let mut plain: Vec<&str> = super::PLAIN.iter().map(|(t, _)| *t).collect();
         // Not a plain channel: the command receipts (their own latency channel), the rig's
-        // fault events (the demo's report carries them), an operator's initial pose (not yet
-        // recorded), the user-space CAN bus (one instance per bus name).
+        // fault events (the demo's report carries them), an operator's initial pose and map
+        // save requests with their answers (not yet recorded; the estimator logs each), the
+        // user-space CAN bus (one instance per bus name).
         let not_plain = [
             service::COMMAND_RECEIPT,
             service::RIG_FAULT,
             service::INITIAL_POSE,
+            service::MAP_SAVE_REQUEST,
+            service::MAP_SAVE_RESULT,
             service::CAN_BUS,
         ];
         let mut expected: Vec<&str> = service::ALL

@@ -5,6 +5,7 @@ use std::process::{Command, Output};
 
 mod decode_can;
 mod decode_lms;
+mod map;
 mod plan;
 mod replay;
 
@@ -153,6 +154,8 @@ fn every_new_subcommand_has_help() {
         &["replay", "mrclam-log", "--help"],
         &["plan", "--help"],
         &["plan", "movingai", "--help"],
+        &["map", "--help"],
+        &["map", "save", "--help"],
     ] {
         let out = agv(args);
         assert!(out.status.success(), "{args:?}: {out:?}");

@@ -66,6 +66,8 @@ pub struct LoopCounters {
     pub poses: u64,
     /// LandmarkMaps published.
     pub maps: u64,
+    /// MapSaveResults published (answers to map save requests).
+    pub map_saves: u64,
     /// Receive errors.
     pub receive_errors: u64,
     /// Samples that could not be published.
@@ -118,6 +120,7 @@ impl Node {
             associated = s.associated,
             added = s.added,
             maps = io.maps,
+            map_saves = io.map_saves,
             nav_fused = s.nav_fused,
             nav_invalid = s.nav_invalid,
             nav_rejected = s.nav_rejected,
