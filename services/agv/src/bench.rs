@@ -19,6 +19,9 @@ pub(crate) enum BenchCommand {
     /// SYNC interval jitter from the kernel's timestamps of a `candump -L` log (SocketCAN:
     /// vcan0, can0), the SYNC as it arrived on the bus.
     SyncJitter(BenchSyncJitterArgs),
+    /// Where each hop's time goes inside the estimator and the controller: the stage traces
+    /// a process set wrote with AGV_STAGE_TRACE=DIR (wake, take, compute, send, notify).
+    Stages(BenchStagesArgs),
     /// The peer process of `agv bench ipc` (started by it; not for direct use).
     #[command(hide = true)]
     IpcPeer(BenchPeerArgs),
@@ -56,6 +59,12 @@ pub(crate) struct BenchIpcArgs {
     /// Pin the two sides to these CPUs, `A,B` (for example `0,1`).
     #[arg(long, value_delimiter = ',')]
     pin: Option<Vec<usize>>,
+    /// Sleep this many µs before each exchange and record only the direction whose
+    /// receiver slept that long (10000: a control period, as the loop's processes sleep
+    /// between their inputs); default: back to back, both directions. With a pace, give
+    /// fewer --iterations (1500 at 10000 µs: 15 s per transport and payload).
+    #[arg(long, value_name = "US")]
+    pace_us: Option<u64>,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     json: bool,
@@ -97,6 +106,19 @@ pub(crate) struct BenchSyncJitterArgs {
     #[arg(long)]
     iface: Option<String>,
     /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+/// `agv bench stages`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct BenchStagesArgs {
+    /// The directory of the traces (`AGV_STAGE_TRACE=DIR agv bench loop ...`).
+    dir: PathBuf,
+    /// Leave out each trace's first seconds (the start-up, before the vehicle drives).
+    #[arg(long, default_value_t = 5.0)]
+    skip_s: f64,
+    /// Print one JSON array.
     #[arg(long)]
     json: bool,
 }
@@ -285,6 +307,7 @@ pub(crate) fn run(command: &BenchCommand) -> ExitCode {
         BenchCommand::Ipc(args) => ipc(args),
         BenchCommand::Loop(args) => bench_loop(args),
         BenchCommand::SyncJitter(args) => sync_jitter(args),
+        BenchCommand::Stages(args) => stages(args),
         BenchCommand::IpcPeer(args) => ipc_peer(args),
     }
 }
@@ -330,6 +353,28 @@ fn sync_jitter(args: &BenchSyncJitterArgs) -> ExitCode {
         }
     } else {
         print!("{}", agv_bench::sync_log::format(&report));
+    }
+    ExitCode::SUCCESS
+}
+
+fn stages(args: &BenchStagesArgs) -> ExitCode {
+    let reports = match agv_bench::stages::analyse_dir(&args.dir, args.skip_s) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("agv bench stages: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    if args.json {
+        match serde_json::to_string(&reports) {
+            Ok(j) => println!("{j}"),
+            Err(e) => {
+                eprintln!("agv bench stages: {e}");
+                return ExitCode::from(1);
+            }
+        }
+    } else {
+        print!("{}", agv_bench::stages::format(&reports));
     }
     ExitCode::SUCCESS
 }
@@ -382,6 +427,7 @@ fn ipc(args: &BenchIpcArgs) -> ExitCode {
         warmup: args.warmup,
         cpu_a,
         cpu_b,
+        pace: args.pace_us.map(std::time::Duration::from_micros),
     };
     let exe = match std::env::current_exe() {
         Ok(e) => e,

@@ -354,6 +354,45 @@ pub struct Options {
     pub cpu_a: Option<usize>,
     /// CPU of the peer.
     pub cpu_b: Option<usize>,
+    /// Sleep this long before each exchange, and record only the initiator -> peer direction:
+    /// the peer has then slept as long when a message wakes it, as a process of the control
+    /// loop sleeps a control period between its inputs. `None`: back to back, both
+    /// directions.
+    pub pace: Option<Duration>,
+}
+
+/// The exchanges of one run: warm-up, recorded, and the pace of the initiator.
+#[derive(Debug, Clone, Copy)]
+struct Counts {
+    warmup: u64,
+    iterations: u64,
+    pace: Option<Duration>,
+}
+
+impl Counts {
+    fn of(opts: &Options) -> Counts {
+        Counts {
+            warmup: opts.warmup,
+            iterations: opts.iterations,
+            pace: opts.pace,
+        }
+    }
+
+    /// The initiator's pause before exchange `i` (none before the first).
+    fn pause(&self, initiator: bool) {
+        if initiator && let Some(p) = self.pace {
+            std::thread::sleep(p);
+        }
+    }
+
+    /// The recorded samples of both sides: only the peer's (the paced direction) when paced.
+    fn keep(&self, mine: Vec<u64>, theirs: Vec<u64>) -> Vec<u64> {
+        if self.pace.is_some() {
+            theirs
+        } else {
+            [mine, theirs].concat()
+        }
+    }
 }
 
 /// Pins the calling thread to `cpu`.
@@ -409,15 +448,14 @@ trait Link {
     fn recv(&mut self) -> Result<(u64, u64), BenchError>;
 }
 
-fn ping_pong(
-    link: &mut dyn Link,
-    opts: (u64, u64),
-    initiator: bool,
-) -> Result<Vec<u64>, BenchError> {
-    let (warmup, iterations) = opts;
+fn ping_pong(link: &mut dyn Link, counts: Counts, initiator: bool) -> Result<Vec<u64>, BenchError> {
+    let Counts {
+        warmup, iterations, ..
+    } = counts;
     let mut samples = Vec::with_capacity(iterations as usize);
     for i in 0..warmup + iterations {
         if initiator {
+            counts.pause(initiator);
             link.send(i)?;
         }
         let (seq, latency) = link.recv()?;
@@ -602,7 +640,7 @@ fn iox2_event_ping_pong<T: Topic>(
     bus: &Bus,
     initiator: bool,
     touch: Touch,
-    counts: (u64, u64),
+    counts: Counts,
     ready: &dyn Fn(),
 ) -> Result<Vec<u64>, BenchError> {
     let link = Iox2::<T>::new(bus, initiator, touch)?;
@@ -612,10 +650,13 @@ fn iox2_event_ping_pong<T: Topic>(
         .attach(&link.subscriber, None)
         .map_err(BenchError::from)?;
     ready();
-    let (warmup, iterations) = counts;
+    let Counts {
+        warmup, iterations, ..
+    } = counts;
     let mut samples = Vec::with_capacity(iterations as usize);
     for i in 0..warmup + iterations {
         if initiator {
+            counts.pause(initiator);
             link.send(i)?;
         }
         let start = Instant::now();
@@ -769,7 +810,7 @@ fn two_process(
         samples_out: std::env::temp_dir().join(format!("{tag}-{}.samples", payload.name())),
         cpu: opts.cpu_b,
     };
-    let counts = (opts.warmup, opts.iterations);
+    let counts = Counts::of(opts);
     let (mine, theirs) = match transport {
         Transport::Floor => {
             let mut link = Floor::new(floor_shm(&tag, true)?, true)?;
@@ -846,7 +887,7 @@ fn two_process(
         }
         Transport::Crossbeam => return Err(BenchError::Failed("crossbeam runs in one process")),
     };
-    Ok([mine, theirs].concat())
+    Ok(counts.keep(mine, theirs))
 }
 
 fn remove_shm(name: &str) {
@@ -857,7 +898,12 @@ fn remove_shm(name: &str) {
 /// message, and writes its samples to `spec.samples_out`.
 pub fn run_peer(spec: &PeerSpec) -> Result<(), BenchError> {
     pin(spec.cpu)?;
-    let counts = (spec.warmup, spec.iterations);
+    // The peer only answers: the initiator paces.
+    let counts = Counts {
+        warmup: spec.warmup,
+        iterations: spec.iterations,
+        pace: None,
+    };
     let ready = || {
         println!("READY");
         let _ = std::io::stdout().flush();
@@ -960,7 +1006,7 @@ fn crossbeam_typed<T: Topic + Send>(touch: Touch, opts: &Options) -> Result<Vec<
     }
     let (a_tx, b_rx) = bounded::<Box<T>>(1);
     let (b_tx, a_rx) = bounded::<Box<T>>(1);
-    let counts = (opts.warmup, opts.iterations);
+    let counts = Counts::of(opts);
     let cpu_b = opts.cpu_b;
     let peer = std::thread::spawn(move || -> Result<Vec<u64>, BenchError> {
         pin(cpu_b)?;
@@ -983,7 +1029,7 @@ fn crossbeam_typed<T: Topic + Send>(touch: Touch, opts: &Options) -> Result<Vec<
     let theirs = peer
         .join()
         .map_err(|_| BenchError::Failed("crossbeam: peer thread panicked"))??;
-    Ok([mine?, theirs].concat())
+    Ok(counts.keep(mine?, theirs))
 }
 
 #[cfg(test)]

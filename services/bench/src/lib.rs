@@ -10,7 +10,8 @@
 //! whole payload ([`ipc::Touch`]).
 //!
 //! [`loop_bench`] measures the running control loop from the stamps its samples carry, and
-//! the SYNC on the user-space CAN bus; [`sync_log`] the SYNC jitter of a `candump -L` log.
+//! the SYNC on the user-space CAN bus; [`sync_log`] the SYNC jitter of a `candump -L` log;
+//! [`stages`] the stage stamps of the processes' hot paths (`AGV_STAGE_TRACE`).
 //!
 //! One-way latency is measured from the sender's `CLOCK_MONOTONIC` stamp, carried in the
 //! message, to the receiver's clock read after the message is in its hands: both processes
@@ -25,6 +26,7 @@
 pub mod error;
 pub mod ipc;
 pub mod loop_bench;
+pub mod stages;
 pub mod stats;
 pub mod sync_log;
 

@@ -16,6 +16,7 @@ use agv_ipc::{
     Publisher, Subscriber, WaitOutcome, WaitSet, WaitStrategy, Wake, shutdown_requested,
 };
 use agv_ipc_types::{Path, PoseEstimate, SafetyField, WheelCommand};
+use agv_runtime::stages::{StageRecord, StageTrace, stamp_if, write_logged};
 use agv_runtime::{
     LoopError, PortError, SummaryTimer, advertise, drain, newest, open_bus, subscribe,
 };
@@ -34,6 +35,19 @@ pub struct LoopCounters {
     pub receive_errors: u64,
     /// Failed publications.
     pub publish_errors: u64,
+}
+
+impl LoopCounters {
+    /// Counts a WheelCommand's publication (a failure logged at debug).
+    fn count(&mut self, r: Result<usize, agv_ipc::IpcError>) {
+        match r {
+            Ok(_) => self.commands += 1,
+            Err(e) => {
+                self.publish_errors += 1;
+                debug!(%e, "WheelCommand not published");
+            }
+        }
+    }
 }
 
 /// The process's side of the bus.
@@ -57,13 +71,7 @@ impl Ports {
 
     fn publish(&self, io: &mut LoopCounters, r: &Reply) {
         r.log();
-        match self.out.publish(&r.sample) {
-            Ok(_) => io.commands += 1,
-            Err(e) => {
-                io.publish_errors += 1;
-                debug!(%e, "WheelCommand not published");
-            }
-        }
+        io.count(self.out.publish(&r.sample));
     }
 
     fn take_path(&self, io: &mut LoopCounters, node: &mut Node) {
@@ -81,11 +89,36 @@ impl Ports {
         });
     }
 
-    fn take_pose(&self, io: &mut LoopCounters, node: &mut Node) {
-        if let Some(p) = newest(&self.poses, &mut io.superseded, &mut io.receive_errors) {
-            let r = node.on_pose(monotonic_ns(), &p);
-            self.publish(io, &r);
+    /// The newest pose to the node, its command published; with a stage trace, the stages
+    /// stamped (`wake_ns`: when this wake's handler began).
+    fn take_pose(
+        &self,
+        io: &mut LoopCounters,
+        node: &mut Node,
+        trace: &mut Option<StageTrace>,
+        wake_ns: u64,
+    ) {
+        let Some(p) = newest(&self.poses, &mut io.superseded, &mut io.receive_errors) else {
+            return;
+        };
+        let taken_ns = monotonic_ns();
+        let r = node.on_pose(taken_ns, &p);
+        let computed_ns = stamp_if(trace);
+        r.log();
+        let sent = self.out.send_with(|s| *s = r.sample);
+        let sent_ns = stamp_if(trace);
+        let published = sent.and_then(|n| self.out.notify().map(|()| n));
+        if let Some(t) = trace {
+            t.record(StageRecord {
+                input_stamp_ns: p.header.stamp_ns,
+                wake_ns,
+                taken_ns,
+                computed_ns,
+                sent_ns,
+                notified_ns: monotonic_ns(),
+            });
         }
+        io.count(published);
     }
 }
 
@@ -130,14 +163,16 @@ pub fn run(mut node: Node, deadline: Duration, strategy: WaitStrategy) -> Result
     // A path published before this process started raised no event this WaitSet saw.
     p.take_path(&mut io, &mut node);
     p.take_fields(&mut io, &mut node);
+    let mut trace = StageTrace::from_env("controller");
     let mut summary = SummaryTimer::start();
     while !shutdown_requested() {
         let outcome = sel.wait(Duration::from_millis(500), |wake| match wake {
             Wake::Data(id) if id == pose_id => {
+                let wake_ns = stamp_if(&trace);
                 // A new path or field state that came with this pose applies to it.
                 p.take_path(&mut io, &mut node);
                 p.take_fields(&mut io, &mut node);
-                p.take_pose(&mut io, &mut node);
+                p.take_pose(&mut io, &mut node, &mut trace, wake_ns);
             }
             Wake::Data(id) if id == path_id => p.take_path(&mut io, &mut node),
             Wake::Data(id) if id == field_id => p.take_fields(&mut io, &mut node),
@@ -157,5 +192,6 @@ pub fn run(mut node: Node, deadline: Duration, strategy: WaitStrategy) -> Result
     let r = node.on_shutdown();
     p.publish(&mut io, &r);
     log_stats(node.stats(), &io, p.poses.lost(), "stopped");
+    write_logged(trace.as_ref());
     Ok(())
 }

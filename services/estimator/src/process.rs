@@ -28,6 +28,7 @@ use agv_ipc_types::{
     InitialPose, LandmarkMap, LaserScan, MapSaveRequest, MapSaveResult, NavPose, PoseEstimate,
     WheelOdometry,
 };
+use agv_runtime::stages::{StageRecord, StageTrace, stamp_if, write_logged};
 use agv_runtime::{
     LoopError, PortError, SummaryTimer, advertise, count_publish, drain, open_bus, subscribe,
 };
@@ -64,15 +65,33 @@ impl Ports {
         })
     }
 
-    /// Every queued odometry sample to the node, each pose it returns published.
-    fn odometry(&self, node: &mut Node, io: &mut LoopCounters) {
+    /// Every queued odometry sample to the node, each pose it returns published; with a
+    /// stage trace, each one's stages stamped (`wake_ns`: when this wake's handler began).
+    fn odometry(
+        &self,
+        node: &mut Node,
+        io: &mut LoopCounters,
+        trace: &mut Option<StageTrace>,
+        wake_ns: u64,
+    ) {
         let failed = drain(&self.odometry, |o| {
-            let p = node.on_odometry(monotonic_ns(), o);
-            count_publish(
-                self.poses.publish(&p),
-                &mut io.poses,
-                &mut io.publish_errors,
-            );
+            let taken_ns = monotonic_ns();
+            let p = node.on_odometry(taken_ns, o);
+            let computed_ns = stamp_if(trace);
+            let sent = self.poses.send_with(|s| *s = p);
+            let sent_ns = stamp_if(trace);
+            let r = sent.and_then(|n| self.poses.notify().map(|()| n));
+            if let Some(t) = trace {
+                t.record(StageRecord {
+                    input_stamp_ns: o.header.stamp_ns,
+                    wake_ns,
+                    taken_ns,
+                    computed_ns,
+                    sent_ns,
+                    notified_ns: monotonic_ns(),
+                });
+            }
+            count_publish(r, &mut io.poses, &mut io.publish_errors);
         });
         io.receive_errors += failed;
     }
@@ -131,22 +150,26 @@ pub fn run(
         "estimator started"
     );
     let mut io = LoopCounters::default();
+    let mut trace = StageTrace::from_env("estimator");
     let mut summary = SummaryTimer::start();
     while !shutdown_requested() {
         let outcome = sel.wait(Duration::from_millis(500), |wake| match wake {
-            Wake::Data(id) if id == odom_id => p.odometry(&mut node, &mut io),
+            Wake::Data(id) if id == odom_id => {
+                let wake_ns = stamp_if(&trace);
+                p.odometry(&mut node, &mut io, &mut trace, wake_ns)
+            }
             Wake::Data(id) if id == scan_id => {
-                p.odometry(&mut node, &mut io);
+                p.odometry(&mut node, &mut io, &mut None, 0);
                 p.scans(&mut node, &mut io);
             }
             Wake::Data(id) if Some(id) == nav_id => {
-                p.odometry(&mut node, &mut io);
+                p.odometry(&mut node, &mut io, &mut None, 0);
                 if let Some(nav) = &p.nav {
                     io.receive_errors += drain(nav, |n| _ = node.on_nav_pose(n));
                 }
             }
             Wake::Data(id) if id == given_id => {
-                p.odometry(&mut node, &mut io);
+                p.odometry(&mut node, &mut io, &mut None, 0);
                 io.receive_errors += drain(&p.given, |g| _ = node.on_initial_pose(g));
             }
             Wake::Data(id) if id == save_id => {
@@ -182,5 +205,6 @@ pub fn run(
         p.answer(&a, &saver, &mut io);
     }
     node.log_stopped(&io);
+    write_logged(trace.as_ref());
     Ok(())
 }

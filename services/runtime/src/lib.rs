@@ -42,6 +42,7 @@ pub use agv_config::{Config, EXIT_BAD_CONFIG};
 mod drain;
 mod ports;
 mod realtime;
+pub mod stages;
 mod timing;
 mod wait;
 pub use drain::{count_publish, drain, newest};
