@@ -405,27 +405,56 @@ impl Bus {
         })
     }
 
-    /// Opens `T`'s topic for receiving.
+    /// Opens `T`'s topic for receiving, with a listener of its event: the subscriber can
+    /// wake a WaitSet ([`crate::Selector::attach`]) or wait ([`Subscriber::recv_timeout`]).
+    /// Every publication of the topic notifies it (one datagram per listener).
     pub fn subscriber<T: Topic>(&self) -> Result<Subscriber<T>, IpcError> {
-        self.subscriber_impl(None)
+        self.subscriber_impl(None, true)
+    }
+
+    /// Opens `T`'s topic for receiving by polling only: no listener, so the topic's
+    /// publishers do not notify it (each listener costs every publication a datagram and
+    /// the wake-up it causes, on the control loop's path) and it cannot be attached to a
+    /// WaitSet. For readers that look at a topic on their own clock: the launcher's topic
+    /// ages, the benchmarks, command-line tools.
+    pub fn polling_subscriber<T: Topic>(&self) -> Result<Subscriber<T>, IpcError> {
+        self.subscriber_impl(None, false)
+    }
+
+    /// Listeners of `T`'s topic's event right now, in every process of the domain: what
+    /// each publication notifies.
+    pub fn listeners<T: Topic>(&self) -> Result<usize, IpcError> {
+        Ok(self
+            .event::<T>(None)?
+            .dynamic_config()
+            .number_of_listeners())
     }
 
     /// Opens instance `instance` of `T`'s topic for receiving (see [`Bus::publisher_at`]).
     pub fn subscriber_at<T: Topic>(&self, instance: &str) -> Result<Subscriber<T>, IpcError> {
-        self.subscriber_impl(Some(instance))
+        self.subscriber_impl(Some(instance), true)
     }
 
-    fn subscriber_impl<T: Topic>(&self, instance: Option<&str>) -> Result<Subscriber<T>, IpcError> {
+    fn subscriber_impl<T: Topic>(
+        &self,
+        instance: Option<&str>,
+        listen: bool,
+    ) -> Result<Subscriber<T>, IpcError> {
         let subscriber = self
             .pubsub::<T>(instance)?
             .subscriber_builder()
             .create()
             .map_err(|e| IpcError::new(IpcErrorKind::CreatePort, T::SERVICE, e))?;
-        let listener = self
-            .event::<T>(instance)?
-            .listener_builder()
-            .create()
-            .map_err(|e| IpcError::new(IpcErrorKind::CreatePort, T::SERVICE, e))?;
+        let listener = if listen {
+            let l = self
+                .event::<T>(instance)?
+                .listener_builder()
+                .create()
+                .map_err(|e| IpcError::new(IpcErrorKind::CreatePort, T::SERVICE, e))?;
+            Some(l)
+        } else {
+            None
+        };
         Ok(Subscriber {
             subscriber,
             listener,
@@ -595,10 +624,14 @@ impl<T: Topic> Received<T> {
     }
 }
 
-/// Receives `T` and listens to its event.
+/// How often [`Subscriber::recv_timeout`] of a polling subscriber looks for a sample.
+const POLL_PERIOD: Duration = Duration::from_millis(1);
+
+/// Receives `T` and (unless it polls) listens to its event.
 pub struct Subscriber<T: Topic> {
     subscriber: RawSubscriber<ipc::Service, T, ()>,
-    pub(crate) listener: Listener<ipc::Service>,
+    /// `None` for a polling subscriber ([`Bus::polling_subscriber`]).
+    pub(crate) listener: Option<Listener<ipc::Service>>,
     /// Publisher and sequence number of the last sample received.
     last: core::cell::Cell<Option<(UniquePublisherId, u64)>>,
     lost: core::cell::Cell<u64>,
@@ -662,7 +695,20 @@ impl<T: Topic> Subscriber<T> {
         if timeout < Duration::from_micros(1) {
             return Ok(None);
         }
-        self.listener
+        let Some(listener) = &self.listener else {
+            // A polling subscriber: look every millisecond until the timeout.
+            let until = std::time::Instant::now() + timeout;
+            loop {
+                std::thread::sleep(POLL_PERIOD.min(timeout));
+                if let Some(s) = self.try_recv()? {
+                    return Ok(Some(s));
+                }
+                if std::time::Instant::now() >= until {
+                    return Ok(None);
+                }
+            }
+        };
+        listener
             .timed_wait(|_| {}, timeout)
             .map_err(|e| IpcError::new(IpcErrorKind::Receive, T::SERVICE, e))?;
         self.drain_events();
@@ -674,9 +720,17 @@ impl<T: Topic> Subscriber<T> {
         self.subscriber.has_samples().unwrap_or(false)
     }
 
-    /// Consumes the topic's pending event notifications.
+    /// Consumes the topic's pending event notifications (none for a polling subscriber).
     pub fn drain_events(&self) {
-        let _ = self.listener.try_wait(|_| {});
+        if let Some(l) = &self.listener {
+            let _ = l.try_wait(|_| {});
+        }
+    }
+
+    /// True if this subscriber has a listener of the topic's event (it was opened with
+    /// [`Bus::subscriber`], not [`Bus::polling_subscriber`]).
+    pub fn listens(&self) -> bool {
+        self.listener.is_some()
     }
 }
 

@@ -16,8 +16,10 @@ use crate::bus::{IpcError, IpcErrorKind, Subscriber, request_shutdown, shutdown_
 
 /// Anything a [`Selector`] can wait on: a subscriber of any topic.
 pub trait Waitable {
-    /// What the WaitSet attaches to: the topic's event listener, or a file descriptor.
-    fn attachment(&self) -> &dyn Attachable;
+    /// What the WaitSet attaches to: the topic's event listener, or a file descriptor;
+    /// `None` for a polling subscriber ([`crate::Bus::polling_subscriber`]), which has no
+    /// event to wait on.
+    fn attachment(&self) -> Option<&dyn Attachable>;
     /// True if data is queued (used by the spinning strategy).
     fn has_samples(&self) -> bool;
     /// The service name or device, for logs.
@@ -32,8 +34,8 @@ pub trait Attachable: SynchronousMultiplexing + fmt::Debug {}
 impl<T: SynchronousMultiplexing + fmt::Debug> Attachable for T {}
 
 impl<T: Topic> Waitable for Subscriber<T> {
-    fn attachment(&self) -> &dyn Attachable {
-        &self.listener
+    fn attachment(&self) -> Option<&dyn Attachable> {
+        self.listener.as_ref().map(|l| l as &dyn Attachable)
     }
     fn has_samples(&self) -> bool {
         Subscriber::has_samples(self)
@@ -86,8 +88,8 @@ impl FdSource {
 }
 
 impl Waitable for FdSource {
-    fn attachment(&self) -> &dyn Attachable {
-        &self.fd
+    fn attachment(&self) -> Option<&dyn Attachable> {
+        Some(&self.fd)
     }
     fn has_samples(&self) -> bool {
         false
@@ -255,9 +257,19 @@ impl<'w, 'a> Selector<'w, 'a> {
         deadline: Option<Duration>,
     ) -> Result<TopicId, IpcError> {
         let ws = &self.waitset.inner;
+        let Some(attachment) = source.attachment() else {
+            return Err(IpcError::ours(
+                IpcErrorKind::WaitSet,
+                "",
+                format!(
+                    "{}: a polling subscriber has no event to wait on (open it with Bus::subscriber to attach it)",
+                    source.topic()
+                ),
+            ));
+        };
         let guard = match deadline {
-            Some(d) => ws.attach_deadline(source.attachment(), d),
-            None => ws.attach_notification(source.attachment()),
+            Some(d) => ws.attach_deadline(attachment, d),
+            None => ws.attach_notification(attachment),
         }
         .map_err(|e| IpcError {
             kind: IpcErrorKind::WaitSet,

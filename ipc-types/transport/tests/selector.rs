@@ -191,6 +191,46 @@ fn send_with_queues_without_waking_and_notify_wakes_once() {
     let _ = agv_ipc::cleanup_domain(Some(&d));
 }
 
+/// A polling subscriber receives every sample but has no listener: the publisher does not
+/// notify it, and it cannot be attached to a WaitSet.
+#[test]
+fn a_polling_subscriber_receives_without_a_listener() {
+    let d = domain("poll");
+    let bus = Bus::open_in("selector-poll", Some(&d)).unwrap();
+    let p = bus.publisher::<WheelOdometry>().unwrap();
+    let polled = bus.polling_subscriber::<WheelOdometry>().unwrap();
+    assert!(!polled.listens());
+    assert_eq!(bus.listeners::<WheelOdometry>().unwrap(), 0);
+    let woken = bus.subscriber::<WheelOdometry>().unwrap();
+    assert!(woken.listens());
+    assert_eq!(bus.listeners::<WheelOdometry>().unwrap(), 1);
+    p.publish(&WheelOdometry {
+        sync_counter: 7,
+        ..WheelOdometry::default()
+    })
+    .unwrap();
+    assert_eq!(polled.try_recv().unwrap().map(|s| s.sync_counter), Some(7));
+    assert_eq!(woken.try_recv().unwrap().map(|s| s.sync_counter), Some(7));
+    // recv_timeout polls until the timeout: nothing comes.
+    assert!(
+        polled
+            .recv_timeout(Duration::from_millis(5))
+            .unwrap()
+            .is_none()
+    );
+    let ws = WaitSet::new().unwrap();
+    let mut sel = ws.selector(WaitStrategy::Block);
+    let e = sel.attach(&polled, None).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("a polling subscriber has no event to wait on"),
+        "{e}"
+    );
+    drop(sel);
+    drop((polled, woken, p, bus));
+    let _ = agv_ipc::cleanup_domain(Some(&d));
+}
+
 // The child process: this test binary re-executed as `waiter` (`AGV_TEST_ROLE`).
 child_roles! { "waiter" => waiter }
 

@@ -125,13 +125,13 @@ impl Probes {
     /// Subscribes on `bus`.
     pub fn new(bus: &Bus) -> Result<Self, IpcError> {
         Ok(Self {
-            odom: bus.subscriber()?,
-            pose: bus.subscriber()?,
-            cmd: bus.subscriber()?,
-            receipt: bus.subscriber()?,
-            scan: bus.subscriber()?,
-            map: bus.subscriber()?,
-            path: bus.subscriber()?,
+            odom: bus.polling_subscriber()?,
+            pose: bus.polling_subscriber()?,
+            cmd: bus.polling_subscriber()?,
+            receipt: bus.polling_subscriber()?,
+            scan: bus.polling_subscriber()?,
+            map: bus.polling_subscriber()?,
+            path: bus.polling_subscriber()?,
         })
     }
 

@@ -167,11 +167,11 @@ impl<'a> Adapter<'a> {
         let t0 = Instant::now();
         let bus = Bus::open("fleet-adapter")?;
         let goals = bus.publisher()?;
-        let poses = bus.subscriber()?;
-        let paths = bus.subscriber()?;
-        let commands = bus.subscriber()?;
+        let poses = bus.polling_subscriber()?;
+        let paths = bus.polling_subscriber()?;
+        let commands = bus.polling_subscriber()?;
         let initial_poses = bus.publisher()?;
-        let fields = bus.subscriber()?;
+        let fields = bus.polling_subscriber()?;
         // Goal ids from the wall clock (0.1 s units): a restarted adapter does not reuse the
         // id the planner holds (it would ignore the goal).
         let first_goal_id = (now(t0).unix_ms / 100) as u32;

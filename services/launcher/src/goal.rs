@@ -167,9 +167,9 @@ pub fn send_goal(
 ) -> Result<GoalOutcome, LaunchError> {
     let bus = Bus::open_in("agv-goal", domain).map_err(err)?;
     let goals = bus.publisher::<Goal>().map_err(err)?;
-    let paths = bus.subscriber::<Path>().map_err(err)?;
-    let commands = bus.subscriber::<WheelCommand>().map_err(err)?;
-    let poses = bus.subscriber::<PoseEstimate>().map_err(err)?;
+    let paths = bus.polling_subscriber::<Path>().map_err(err)?;
+    let commands = bus.polling_subscriber::<WheelCommand>().map_err(err)?;
+    let poses = bus.polling_subscriber::<PoseEstimate>().map_err(err)?;
     let g = Goal {
         x: goal.0,
         y: goal.1,
@@ -297,7 +297,7 @@ pub fn send_goal(
 pub fn cancel(domain: Option<&str>, out: &mut dyn Write) -> Result<(), LaunchError> {
     let bus = Bus::open_in("agv-cancel", domain).map_err(err)?;
     let goals = bus.publisher::<Goal>().map_err(err)?;
-    let paths = bus.subscriber::<Path>().map_err(err)?;
+    let paths = bus.polling_subscriber::<Path>().map_err(err)?;
     let _ = paths.latest();
     let g = Goal::cancel(fresh_goal_id());
     let mut delivered = goals.publish(&g).map_err(err)? > 0;

@@ -29,7 +29,7 @@ pub fn save_map(domain: Option<&str>, timeout_s: f64) -> Result<MapSaved, Launch
     let err = LaunchError::Ipc;
     let bus = Bus::open_in("agv-map-save", domain).map_err(err)?;
     let requests = bus.publisher::<MapSaveRequest>().map_err(err)?;
-    let results = bus.subscriber::<MapSaveResult>().map_err(err)?;
+    let results = bus.polling_subscriber::<MapSaveResult>().map_err(err)?;
     let request = MapSaveRequest {
         request_id: fresh_request_id(),
         ..MapSaveRequest::default()

@@ -79,10 +79,10 @@ impl GoalTracker {
     fn new(bus: &Bus) -> Result<Self, LaunchError> {
         let e = LaunchError::Ipc;
         Ok(Self {
-            goals: bus.subscriber().map_err(e)?,
+            goals: bus.polling_subscriber().map_err(e)?,
             keeper: bus.publisher().map_err(e)?,
-            paths: bus.subscriber().map_err(e)?,
-            commands: bus.subscriber().map_err(e)?,
+            paths: bus.polling_subscriber().map_err(e)?,
+            commands: bus.polling_subscriber().map_err(e)?,
             entry: None,
             first_plan: None,
         })
@@ -191,7 +191,7 @@ impl TopicAges {
                 if self.error.is_some() || T::SERVICE == agv_ipc_types::service::CAN_BUS {
                     return;
                 }
-                match self.bus.subscriber::<T>() {
+                match self.bus.polling_subscriber::<T>() {
                     Ok(s) => self.watchers.push(Box::new(Watcher(s))),
                     Err(e) => self.error = Some(LaunchError::Ipc(e)),
                 }

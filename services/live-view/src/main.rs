@@ -44,11 +44,11 @@ struct Args {
     /// take the CPU first when it is short.
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(i32).range(0..=19))]
     niceness: i32,
-    /// Wake at most this often (Hz; 0: at every sample). Samples queue between the wakes
-    /// (the topics' buffers hold 80 ms or more of each) and are all forwarded at the next
-    /// one: a viewer needs no sub-millisecond latency, and each wake-up of this process
-    /// at every odometry, pose, command and truth sample competed with the control chain
-    /// for the CPU at the very moments the chain runs.
+    /// Look at the topics this often (Hz, 0.1 to 1000; 0: 1000). Samples queue between
+    /// the looks (the topics' buffers hold 80 ms or more of each) and are all forwarded at
+    /// the next one: a viewer needs no sub-millisecond latency. The subscribers poll: no
+    /// publisher notifies this process, and it never wakes at the moments the control chain
+    /// runs because a sample of the chain was published.
     #[arg(long, default_value_t = 50.0)]
     max_wake_hz: f64,
 }

@@ -1,23 +1,24 @@
-//! The `live-view` process's loop: the 13 topics' subscribers in one WaitSet, each sample
-//! received converted ([`Converter`]) for the channels a client is subscribed to and logged
-//! to the [`Server`]; the loop's counters and its summary and stop lines. `src/main.rs`
-//! reads the arguments and the configuration, starts the server and calls [`run`].
+//! The `live-view` process's loop: the 13 topics' polling subscribers, each sample received
+//! converted ([`Converter`]) for the channels a client is subscribed to and logged to the
+//! [`Server`]; the loop's counters and its summary and stop lines. `src/main.rs` reads the
+//! arguments and the configuration, starts the server and calls [`run`].
 //!
 //! It only subscribes: what it cannot keep up with is overwritten in its queues (counted as
-//! lost) and never slows a publisher. It wakes at most `max_wake_hz` times a second: the
-//! samples queue between the wakes and are all forwarded at the next one.
+//! lost) and never slows a publisher. It looks at the topics `max_wake_hz` times a second
+//! and forwards what queued meanwhile. Its subscribers poll ([`agv_ipc::Bus::polling_subscriber`]):
+//! they have no listener, so no publisher of the control chain notifies this process (a
+//! listener costs each publication a datagram, and the wake-up it caused competed with the
+//! chain for the CPU at the moments the chain runs).
 
 use std::time::{Duration, Instant};
 
-use agv_ipc::{
-    Subscriber, Topic, WaitOutcome, WaitSet, WaitStrategy, Waitable, Wake, shutdown_requested,
-};
+use agv_ipc::{Subscriber, Topic, shutdown_requested};
 use agv_ipc_types::{
     DriveStatus, Goal, LandmarkMap, LaserScan, NavPose, OccupancyGrid, Path, PoseEstimate,
     SafetyField, WheelCommand, WheelOdometry, rig::GroundTruth, rig::WalkerTruth,
 };
 use agv_report::TopicSample;
-use agv_runtime::{LoopError, PortError, SummaryTimer, drain, open_bus, subscribe};
+use agv_runtime::{LoopError, PortError, SummaryTimer, drain, open_bus, subscribe_polling};
 use tracing::info;
 
 use crate::Converter;
@@ -34,7 +35,10 @@ pub struct LoopCounters {
     pub receive_errors: u64,
 }
 
-/// The subscribers, in the order of [`Topics::all`].
+/// Topics the live view forwards ([`Topics::forward`] numbers them 0..TOPICS).
+const TOPICS: usize = 13;
+
+/// The subscribers, in the order [`Topics::forward`] numbers them.
 struct Topics {
     truth: Subscriber<GroundTruth>,
     odom: Subscriber<WheelOdometry>,
@@ -76,39 +80,20 @@ impl Topics {
     fn open() -> Result<Self, PortError> {
         let bus = open_bus("live-view")?;
         Ok(Self {
-            truth: subscribe(&bus)?,
-            odom: subscribe(&bus)?,
-            pose: subscribe(&bus)?,
-            nav: subscribe(&bus)?,
-            scan: subscribe(&bus)?,
-            map: subscribe(&bus)?,
-            path: subscribe(&bus)?,
-            goal: subscribe(&bus)?,
-            cmd: subscribe(&bus)?,
-            drive: subscribe(&bus)?,
-            grid: subscribe(&bus)?,
-            field: subscribe(&bus)?,
-            walkers: subscribe(&bus)?,
+            truth: subscribe_polling(&bus)?,
+            odom: subscribe_polling(&bus)?,
+            pose: subscribe_polling(&bus)?,
+            nav: subscribe_polling(&bus)?,
+            scan: subscribe_polling(&bus)?,
+            map: subscribe_polling(&bus)?,
+            path: subscribe_polling(&bus)?,
+            goal: subscribe_polling(&bus)?,
+            cmd: subscribe_polling(&bus)?,
+            drive: subscribe_polling(&bus)?,
+            grid: subscribe_polling(&bus)?,
+            field: subscribe_polling(&bus)?,
+            walkers: subscribe_polling(&bus)?,
         })
-    }
-
-    /// Every subscriber, in the order [`Topics::forward`] numbers them.
-    fn all(&self) -> [&dyn Waitable; 13] {
-        [
-            &self.truth,
-            &self.odom,
-            &self.pose,
-            &self.nav,
-            &self.scan,
-            &self.map,
-            &self.path,
-            &self.goal,
-            &self.cmd,
-            &self.drive,
-            &self.grid,
-            &self.field,
-            &self.walkers,
-        ]
     }
 
     /// Samples lost on every topic.
@@ -128,7 +113,7 @@ impl Topics {
             + self.walkers.lost()
     }
 
-    /// Converts every queued sample of the `i`-th topic of [`Topics::all`].
+    /// Converts every queued sample of the `i`-th topic (0..[`TOPICS`]).
     fn forward(&self, i: usize, o: &mut Out<'_>) {
         match i {
             0 => forward(&self.truth, o, |x| TopicSample::GroundTruth(x)),
@@ -148,25 +133,24 @@ impl Topics {
     }
 }
 
-/// The least time between two wakes for `max_wake_hz` (0, negative or not finite: none).
+/// The highest rate of [`run`]'s looks at the topics, Hz.
+pub const MAX_POLL_HZ: f64 = 1000.0;
+
+/// The time between two looks at the topics for `max_wake_hz` (clamped to
+/// `0.1..=`[`MAX_POLL_HZ`]; not finite or not positive: [`MAX_POLL_HZ`]).
 pub fn wake_interval(max_wake_hz: f64) -> Duration {
-    if max_wake_hz.is_finite() && max_wake_hz > 0.0 {
-        Duration::from_secs_f64(1.0 / max_wake_hz)
+    let hz = if max_wake_hz.is_finite() && max_wake_hz > 0.0 {
+        max_wake_hz.clamp(0.1, MAX_POLL_HZ)
     } else {
-        Duration::ZERO
-    }
+        MAX_POLL_HZ
+    };
+    Duration::from_secs_f64(1.0 / hz)
 }
 
-/// Forwards the topics to `server` through `conv` until SIGTERM/SIGINT or an IPC error,
-/// waking at most `max_wake_hz` times a second; then stops the server.
+/// Forwards the topics to `server` through `conv` until SIGTERM/SIGINT, looking at them
+/// `max_wake_hz` times a second ([`wake_interval`]); then stops the server.
 pub fn run(mut server: Server, mut conv: Converter, max_wake_hz: f64) -> Result<(), LoopError> {
     let topics = Topics::open()?;
-    let ws = WaitSet::new().map_err(LoopError::Setup)?;
-    let mut sel = ws.selector(WaitStrategy::Block);
-    let mut ids = Vec::with_capacity(13);
-    for s in topics.all() {
-        ids.push(sel.attach(s, None).map_err(LoopError::Setup)?);
-    }
     let mut n = LoopCounters::default();
     let served = server.served();
     info!(
@@ -175,30 +159,25 @@ pub fn run(mut server: Server, mut conv: Converter, max_wake_hz: f64) -> Result<
         "live view serving on ws://{served} (Foxglove WebSocket: foxglove.websocket.v1, foxglove.sdk.v1)"
     );
     let mut summary = SummaryTimer::start();
-    let min_wake_interval = wake_interval(max_wake_hz);
+    let interval = wake_interval(max_wake_hz);
+    let mut next = Instant::now();
     loop {
-        let woke_at = Instant::now();
-        let outcome = sel.wait(Duration::from_millis(500), |wake| {
-            let Wake::Data(id) = wake else { return };
-            if let Some(i) = ids.iter().position(|x| *x == id) {
-                let mut o = Out {
-                    conv: &mut conv,
-                    server: &mut server,
-                    n: &mut n,
-                };
-                topics.forward(i, &mut o);
-            }
-        });
-        match outcome.map_err(LoopError::Wait)? {
-            WaitOutcome::Shutdown => break,
-            WaitOutcome::Woke => {
-                // Let the next samples queue up to the wake interval.
-                let rest = min_wake_interval.saturating_sub(woke_at.elapsed());
-                if !rest.is_zero() && agv_runtime::sleep_unless(rest, shutdown_requested) {
-                    break;
-                }
-            }
-            WaitOutcome::TimedOut => {}
+        let mut o = Out {
+            conv: &mut conv,
+            server: &mut server,
+            n: &mut n,
+        };
+        for i in 0..TOPICS {
+            topics.forward(i, &mut o);
+        }
+        // On the grid of the interval; after a stall, from now (no burst of looks).
+        next += interval;
+        let now = Instant::now();
+        if next < now {
+            next = now;
+        }
+        if agv_runtime::sleep_unless(next - now, shutdown_requested) {
+            break;
         }
         if summary.due() {
             let (connections, legacy_clients, refused) = server.connections();
@@ -236,11 +215,14 @@ mod test {
     use super::*;
 
     #[test]
-    fn the_wake_interval_is_the_period_and_zero_without_a_rate() {
+    fn the_wake_interval_is_the_period_and_the_fastest_without_a_rate() {
         assert_eq!(wake_interval(50.0), Duration::from_millis(20));
-        assert_eq!(wake_interval(0.0), Duration::ZERO);
-        assert_eq!(wake_interval(-1.0), Duration::ZERO);
-        assert_eq!(wake_interval(f64::NAN), Duration::ZERO);
-        assert_eq!(wake_interval(f64::INFINITY), Duration::ZERO);
+        let fastest = Duration::from_millis(1);
+        assert_eq!(wake_interval(0.0), fastest);
+        assert_eq!(wake_interval(-1.0), fastest);
+        assert_eq!(wake_interval(f64::NAN), fastest);
+        assert_eq!(wake_interval(f64::INFINITY), fastest);
+        assert_eq!(wake_interval(1e6), fastest);
+        assert_eq!(wake_interval(0.01), Duration::from_secs(10));
     }
 }

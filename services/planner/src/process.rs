@@ -2,11 +2,14 @@
 //! dispatch, the loop's counters and its summary and stop lines. `src/main.rs` reads the
 //! arguments and the configuration (the grid: [`crate::grid_from_config`]) and calls [`run`].
 //!
-//! One WaitSet waits on Goal, PoseEstimate, LaserScan and the node's tick. The policy (when
-//! to replan, what to publish) is the node's ([`crate::node`]); this loop hands it each
-//! sample with the time (seconds since the loop started) and publishes what it returns.
-//! Before a goal or a scan the newest queued pose is handed over, so that both are taken
-//! from where the vehicle is.
+//! One WaitSet waits on Goal, LaserScan, the node's tick and the pose's tick
+//! ([`POSE_PERIOD`]). The policy (when to replan, what to publish) is the node's
+//! ([`crate::node`]); this loop hands it each sample with the time (seconds since the loop
+//! started) and publishes what it returns. The PoseEstimate is polled, not waited on: the
+//! newest one is handed over every [`POSE_PERIOD`] and before a goal or a scan, so that both
+//! are taken from where the vehicle is. Its subscriber has no listener, so the estimator's
+//! poses, 100 a second, neither notify nor wake the planner (a cell of 40 cm takes more than
+//! a second to cross; the controller, the pose's one listener, is notified at once).
 
 use std::time::{Duration, Instant};
 
@@ -14,10 +17,16 @@ use agv_ipc::{
     Publisher, Subscriber, Topic, WaitOutcome, WaitSet, WaitStrategy, Wake, shutdown_requested,
 };
 use agv_ipc_types::{Goal, LaserScan, OccupancyGrid as GridSample, Path, PoseEstimate};
-use agv_runtime::{LoopError, PortError, SummaryTimer, advertise, drain, open_bus, subscribe};
+use agv_runtime::{
+    LoopError, PortError, SummaryTimer, advertise, drain, open_bus, subscribe, subscribe_polling,
+};
 use tracing::{debug, info, warn};
 
 use crate::{MapSource, Node, NodeParams, OccupancyGrid, Output, PathStyle, Planner};
+
+/// How often the newest PoseEstimate is handed to the node (beside before each goal and
+/// scan).
+pub const POSE_PERIOD: Duration = Duration::from_millis(50);
 
 /// The loop's own counters, beside the node's.
 #[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
@@ -44,7 +53,7 @@ impl Ports {
             paths: advertise(&bus)?,
             grids: advertise(&bus)?,
             goals: subscribe(&bus)?,
-            poses: subscribe(&bus)?,
+            poses: subscribe_polling(&bus)?,
             scans: subscribe(&bus)?,
         })
     }
@@ -149,7 +158,7 @@ pub fn run(grid: OccupancyGrid, source: &MapSource, params: NodeParams) -> Resul
     let mut sel = ws.selector(WaitStrategy::Block);
     let tick = Duration::from_secs_f64(node.tick_period_s());
     let goal_id = sel.attach(&p.goals, None).map_err(LoopError::Setup)?;
-    let pose_id = sel.attach(&p.poses, None).map_err(LoopError::Setup)?;
+    let pose_id = sel.attach_interval(POSE_PERIOD).map_err(LoopError::Setup)?;
     let scan_id = sel.attach(&p.scans, None).map_err(LoopError::Setup)?;
     let tick_id = sel.attach_interval(tick).map_err(LoopError::Setup)?;
     let t0 = Instant::now();
@@ -180,7 +189,7 @@ pub fn run(grid: OccupancyGrid, source: &MapSource, params: NodeParams) -> Resul
                 p.latest_pose(&mut io, &mut node, now_s());
                 p.each(&mut io, &mut node, &p.goals, |n, g| n.on_goal(now_s(), g));
             }
-            Wake::Data(id) if id == pose_id => p.latest_pose(&mut io, &mut node, now_s()),
+            Wake::Tick(id) if id == pose_id => p.latest_pose(&mut io, &mut node, now_s()),
             Wake::Data(id) if id == scan_id => {
                 p.latest_pose(&mut io, &mut node, now_s());
                 p.each(&mut io, &mut node, &p.scans, |n, s| n.on_scan(now_s(), s));

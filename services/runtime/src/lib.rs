@@ -8,7 +8,8 @@
 //! - [`load_config`]: the one configuration schema ([`agv_config`]), validated the same way
 //!   as `agv config check`; on error one line naming the file, line and key, exit code 2
 //!   ([`config_error`] for a value the process itself rejects).
-//! - The loop's wiring every process shares: [`open_bus`], [`subscribe`] and [`advertise`]
+//! - The loop's wiring every process shares: [`open_bus`], [`subscribe`] (and
+//!   [`subscribe_polling`]) and [`advertise`]
 //!   (a failure names the topic) and [`LoopError`]; [`drain`] and
 //!   [`newest`] to take what a subscriber queued, [`count_publish`]; the latency options
 //!   [`SpinArgs`] and their [`agv_ipc::WaitStrategy`]; the summary timer
@@ -46,7 +47,9 @@ pub mod stages;
 mod timing;
 mod wait;
 pub use drain::{count_publish, drain, newest};
-pub use ports::{LoopError, PortError, advertise, config_error, open_bus, subscribe};
+pub use ports::{
+    LoopError, PortError, advertise, config_error, open_bus, subscribe, subscribe_polling,
+};
 pub use realtime::{Scheduling, set_fifo_priority, set_niceness};
 pub use timing::{Periodic, sleep_unless};
 pub use wait::{SUMMARY_PERIOD, SpinArgs, SummaryTimer};

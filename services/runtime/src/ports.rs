@@ -67,6 +67,13 @@ pub fn subscribe<T: Topic>(bus: &Bus) -> Result<Subscriber<T>, PortError> {
         .map_err(|e| PortError::new("cannot subscribe", T::SERVICE, e))
 }
 
+/// A polling subscriber of `T` ([`agv_ipc::Bus::polling_subscriber`]: no listener, so its
+/// publishers do not notify it); the error names the topic.
+pub fn subscribe_polling<T: Topic>(bus: &Bus) -> Result<Subscriber<T>, PortError> {
+    bus.polling_subscriber::<T>()
+        .map_err(|e| PortError::new("cannot subscribe", T::SERVICE, e))
+}
+
 /// A publisher of `T`; the error names the topic.
 pub fn advertise<T: Topic>(bus: &Bus) -> Result<Publisher<T>, PortError> {
     bus.publisher::<T>()
