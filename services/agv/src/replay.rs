@@ -33,9 +33,9 @@ pub(crate) enum ReplayCommand {
     /// same motion input with no landmark update).
     ///
     /// Parameters come from the vehicle configuration (vehicle.wheel_radius_m,
-    /// vehicle.half_track_m, estimator.kr, kl, sigma_rho_rho, sigma_alpha_alpha, gate_chi2,
-    /// new_landmark_chi2, confirm_sightings, tentative_timeout_s, max_landmarks,
-    /// fuse_nav200); the flags override them. The effective parameters are in the summary
+    /// vehicle.half_track_m, estimator.kr, kl, sigma_rho_rho, range_sigma_per_m,
+    /// sigma_alpha_alpha, gate_chi2, new_landmark_chi2, confirm_sightings,
+    /// tentative_timeout_s, max_landmarks, fuse_nav200); the flags override them. The effective parameters are in the summary
     /// (`params`).
     ///
     /// Exit code: 0 on success; 2 for an unreadable or malformed log (the line is named), a
@@ -94,6 +94,10 @@ pub(crate) struct EkfArgs {
     /// estimator.sigma_rho_rho (a variance).
     #[arg(long, value_name = "M", allow_negative_numbers = true)]
     range_sigma: Option<f64>,
+    /// Range-proportional range noise, m of std per m of range: the range variance becomes
+    /// sigma_rho_rho + (K range)^2 (overrides estimator.range_sigma_per_m; 0: constant R).
+    #[arg(long, value_name = "K", allow_negative_numbers = true)]
+    range_sigma_per_m: Option<f64>,
     /// Standard deviation of a bearing observation, rad; its square replaces
     /// estimator.sigma_alpha_alpha (a variance).
     #[arg(long, value_name = "RAD", allow_negative_numbers = true)]
@@ -273,6 +277,9 @@ fn ekf(args: &EkfArgs) -> Result<ExitCode, Failure> {
     }
     if let Some(v) = flag("range-sigma", args.range_sigma, false)? {
         p.sigma_rho_rho = v * v;
+    }
+    if let Some(v) = flag("range-sigma-per-m", args.range_sigma_per_m, true)? {
+        p.range_sigma_per_m = v;
     }
     if let Some(v) = flag("bearing-sigma", args.bearing_sigma, false)? {
         p.sigma_alpha_alpha = v * v;

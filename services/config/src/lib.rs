@@ -227,6 +227,10 @@ impl Default for Controller {
 pub struct Estimator {
     /// sigma_rho_rho of R, eq. (25): the variance of a range observation, m^2 (Table 1: 0.002).
     pub sigma_rho_rho: f64,
+    /// Range-proportional range noise: the range variance of R is
+    /// `sigma_rho_rho + (range_sigma_per_m * range)^2`, m of std per m of range (0: R
+    /// constant, the paper's).
+    pub range_sigma_per_m: f64,
     /// sigma_alpha_alpha of R, eq. (25): the variance of a bearing observation, rad^2
     /// (Table 1: 0.001).
     pub sigma_alpha_alpha: f64,
@@ -320,6 +324,7 @@ impl Default for Estimator {
     fn default() -> Self {
         Self {
             sigma_rho_rho: 0.002,
+            range_sigma_per_m: 0.0,
             sigma_alpha_alpha: 0.001,
             kr: 0.0005,
             kl: 0.0005,
@@ -939,6 +944,7 @@ fn validate(c: &Config) -> Result<(), Invalid> {
 
     let e = &c.estimator;
     positive(e.sigma_rho_rho, "estimator.sigma_rho_rho")?;
+    non_negative(e.range_sigma_per_m, "estimator.range_sigma_per_m")?;
     positive(e.sigma_alpha_alpha, "estimator.sigma_alpha_alpha")?;
     non_negative(e.kr, "estimator.kr")?;
     non_negative(e.kl, "estimator.kl")?;

@@ -119,6 +119,7 @@ pub fn params_from_config(c: &agv_config::Config) -> EkfParams {
         velocity_noise_m2_s: e.velocity_noise_m2_s,
         yaw_rate_noise_rad2_s: e.yaw_rate_noise_rad2_s,
         sigma_rho_rho: e.sigma_rho_rho,
+        range_sigma_per_m: e.range_sigma_per_m,
         sigma_alpha_alpha: e.sigma_alpha_alpha,
         gate_chi2: e.gate_chi2,
         new_landmark_chi2: e.new_landmark_chi2,

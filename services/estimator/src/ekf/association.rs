@@ -45,7 +45,7 @@ impl Ekf {
             + cross
             + cross.transpose()
             + hy * pll * hy.transpose()
-            + self.r;
+            + self.r_at(zhat.x);
         let v = Vector2::new(z.x - zhat.x, wrap_angle(z.y - zhat.y));
         Some((v, s))
     }

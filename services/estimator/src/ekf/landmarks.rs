@@ -172,7 +172,7 @@ impl Ekf {
             }
         }
         let prr = self.pose_covariance();
-        let mut block = yx * prr * yx.transpose() + yz * self.r * yz.transpose();
+        let mut block = yx * prr * yx.transpose() + yz * self.r_at(z.x) * yz.transpose();
         block = (block + block.transpose()) * 0.5;
         self.p.fixed_view_mut::<2, 2>(n, n).copy_from(&block);
         self.landmarks.push(LandmarkInfo {

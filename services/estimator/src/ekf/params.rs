@@ -39,6 +39,13 @@ pub struct EkfParams {
     /// sigma_rho_rho of R, eq. (25): the *variance* of a range observation, m^2
     /// (Table 1: 0.002).
     pub sigma_rho_rho: f64,
+    /// Range-proportional part of the range noise: the range variance of R is
+    /// `sigma_rho_rho + (range_sigma_per_m * rho)^2`, rho the range of the landmark predicted
+    /// from the state (the measured range when a landmark is added); 0: R is constant (the
+    /// paper's eq. (25)). For a sensor whose range error grows with the range (a camera
+    /// measuring the apparent size of a target: MRCLAM's std is 0.05 m at 1.5 m, 0.15 m at
+    /// 5 m). Dimensionless (m of std per m of range).
+    pub range_sigma_per_m: f64,
     /// sigma_alpha_alpha of R, eq. (25): the *variance* of a bearing observation, rad^2
     /// (Table 1: 0.001).
     pub sigma_alpha_alpha: f64,
@@ -142,6 +149,12 @@ impl EkfParams {
             self.sigma_rho_rho,
             self.sigma_rho_rho > 0.0,
             POS,
+        )?;
+        check(
+            "range_sigma_per_m",
+            self.range_sigma_per_m,
+            self.range_sigma_per_m >= 0.0,
+            NONNEG,
         )?;
         check(
             "sigma_alpha_alpha",

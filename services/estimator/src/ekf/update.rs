@@ -55,6 +55,15 @@ impl fmt::Display for UpdateError {
 impl std::error::Error for UpdateError {}
 
 impl Ekf {
+    /// R of eq. (25) for a landmark at range `range`: the range variance
+    /// [`EkfParams::sigma_rho_rho`] plus ([`EkfParams::range_sigma_per_m`] `range`)^2.
+    pub(super) fn r_at(&self, range: f64) -> Matrix2<f64> {
+        let mut r = self.r;
+        let k = self.params.range_sigma_per_m;
+        r[(0, 0)] += (k * range) * (k * range);
+        r
+    }
+
     /// Update with the observations of one scan at time `t` (eqs. (19)-(34)).
     ///
     /// 1. Tentative landmarks unseen for longer than the timeout are pruned.
@@ -180,6 +189,7 @@ impl Ekf {
         else {
             return false;
         };
+        let r = self.r_at(zhat.x);
         let idx = [0, 1, 2, li, li + 1];
         let h = [
             [hx[(0, 0)], hx[(0, 1)], hx[(0, 2)], hy[(0, 0)], hy[(0, 1)]],
@@ -198,7 +208,7 @@ impl Ekf {
             }
         }
         // S = H P H^T + R (eq. (24)).
-        let mut s = self.r;
+        let mut s = r;
         for (c, &col) in idx.iter().enumerate() {
             for a in 0..2 {
                 for b in 0..2 {
@@ -257,7 +267,7 @@ impl Ekf {
         let prr = self.pose_covariance();
         let pll: Matrix2<f64> = self.p.fixed_view::<2, 2>(li, li).into_owned();
         let pht: Matrix3x2<f64> = prr * hx.transpose();
-        let mut s = hx * pht + hy * pll * hy.transpose() + self.r;
+        let mut s = hx * pht + hy * pll * hy.transpose() + self.r_at(zhat.x);
         let off = 0.5 * (s[(0, 1)] + s[(1, 0)]);
         s[(0, 1)] = off;
         s[(1, 0)] = off;
