@@ -33,6 +33,22 @@ fn data_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/mrclam7")
 }
 
+/// The noise model measured from the data, for localisation on the surveyed map
+/// (`services/agv/tests/data/mrclam7-create-localize.toml`, which says why): a range std of
+/// 0.03 m + 0.05 m per m of range and a bearing std of 0.027 rad (the camera's, against
+/// Vicon), and a velocity and yaw-rate random walk added to eq. (18)'s wheel noise (the
+/// commanded velocities are wrong also where the wheels hardly turn).
+fn localize_params() -> ReplayParams {
+    let mut p = params();
+    p.ekf.velocity_noise_m2_s = 4e-4;
+    p.ekf.yaw_rate_noise_rad2_s = 9e-4;
+    p.ekf.sigma_rho_rho = 0.03 * 0.03;
+    p.ekf.range_sigma_per_m = 0.05;
+    p.ekf.sigma_alpha_alpha = 0.027 * 0.027;
+    p.ekf.localize = true;
+    p
+}
+
 /// The parameters used for this robot (see the module documentation).
 fn params() -> ReplayParams {
     ReplayParams {
@@ -278,4 +294,18 @@ fn mrclam7_robot1_localisation_on_the_known_map_beats_slam() {
     for (lm, m) in loc.landmarks.iter().zip(&map) {
         assert_eq!((lm.tag, lm.x, lm.y), (m.tag, m.x, m.y));
     }
+    // The data's noise model (range-proportional range noise, the camera's bearing std, a
+    // random walk on the commanded velocities) localises better than SLAM's.
+    let measured = agv_estimator::replay::replay_on_map(&converted.log, &localize_params(), &map)
+        .expect("replays");
+    let m = measured.ekf_error.expect("truth");
+    println!("{}", line("localisation, data's noise", &m));
+    assert!(finite(&m));
+    assert_eq!(measured.counts.observations.associated, o.received);
+    assert!(
+        m.ate_rmse_m < l.ate_rmse_m,
+        "raw ATE: localisation with the measured noise model {} m must beat {} m",
+        m.ate_rmse_m,
+        l.ate_rmse_m
+    );
 }

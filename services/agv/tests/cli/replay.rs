@@ -125,6 +125,8 @@ fn flags_override_the_configuration_and_sigmas_are_squared() {
         "0.002",
         "--range-sigma",
         "0.5",
+        "--range-sigma-per-m",
+        "0.04",
         "--bearing-sigma",
         "0.25",
         "--gate",
@@ -136,6 +138,7 @@ fn flags_override_the_configuration_and_sigmas_are_squared() {
     assert_eq!(p["kr"], 0.001);
     assert_eq!(p["kl"], 0.002);
     assert_eq!(p["sigma_rho_rho"], 0.25);
+    assert_eq!(p["range_sigma_per_m"], 0.04);
     assert_eq!(p["sigma_alpha_alpha"], 0.0625);
     assert_eq!(p["gate_chi2"], 5.99);
 }
@@ -191,6 +194,20 @@ fn bad_logs_configurations_and_flags_are_one_line_and_exit_2() {
         "-0.1",
     ]);
     assert_one_line_error(&out, "--range-sigma: must be finite and > 0 (got -0.1)");
+    let out = agv(&[
+        "replay",
+        "ekf",
+        "--log",
+        good.to_str().unwrap(),
+        "--config",
+        config,
+        "--range-sigma-per-m",
+        "-0.1",
+    ]);
+    assert_one_line_error(
+        &out,
+        "--range-sigma-per-m: must be finite and >= 0 (got -0.1)",
+    );
     let out = agv(&[
         "replay",
         "ekf",
@@ -492,6 +509,28 @@ fn mrclam7_with_and_without_identities() {
                 "with identities: EKF {ekf} vs dead reckoning {dr}"
             );
             assert_eq!(s["landmarks"].as_array().unwrap().len(), 15);
+            // Localisation on the surveyed map with the data's noise model
+            // (`tests/data/mrclam7-create-localize.toml`): the map fixes the frame, so its
+            // raw error beats SLAM's, and the map does not grow.
+            let config = Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("tests/data/mrclam7-create-localize.toml");
+            let map = dir.join("Landmark_Groundtruth.dat");
+            let l = run_json(&[
+                "replay",
+                "ekf",
+                "--log",
+                log.to_str().unwrap(),
+                "--config",
+                config.to_str().unwrap(),
+                "--landmark-map",
+                map.to_str().unwrap(),
+            ]);
+            let loc = l["ate_rmse_m"].as_f64().unwrap();
+            println!("MRCLAM 7 robot 1, localisation on the surveyed map: raw ATE {loc:.3} m");
+            assert_eq!(l["mode"], "localize");
+            assert_eq!(l["params"]["ekf"]["range_sigma_per_m"], 0.05);
+            assert!(loc < ekf, "localisation {loc} vs SLAM {ekf}");
+            assert_eq!(l["landmarks"].as_array().unwrap().len(), 15);
         }
     }
 }
