@@ -55,6 +55,8 @@
 //!   circular; z is simply the observation, converted to the vehicle centre (scanner offset
 //!   D) by [`equations::sensor_to_vehicle`].
 //! - Eq. (25): sigma_rho_rho and sigma_alpha_alpha (Table 1: 0.002, 0.001) are variances.
+//!   An option the paper does not have, off by default: a range variance growing with the
+//!   range ([`EkfParams::range_sigma_per_m`]), for sensors such as a camera.
 //! - Eq. (28): the printed F_y is garbled; the update uses the two non-zero blocks of H
 //!   directly.
 //! - Eq. (29) augments x_{k|k-1}; the landmarks of the scan being already fused, the current
