@@ -7,7 +7,7 @@ use std::process::ExitCode;
 
 use agv_estimator::ekf::PredictError;
 use agv_estimator::mrclam::{ConvertOptions, MrclamError, MrclamFile, MrclamFiles};
-use agv_estimator::replay::{ReplayError, ReplayParams, RunError, replay_on_map};
+use agv_estimator::replay::{OdomHold, ReplayError, ReplayParams, RunError, replay_on_map};
 use agv_estimator::{MapLandmark, UpdateError, mrclam};
 use clap::Subcommand;
 use serde_json::{Value, json};
@@ -138,6 +138,21 @@ pub(crate) struct EkfArgs {
     /// Write the final map (its confirmed landmarks) to FILE in the estimator's map format.
     #[arg(long, value_name = "FILE")]
     save_map: Option<PathBuf>,
+    /// Which `odom` record's velocity covers the interval between two records: `previous`
+    /// (a command, held until the next record; observations are applied at their own time)
+    /// or `current` (a measured average since the previous record; observations at the
+    /// filter's time).
+    #[arg(long, value_name = "HOLD", default_value = "previous")]
+    odom_hold: Hold,
+}
+
+/// `--odom-hold` of `agv replay ekf`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum Hold {
+    /// [`OdomHold::Previous`].
+    Previous,
+    /// [`OdomHold::Current`].
+    Current,
 }
 
 /// `--mode` of `agv replay ekf`.
@@ -327,6 +342,10 @@ fn ekf(args: &EkfArgs) -> Result<ExitCode, Failure> {
     }
     let params = ReplayParams {
         ekf: p,
+        odom_hold: match args.odom_hold {
+            Hold::Previous => OdomHold::Previous,
+            Hold::Current => OdomHold::Current,
+        },
         ..ReplayParams::default()
     };
     // Parameters first, so a bad one is named as such and not as a line of the log.

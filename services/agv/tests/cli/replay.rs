@@ -131,7 +131,10 @@ fn flags_override_the_configuration_and_sigmas_are_squared() {
         "0.25",
         "--gate",
         "5.99",
+        "--odom-hold",
+        "current",
     ]);
+    assert_eq!(s["params"]["odom_hold"], "Current");
     let p = &s["params"]["ekf"];
     assert_eq!(p["wheel_radius"], 0.1);
     assert_eq!(p["half_track"], 0.25);
