@@ -7,7 +7,7 @@ use std::process::ExitCode;
 
 use agv_estimator::ekf::PredictError;
 use agv_estimator::mrclam::{ConvertOptions, MrclamError, MrclamFile, MrclamFiles};
-use agv_estimator::replay::{ReplayError, ReplayParams, RunError, replay_on_map};
+use agv_estimator::replay::{OdomHold, ReplayError, ReplayParams, RunError, replay_on_map};
 use agv_estimator::{MapLandmark, UpdateError, mrclam};
 use clap::Subcommand;
 use serde_json::{Value, json};
@@ -33,9 +33,9 @@ pub(crate) enum ReplayCommand {
     /// same motion input with no landmark update).
     ///
     /// Parameters come from the vehicle configuration (vehicle.wheel_radius_m,
-    /// vehicle.half_track_m, estimator.kr, kl, sigma_rho_rho, sigma_alpha_alpha, gate_chi2,
-    /// new_landmark_chi2, confirm_sightings, tentative_timeout_s, max_landmarks,
-    /// fuse_nav200); the flags override them. The effective parameters are in the summary
+    /// vehicle.half_track_m, estimator.kr, kl, sigma_rho_rho, range_sigma_per_m,
+    /// sigma_alpha_alpha, gate_chi2, new_landmark_chi2, confirm_sightings,
+    /// tentative_timeout_s, max_landmarks, fuse_nav200); the flags override them. The effective parameters are in the summary
     /// (`params`).
     ///
     /// Exit code: 0 on success; 2 for an unreadable or malformed log (the line is named), a
@@ -94,6 +94,10 @@ pub(crate) struct EkfArgs {
     /// estimator.sigma_rho_rho (a variance).
     #[arg(long, value_name = "M", allow_negative_numbers = true)]
     range_sigma: Option<f64>,
+    /// Range-proportional range noise, m of std per m of range: the range variance becomes
+    /// sigma_rho_rho + (K range)^2 (overrides estimator.range_sigma_per_m; 0: constant R).
+    #[arg(long, value_name = "K", allow_negative_numbers = true)]
+    range_sigma_per_m: Option<f64>,
     /// Standard deviation of a bearing observation, rad; its square replaces
     /// estimator.sigma_alpha_alpha (a variance).
     #[arg(long, value_name = "RAD", allow_negative_numbers = true)]
@@ -134,6 +138,21 @@ pub(crate) struct EkfArgs {
     /// Write the final map (its confirmed landmarks) to FILE in the estimator's map format.
     #[arg(long, value_name = "FILE")]
     save_map: Option<PathBuf>,
+    /// Which `odom` record's velocity covers the interval between two records: `previous`
+    /// (a command, held until the next record; observations are applied at their own time)
+    /// or `current` (a measured average since the previous record; observations at the
+    /// filter's time).
+    #[arg(long, value_name = "HOLD", default_value = "previous")]
+    odom_hold: Hold,
+}
+
+/// `--odom-hold` of `agv replay ekf`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum Hold {
+    /// [`OdomHold::Previous`].
+    Previous,
+    /// [`OdomHold::Current`].
+    Current,
 }
 
 /// `--mode` of `agv replay ekf`.
@@ -274,6 +293,9 @@ fn ekf(args: &EkfArgs) -> Result<ExitCode, Failure> {
     if let Some(v) = flag("range-sigma", args.range_sigma, false)? {
         p.sigma_rho_rho = v * v;
     }
+    if let Some(v) = flag("range-sigma-per-m", args.range_sigma_per_m, true)? {
+        p.range_sigma_per_m = v;
+    }
     if let Some(v) = flag("bearing-sigma", args.bearing_sigma, false)? {
         p.sigma_alpha_alpha = v * v;
     }
@@ -320,6 +342,10 @@ fn ekf(args: &EkfArgs) -> Result<ExitCode, Failure> {
     }
     let params = ReplayParams {
         ekf: p,
+        odom_hold: match args.odom_hold {
+            Hold::Previous => OdomHold::Previous,
+            Hold::Current => OdomHold::Current,
+        },
         ..ReplayParams::default()
     };
     // Parameters first, so a bad one is named as such and not as a line of the log.
