@@ -56,8 +56,9 @@ sample! {
         pub landmarks: u32,
         /// [`MapSaveOutcome`] code.
         pub outcome: u8,
-        /// Explicit padding, always zero.
-        pub _reserved: u8,
+        /// 1 when the path was longer than [`MAP_SAVE_PATH_BYTES`] and `path_bytes` holds
+        /// its beginning only.
+        pub path_cut: u8,
         /// Bytes of `path` used.
         pub path_len: u16,
         /// Bytes of `error` used.
@@ -71,7 +72,7 @@ sample! {
     }
 }
 assert_layout!(MapSaveResult, size = 496, align = 8, {
-    header: 0, request_id: 24, landmarks: 32, outcome: 36, path_len: 38, error_len: 40,
+    header: 0, request_id: 24, landmarks: 32, outcome: 36, path_cut: 37, path_len: 38, error_len: 40,
     path_bytes: 48, error_bytes: 304
 });
 
@@ -82,7 +83,7 @@ impl Default for MapSaveResult {
             request_id: 0,
             landmarks: 0,
             outcome: MapSaveOutcome::Saved.code(),
-            _reserved: 0,
+            path_cut: 0,
             path_len: 0,
             error_len: 0,
             _reserved2: [0; 6],
@@ -109,9 +110,16 @@ impl MapSaveResult {
         text(&self.error_bytes, self.error_len)
     }
 
-    /// Sets the path, cut at a character boundary to [`MAP_SAVE_PATH_BYTES`].
+    /// Sets the path, cut at a character boundary to [`MAP_SAVE_PATH_BYTES`] (and then
+    /// marked: [`MapSaveResult::path_was_cut`]).
     pub fn set_path(&mut self, path: &str) {
         self.path_len = put(&mut self.path_bytes, path);
+        self.path_cut = u8::from(usize::from(self.path_len) < path.len());
+    }
+
+    /// True when [`MapSaveResult::path`] is the beginning of a longer path.
+    pub fn path_was_cut(&self) -> bool {
+        self.path_cut != 0
     }
 
     /// Sets the error text, cut at a character boundary to [`MAP_SAVE_ERROR_BYTES`].
@@ -144,11 +152,13 @@ mod test {
         let mut r = MapSaveResult::default();
         r.set_path("/var/lib/agv/hall.map");
         assert_eq!(r.path(), "/var/lib/agv/hall.map");
+        assert!(!r.path_was_cut());
         // 255 ASCII bytes and a two-byte character: the character does not fit.
         let long = format!("{}é", "a".repeat(MAP_SAVE_PATH_BYTES - 1));
         r.set_path(&long);
         assert_eq!(usize::from(r.path_len), MAP_SAVE_PATH_BYTES - 1);
         assert_eq!(r.path(), "a".repeat(MAP_SAVE_PATH_BYTES - 1));
+        assert!(r.path_was_cut());
         r.set_error("permission denied");
         assert_eq!(r.error(), "permission denied");
         r.set_error("");

@@ -699,7 +699,8 @@ impl<T: Topic> Subscriber<T> {
             // A polling subscriber: look every millisecond until the timeout.
             let until = std::time::Instant::now() + timeout;
             loop {
-                std::thread::sleep(POLL_PERIOD.min(timeout));
+                let left = until.saturating_duration_since(std::time::Instant::now());
+                std::thread::sleep(POLL_PERIOD.min(left));
                 if let Some(s) = self.try_recv()? {
                     return Ok(Some(s));
                 }

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Args, Subcommand};
 
-use crate::output::EXIT_FAILURE;
+use crate::output::{EXIT_BAD_INPUT, EXIT_FAILURE};
 
 /// `agv map`.
 #[derive(Debug, Subcommand)]
@@ -19,8 +19,9 @@ pub enum MapCommand {
 /// `agv map save`.
 #[derive(Debug, Args)]
 pub struct SaveArgs {
-    /// Give up waiting for the estimator's answer after this long, s.
-    #[arg(long, default_value_t = 5.0)]
+    /// Give up waiting for the estimator's answer after this long, s (above 0, at most
+    /// 3600).
+    #[arg(long, default_value_t = 5.0, allow_negative_numbers = true)]
     timeout: f64,
     /// IPC domain of the process set (default: the default domain, or AGV_IPC_DOMAIN).
     #[arg(long, env = "AGV_IPC_DOMAIN")]
@@ -38,14 +39,28 @@ fn save(args: &SaveArgs) -> ExitCode {
     match agv_launcher::map_save::save_map(args.domain.as_deref(), args.timeout) {
         Ok(saved) => {
             println!(
-                "the estimator wrote {} landmarks to {}",
-                saved.landmarks, saved.path
+                "the estimator wrote {} landmarks to {}{}",
+                saved.landmarks,
+                saved.path,
+                if saved.path_cut {
+                    "... (the path's first 256 bytes)"
+                } else {
+                    ""
+                }
             );
             ExitCode::SUCCESS
         }
         Err(e) => {
             eprintln!("agv map save: {e}");
-            ExitCode::from(EXIT_FAILURE)
+            let bad_input = matches!(
+                e,
+                agv_launcher::LaunchError::MapSave(agv_launcher::MapSaveProblem::BadTimeout { .. })
+            );
+            ExitCode::from(if bad_input {
+                EXIT_BAD_INPUT
+            } else {
+                EXIT_FAILURE
+            })
         }
     }
 }

@@ -130,7 +130,7 @@ pub fn run(args: &RunArgs) -> ExitCode {
 /// subscriber), waiting at most `wait`; `None` when nobody published one.
 fn field_state(domain: Option<&str>, wait: Duration) -> Option<SafetyField> {
     let bus = Bus::open_in("agv-status", domain).ok()?;
-    let sub = bus.subscriber::<SafetyField>().ok()?;
+    let sub = bus.polling_subscriber::<SafetyField>().ok()?;
     let deadline = Instant::now() + wait;
     loop {
         if let Ok(Some(f)) = sub.latest() {

@@ -378,7 +378,7 @@ impl Counts {
         }
     }
 
-    /// The initiator's pause before exchange `i` (none before the first).
+    /// The initiator's pause before each exchange (the first too).
     fn pause(&self, initiator: bool) {
         if initiator && let Some(p) = self.pace {
             std::thread::sleep(p);

@@ -12,6 +12,10 @@
 //! | `notify` | sent | the output's subscribers notified |
 //! | `hop` | the input published | the output sent (the hop of `agv bench loop`, ending at the output's stamp) |
 //!
+//! A record whose input was published after its wake began (a second sample drained in
+//! the wake of a first, a newer pose taken later in the same wake) has no wake of its own:
+//! it is counted as `late` and left out.
+//!
 //! `wake` is the hop's part that is not the process's own: the publisher's notify after its
 //! stamp, the kernel's wake-up of the sleeping process, the scheduler, the WaitSet.
 
@@ -55,9 +59,13 @@ pub struct StageReport {
     pub process: String,
     /// Records used.
     pub records: u64,
-    /// Records skipped: the first `skip_s` of the trace (start-up) and records whose stamps
-    /// are not in order (none from our writer).
+    /// Records skipped: the first `skip_s` of the trace (start-up), and any whose stamps
+    /// after the wake are not in order.
     pub skipped: u64,
+    /// Records left out because their input was published after the wake began: a second
+    /// sample drained in the wake of a first, a newer pose the controller took after it
+    /// took the path and the fields. They have no wake of their own.
+    pub late: u64,
     /// (stage, percentiles), in the order of [`STAGES`].
     pub stages: Vec<(String, Percentiles)>,
 }
@@ -134,12 +142,16 @@ pub fn analyse(process: &str, text: &str, skip_s: f64) -> Result<StageReport, (u
     }
     let start = rows.first().map_or(0, |r| r[1]);
     let from = start.saturating_add((skip_s.max(0.0) * 1e9) as u64);
-    let mut skipped = 0;
+    let (mut skipped, mut late) = (0, 0);
     let mut cols: Vec<Vec<u64>> = vec![Vec::with_capacity(rows.len()); STAGES.len()];
     for r in &rows {
-        let ordered = r.windows(2).all(|w| w[0] <= w[1]);
+        let ordered = r[1..].windows(2).all(|w| w[0] <= w[1]);
         if r[1] < from || !ordered {
             skipped += 1;
+            continue;
+        }
+        if r[0] > r[1] {
+            late += 1;
             continue;
         }
         for (k, col) in cols.iter_mut().take(5).enumerate() {
@@ -151,6 +163,7 @@ pub fn analyse(process: &str, text: &str, skip_s: f64) -> Result<StageReport, (u
         process: process.to_string(),
         records: cols[0].len() as u64,
         skipped,
+        late,
         stages: STAGES
             .iter()
             .zip(&cols)
@@ -164,8 +177,8 @@ pub fn format(reports: &[StageReport]) -> String {
     let mut s = String::new();
     for r in reports {
         s.push_str(&format!(
-            "{} ({} records, {} skipped), us:\n{:<8} {:>9} {:>9} {:>9} {:>9} {:>9}\n",
-            r.process, r.records, r.skipped, "stage", "p50", "p90", "p99", "p99.9", "max"
+            "{} ({} records, {} skipped, {} late), us:\n{:<8} {:>9} {:>9} {:>9} {:>9} {:>9}\n",
+            r.process, r.records, r.skipped, r.late, "stage", "p50", "p90", "p99", "p99.9", "max"
         ));
         for (name, p) in &r.stages {
             let us = |ns: u64| ns as f64 / 1e3;
@@ -202,11 +215,11 @@ mod test {
         assert_eq!((late.records, late.skipped), (1, 1));
         let got: Vec<u64> = late.stages.iter().map(|(_, p)| p.max_ns).collect();
         assert_eq!(got, [100, 1, 1, 2, 4, 104]);
-        assert!(format(&[late]).contains("estimator (1 records, 1 skipped)"));
+        assert!(format(&[late]).contains("estimator (1 records, 1 skipped, 0 late)"));
     }
 
     #[test]
-    fn a_bad_line_is_named_and_out_of_order_stamps_are_skipped() {
+    fn a_bad_line_is_named_a_late_input_is_counted_and_disorder_skipped() {
         let e = analyse("x", "input,wake\n", 0.0).unwrap_err();
         assert_eq!(e.0, 1);
         let e = analyse(
@@ -219,12 +232,10 @@ mod test {
         assert!(e.1.contains("field 3"), "{}", e.1);
         let e = analyse("x", &format!("{CSV_HEADER}\n1,2,3\n"), 0.0).unwrap_err();
         assert!(e.1.contains("3 fields"), "{}", e.1);
-        let r = analyse(
-            "x",
-            &format!("{CSV_HEADER}\n1,2,3,4,5,6\n9,2,3,4,5,6\n"),
-            0.0,
-        )
-        .unwrap();
-        assert_eq!((r.records, r.skipped), (1, 1));
+        // Published after the wake began (9 > 2): late; stamps after the wake out of order
+        // (5 > 4): skipped.
+        let text = format!("{CSV_HEADER}\n1,2,3,4,5,6\n9,2,3,4,5,6\n1,2,5,4,5,6\n");
+        let r = analyse("x", &text, 0.0).unwrap();
+        assert_eq!((r.records, r.skipped, r.late), (1, 1, 1));
     }
 }

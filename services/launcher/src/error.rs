@@ -110,6 +110,17 @@ pub enum MapSaveProblem {
         /// The OS's error, as the estimator reported it.
         error: String,
     },
+    /// The estimator answered that it was still writing the previous map, every time it
+    /// was asked within the timeout (a slow or stuck disk).
+    StillBusy {
+        /// The timeout, s.
+        timeout_s: f64,
+    },
+    /// `--timeout` not a finite number of seconds in (0, 3600].
+    BadTimeout {
+        /// The value given.
+        timeout_s: f64,
+    },
     /// An answer this version does not know.
     UnknownOutcome {
         /// Its code.
@@ -219,6 +230,14 @@ impl fmt::Display for LaunchError {
                 MapSaveProblem::Failed { path, error } => {
                     write!(f, "the estimator could not write {path}: {error}")
                 }
+                MapSaveProblem::StillBusy { timeout_s } => write!(
+                    f,
+                    "the estimator was still writing the previous map every time it was asked within {timeout_s:.1} s: nothing new written (is its disk slow or full? its log says)"
+                ),
+                MapSaveProblem::BadTimeout { timeout_s } => write!(
+                    f,
+                    "--timeout {timeout_s}: must be a number of seconds above 0 and at most 3600"
+                ),
                 MapSaveProblem::UnknownOutcome { code } => write!(
                     f,
                     "the estimator answered with outcome code {code}, unknown to this agv: is it another version?"

@@ -18,14 +18,25 @@ pub struct MapSaved {
     pub path: String,
     /// Confirmed landmarks written.
     pub landmarks: u32,
+    /// `path` is the beginning of a longer path (the answer holds 256 bytes of it).
+    pub path_cut: bool,
 }
 
 /// How long to wait before asking again after a [`MapSaveOutcome::Busy`] answer.
 const BUSY_RETRY: Duration = Duration::from_millis(200);
 
+/// The longest `timeout_s` [`save_map`] takes, s.
+pub const MAX_TIMEOUT_S: f64 = 3600.0;
+
 /// Asks the estimator of `domain` to write its map and waits at most `timeout_s` for the
-/// answer.
+/// answer (finite, > 0 and at most [`MAX_TIMEOUT_S`]; anything else is refused with
+/// [`MapSaveProblem::BadTimeout`]).
 pub fn save_map(domain: Option<&str>, timeout_s: f64) -> Result<MapSaved, LaunchError> {
+    if !(timeout_s.is_finite() && timeout_s > 0.0 && timeout_s <= MAX_TIMEOUT_S) {
+        return Err(LaunchError::MapSave(MapSaveProblem::BadTimeout {
+            timeout_s,
+        }));
+    }
     let err = LaunchError::Ipc;
     let bus = Bus::open_in("agv-map-save", domain).map_err(err)?;
     let requests = bus.publisher::<MapSaveRequest>().map_err(err)?;
@@ -36,7 +47,8 @@ pub fn save_map(domain: Option<&str>, timeout_s: f64) -> Result<MapSaved, Launch
     };
     let domain = domain.unwrap_or("default").to_string();
     let start = Instant::now();
-    let timeout = Duration::from_secs_f64(timeout_s.max(0.0));
+    let timeout = Duration::from_secs_f64(timeout_s);
+    let mut busy = false;
     // A first sample can go out before the estimator's connection is made: again until it
     // reached a subscriber (or after a Busy answer).
     let mut send_at = Some(start);
@@ -54,9 +66,13 @@ pub fn save_map(domain: Option<&str>, timeout_s: f64) -> Result<MapSaved, Launch
                     return Ok(MapSaved {
                         path: r.path(),
                         landmarks: r.landmarks,
+                        path_cut: r.path_was_cut(),
                     });
                 }
-                Some(MapSaveOutcome::Busy) => send_at = Some(Instant::now() + BUSY_RETRY),
+                Some(MapSaveOutcome::Busy) => {
+                    busy = true;
+                    send_at = Some(Instant::now() + BUSY_RETRY);
+                }
                 Some(MapSaveOutcome::NotConfigured) => {
                     return Err(LaunchError::MapSave(MapSaveProblem::NotConfigured));
                 }
@@ -74,10 +90,14 @@ pub fn save_map(domain: Option<&str>, timeout_s: f64) -> Result<MapSaved, Launch
             }
         }
         if start.elapsed() >= timeout {
-            return Err(LaunchError::MapSave(MapSaveProblem::NoAnswer {
-                domain,
-                timeout_s,
-                delivered: send_at.is_none(),
+            return Err(LaunchError::MapSave(if busy {
+                MapSaveProblem::StillBusy { timeout_s }
+            } else {
+                MapSaveProblem::NoAnswer {
+                    domain,
+                    timeout_s,
+                    delivered: send_at.is_none(),
+                }
             }));
         }
         if shutdown_requested() {

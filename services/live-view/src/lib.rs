@@ -10,7 +10,7 @@
 //! of those channels, asking its [`Sink`] first whether anyone is subscribed to a channel so
 //! that nothing is serialised for nobody. Around it, the process's pieces: [`server`] (the
 //! `foxglove` WebSocket server, its tokio runtime, the [`front`] and the advertised channels)
-//! and [`process`] (the shared-memory subscribers in one WaitSet, the counters, the summary,
+//! and [`process`] (the shared-memory polling subscribers looked at 50 times a second, the counters, the summary,
 //! SIGTERM/SIGINT); the `live-view` binary reads its arguments and calls them.
 //!
 //! It only subscribes: a subscriber's queue overwrites its oldest sample when the live view

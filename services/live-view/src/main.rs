@@ -6,7 +6,7 @@
 //! [`agv_live_view::front`] on `live_view.address`, default `127.0.0.1:8765`, `--address`
 //! overrides it, which accepts the protocol under both its names, `foxglove.websocket.v1`
 //! and `foxglove.sdk.v1`), advertises the recording's channels ([`agv_live_view::channels`])
-//! and runs the loop ([`agv_live_view::process`]: one WaitSet on the 13 topics). The process
+//! and runs the loop ([`agv_live_view::process`]: the 13 topics polled 50 times a second). The process
 //! runs at niceness 10 (`--niceness`), below the control chain. With
 //! `live_view.enabled = false` it exits at once (status 0). SIGTERM or SIGINT stop it.
 

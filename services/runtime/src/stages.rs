@@ -5,8 +5,10 @@
 //! process that supports it (the estimator, the controller) stamps each input it handles on
 //! its hot path: the input's publish stamp, the wake (its handler called by the WaitSet),
 //! the take (the sample out of the queue), the computation done, the output sent (loaned,
-//! stamped, sent) and its subscribers notified. The stamps go into a buffer allocated at the
-//! start ([`CAPACITY`] records: 6 MB); when it is full the rest are counted, not stored. On
+//! stamped, sent) and its subscribers notified. (The estimator stamps the odometry of its
+//! odometry wakes, not the odometry it drains before a scan, a fix or a given pose.) The
+//! stamps go into a buffer allocated and written at the start ([`CAPACITY`] records: 6 MB,
+//! in memory before the first stamp); when it is full the rest are counted, not stored. On
 //! exit the process writes `DIR/<process>.stages.csv`. Unset, nothing is stamped or
 //! allocated: the hot path pays one branch per input.
 //!
@@ -47,7 +49,10 @@ pub struct StageRecord {
 #[derive(Debug)]
 pub struct StageTrace {
     path: PathBuf,
+    /// [`CAPACITY`] records, written at the start so that their pages are in memory before
+    /// the hot path stores into them (no page fault while stamping); `len` are used.
     records: Vec<StageRecord>,
+    len: usize,
     dropped: u64,
 }
 
@@ -62,25 +67,31 @@ impl StageTrace {
 
     /// A trace to be written to `path`.
     pub fn new(path: &Path) -> StageTrace {
+        let mut records = Vec::with_capacity(CAPACITY);
+        // Every element written (not zeroed memory the kernel maps on first touch).
+        records.resize(CAPACITY, StageRecord::default());
         StageTrace {
             path: path.to_path_buf(),
-            records: Vec::with_capacity(CAPACITY),
+            records,
+            len: 0,
             dropped: 0,
         }
     }
 
     /// Stores one record (no allocation: past [`CAPACITY`] it is counted as dropped).
     pub fn record(&mut self, r: StageRecord) {
-        if self.records.len() < self.records.capacity() {
-            self.records.push(r);
-        } else {
-            self.dropped += 1;
+        match self.records.get_mut(self.len) {
+            Some(slot) => {
+                *slot = r;
+                self.len += 1;
+            }
+            None => self.dropped += 1,
         }
     }
 
     /// The records stored.
     pub fn records(&self) -> &[StageRecord] {
-        &self.records
+        &self.records[..self.len]
     }
 
     /// Records that did not fit.
@@ -96,7 +107,7 @@ impl StageTrace {
         }
         let mut out = std::io::BufWriter::new(std::fs::File::create(&self.path)?);
         writeln!(out, "{CSV_HEADER}")?;
-        for r in &self.records {
+        for r in self.records() {
             writeln!(
                 out,
                 "{},{},{},{},{},{}",
@@ -153,10 +164,10 @@ mod test {
         assert_eq!(t.write().unwrap(), path);
         let text = std::fs::read_to_string(&path).unwrap();
         assert_eq!(text, format!("{CSV_HEADER}\n1,2,3,4,5,6\n"));
-        for _ in 0..t.records.capacity() {
+        for _ in 0..CAPACITY {
             t.record(r);
         }
-        assert_eq!(t.records().len(), t.records.capacity());
+        assert_eq!(t.records().len(), CAPACITY);
         assert_eq!(t.dropped(), 1);
         let _ = std::fs::remove_dir_all(dir);
     }

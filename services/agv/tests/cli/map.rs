@@ -36,6 +36,13 @@ fn map_save_writes_the_estimators_map_file_or_says_why_not() {
     let file = dir.join("map-save.map");
     let _ = std::fs::remove_file(&file);
 
+    // A timeout that is not a number of seconds: refused, exit 2, before any bus is opened.
+    for bad in ["inf", "NaN", "-1", "0", "1e30"] {
+        let out = map_save("mapsave-bad", bad);
+        assert_eq!(out.status.code(), Some(2), "{bad}: {out:?}");
+        assert!(stderr(&out).contains("--timeout"), "{}", stderr(&out));
+    }
+
     // No estimator in the domain: nobody takes the request.
     let domain = format!("mapsave-none-{}", std::process::id());
     let out = map_save(&domain, "0.3");

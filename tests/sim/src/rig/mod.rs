@@ -176,7 +176,7 @@ pub fn run(world: World, config: &Config, opts: &RunOptions) -> Result<(), RigEr
     let schedule = Schedule::new(opts.faults.clone(), opts.fault_origin.origin());
     let rig_pub = bus.publisher::<RigFault>()?;
     let goal_sub = if schedule.waits_for_goal() {
-        Some(bus.subscriber::<Goal>()?)
+        Some(bus.polling_subscriber::<Goal>()?)
     } else {
         None
     };
