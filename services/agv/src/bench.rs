@@ -343,16 +343,31 @@ fn sync_jitter(args: &BenchSyncJitterArgs) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    if args.json {
-        match serde_json::to_string(&report) {
+    print_report(
+        "sync-jitter",
+        args.json,
+        &report,
+        agv_bench::sync_log::format,
+    )
+}
+
+/// Prints `report` as one JSON line or as `format`'s text.
+fn print_report<T: serde::Serialize + ?Sized>(
+    command: &str,
+    json: bool,
+    report: &T,
+    format: impl Fn(&T) -> String,
+) -> ExitCode {
+    if json {
+        match serde_json::to_string(report) {
             Ok(j) => println!("{j}"),
             Err(e) => {
-                eprintln!("agv bench sync-jitter: {e}");
+                eprintln!("agv bench {command}: {e}");
                 return ExitCode::from(1);
             }
         }
     } else {
-        print!("{}", agv_bench::sync_log::format(&report));
+        print!("{}", format(report));
     }
     ExitCode::SUCCESS
 }
@@ -365,18 +380,7 @@ fn stages(args: &BenchStagesArgs) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    if args.json {
-        match serde_json::to_string(&reports) {
-            Ok(j) => println!("{j}"),
-            Err(e) => {
-                eprintln!("agv bench stages: {e}");
-                return ExitCode::from(1);
-            }
-        }
-    } else {
-        print!("{}", agv_bench::stages::format(&reports));
-    }
-    ExitCode::SUCCESS
+    print_report("stages", args.json, &reports[..], agv_bench::stages::format)
 }
 
 fn usage(msg: String) -> ExitCode {

@@ -16,7 +16,7 @@ use agv_ipc::{
     Publisher, Subscriber, WaitOutcome, WaitSet, WaitStrategy, Wake, shutdown_requested,
 };
 use agv_ipc_types::{Path, PoseEstimate, SafetyField, WheelCommand};
-use agv_runtime::stages::{StageRecord, StageTrace, stamp_if, write_logged};
+use agv_runtime::stages::{Input, StageTrace, publish_staged, stamp_if, write_logged};
 use agv_runtime::{
     LoopError, PortError, SummaryTimer, advertise, drain, newest, open_bus, subscribe,
 };
@@ -103,22 +103,14 @@ impl Ports {
         };
         let taken_ns = monotonic_ns();
         let r = node.on_pose(taken_ns, &p);
-        let computed_ns = stamp_if(trace);
+        let input = Input {
+            stamp_ns: p.header.stamp_ns,
+            wake_ns,
+            taken_ns,
+        };
+        io.count(publish_staged(&self.out, &r.sample, trace, input));
+        // After the command is out: a state change's log line does not delay it.
         r.log();
-        let sent = self.out.send_with(|s| *s = r.sample);
-        let sent_ns = stamp_if(trace);
-        let published = sent.and_then(|n| self.out.notify().map(|()| n));
-        if let Some(t) = trace {
-            t.record(StageRecord {
-                input_stamp_ns: p.header.stamp_ns,
-                wake_ns,
-                taken_ns,
-                computed_ns,
-                sent_ns,
-                notified_ns: monotonic_ns(),
-            });
-        }
-        io.count(published);
     }
 }
 

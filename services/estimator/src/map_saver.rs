@@ -15,7 +15,7 @@ use std::thread::JoinHandle;
 use agv_ipc_types::{MapSaveOutcome, MapSaveRequest, MapSaveResult};
 use tracing::{error, info, warn};
 
-use crate::{MapLandmark, Node, checkpoint};
+use crate::{Node, checkpoint};
 
 /// What became of one request (or of the final save), to publish and to log.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -98,12 +98,7 @@ impl MapSaver {
             );
             return Some(answer(MapSaveOutcome::Busy, String::new()));
         }
-        let map = node.map();
-        let landmarks = count(&map);
-        let text = crate::write_map(
-            &map,
-            "landmark map of the estimator (EKF-SLAM), written on request",
-        );
+        let (landmarks, text) = map_file(node, "request");
         let (path, tmp) = (self.path.clone(), checkpoint::temporary_path(&self.path));
         let spawned = std::thread::Builder::new()
             .name("map-save".into())
@@ -140,16 +135,10 @@ impl MapSaver {
     pub fn finish(&mut self, node: &Node) -> Option<MapSaveAnswer> {
         let pending = self.join();
         if !self.path.as_os_str().is_empty() {
-            let map = node.map();
-            let text = crate::write_map(
-                &map,
-                "landmark map of the estimator (EKF-SLAM), written on a clean stop",
-            );
+            let (landmarks, text) = map_file(node, "a clean stop");
             let tmp = checkpoint::temporary_path(&self.path);
             match checkpoint::store(&self.path, &tmp, text.as_bytes()) {
-                Ok(()) => {
-                    info!(path = %self.path.display(), landmarks = map.len(), "landmark map saved")
-                }
+                Ok(()) => info!(path = %self.path.display(), landmarks, "landmark map saved"),
                 Err(e) => error!(path = %self.path.display(), %e, "landmark map not saved"),
             }
         }
@@ -191,8 +180,14 @@ impl MapSaver {
     }
 }
 
-fn count(map: &[MapLandmark]) -> u32 {
-    map.len().min(u32::MAX as usize) as u32
+/// `node`'s confirmed landmarks and the text of their map file, written on `occasion`.
+fn map_file(node: &Node, occasion: &str) -> (u32, String) {
+    let map = node.map();
+    let text = crate::write_map(
+        &map,
+        &format!("landmark map of the estimator (EKF-SLAM), written on {occasion}"),
+    );
+    (map.len().min(u32::MAX as usize) as u32, text)
 }
 
 #[cfg(test)]

@@ -28,7 +28,7 @@ use agv_ipc_types::{
     InitialPose, LandmarkMap, LaserScan, MapSaveRequest, MapSaveResult, NavPose, PoseEstimate,
     WheelOdometry,
 };
-use agv_runtime::stages::{StageRecord, StageTrace, stamp_if, write_logged};
+use agv_runtime::stages::{Input, StageTrace, publish_staged, stamp_if, write_logged};
 use agv_runtime::{
     LoopError, PortError, SummaryTimer, advertise, count_publish, drain, open_bus, subscribe,
 };
@@ -77,20 +77,12 @@ impl Ports {
         let failed = drain(&self.odometry, |o| {
             let taken_ns = monotonic_ns();
             let p = node.on_odometry(taken_ns, o);
-            let computed_ns = stamp_if(trace);
-            let sent = self.poses.send_with(|s| *s = p);
-            let sent_ns = stamp_if(trace);
-            let r = sent.and_then(|n| self.poses.notify().map(|()| n));
-            if let Some(t) = trace {
-                t.record(StageRecord {
-                    input_stamp_ns: o.header.stamp_ns,
-                    wake_ns,
-                    taken_ns,
-                    computed_ns,
-                    sent_ns,
-                    notified_ns: monotonic_ns(),
-                });
-            }
+            let input = Input {
+                stamp_ns: o.header.stamp_ns,
+                wake_ns,
+                taken_ns,
+            };
+            let r = publish_staged(&self.poses, &p, trace, input);
             count_publish(r, &mut io.poses, &mut io.publish_errors);
         });
         io.receive_errors += failed;

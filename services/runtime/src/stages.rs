@@ -19,6 +19,8 @@
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
+use agv_ipc::{IpcError, Publisher, Topic};
+
 /// The environment variable naming the directory stage traces are written to.
 pub const STAGE_TRACE_ENV: &str = "AGV_STAGE_TRACE";
 
@@ -134,6 +136,44 @@ pub fn write_logged(trace: Option<&StageTrace>) {
     }
 }
 
+/// The input an output is computed from, as [`publish_staged`] records it: its publish
+/// stamp, when its wake's handler began and when it was taken.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Input {
+    /// The input sample's `header.stamp_ns`.
+    pub stamp_ns: u64,
+    /// When the wake's handler began ([`stamp_if`]: 0 without a trace).
+    pub wake_ns: u64,
+    /// When the sample was taken.
+    pub taken_ns: u64,
+}
+
+/// Publishes `sample` on `out` in [`Publisher::publish`]'s two steps (send, then notify)
+/// and, with a trace, records the stages of `input` (called right after the computation:
+/// that is the `computed` stamp). The result is `publish`'s.
+pub fn publish_staged<T: Topic>(
+    out: &Publisher<T>,
+    sample: &T,
+    trace: &mut Option<StageTrace>,
+    input: Input,
+) -> Result<usize, IpcError> {
+    let computed_ns = stamp_if(trace);
+    let sent = out.send_with(|s| *s = *sample);
+    let sent_ns = stamp_if(trace);
+    let published = sent.and_then(|n| out.notify().map(|()| n));
+    if let Some(t) = trace {
+        t.record(StageRecord {
+            input_stamp_ns: input.stamp_ns,
+            wake_ns: input.wake_ns,
+            taken_ns: input.taken_ns,
+            computed_ns,
+            sent_ns,
+            notified_ns: agv_ipc::clock::monotonic_ns(),
+        });
+    }
+    published
+}
+
 /// `monotonic_ns()` when a trace is on, else 0 (no clock read).
 pub fn stamp_if(trace: &Option<StageTrace>) -> u64 {
     if trace.is_some() {
@@ -170,6 +210,44 @@ mod test {
         assert_eq!(t.records().len(), CAPACITY);
         assert_eq!(t.dropped(), 1);
         let _ = std::fs::remove_dir_all(dir);
+    }
+
+    #[test]
+    fn publish_staged_delivers_the_sample_and_records_its_stages_in_order() {
+        use agv_ipc::Bus;
+        use agv_ipc_types::WheelOdometry;
+        let domain = format!("stages{}", std::process::id());
+        let bus = Bus::open_in("stages-test", Some(&domain)).unwrap();
+        let out = bus.publisher::<WheelOdometry>().unwrap();
+        let sub = bus.subscriber::<WheelOdometry>().unwrap();
+        let input = Input {
+            stamp_ns: 1,
+            wake_ns: 2,
+            taken_ns: 3,
+        };
+        let sample = WheelOdometry {
+            sync_counter: 9,
+            ..WheelOdometry::default()
+        };
+        // Without a trace: published, nothing recorded (there is nothing to record into).
+        assert_eq!(publish_staged(&out, &sample, &mut None, input).unwrap(), 1);
+        let mut trace = Some(StageTrace::new(Path::new("unused")));
+        assert_eq!(publish_staged(&out, &sample, &mut trace, input).unwrap(), 1);
+        for _ in 0..2 {
+            assert_eq!(sub.try_recv().unwrap().map(|s| s.sync_counter), Some(9));
+        }
+        let t = trace.unwrap();
+        let [r] = t.records() else {
+            panic!("one record: {:?}", t.records())
+        };
+        assert_eq!((r.input_stamp_ns, r.wake_ns, r.taken_ns), (1, 2, 3));
+        assert!(r.taken_ns < r.computed_ns, "{r:?}");
+        assert!(
+            r.computed_ns <= r.sent_ns && r.sent_ns <= r.notified_ns,
+            "{r:?}"
+        );
+        drop((out, sub, bus));
+        let _ = agv_ipc::cleanup_domain(Some(&domain));
     }
 
     #[test]
